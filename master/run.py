@@ -19,7 +19,6 @@ import os
 import shutil
 import subprocess
 import sys
-from array import array
 from dataclasses import fields as dc_fields
 from pathlib import Path
 
@@ -118,11 +117,6 @@ def pantograph_values(eff: dict, step: float) -> tuple[dict, object | None]:
     return values, params
 
 
-def _stats(x: np.ndarray) -> dict:
-    return {"mean": float(np.mean(x)), "std": float(np.std(x)), "max": float(np.max(x)),
-            "min": float(np.min(x))}
-
-
 def read_snapshot(path: Path, time_s: float):
     """(time, pantograph_x, x, w_carrier, w_contact) of the fields.csv row nearest ``time_s``."""
     with open(path) as fh:
@@ -143,14 +137,28 @@ def read_snapshot(path: Path, time_s: float):
 
 
 def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = False,
-             catenary_fmu: Path | None = None) -> dict:
+             catenary_fmu: Path | None = None, parallel: bool = True) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary.
-    ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's)."""
-    from master import post
+    ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
+    ``parallel``: post-process in worker processes that overlap the run (master/pipeline.py);
+    False does the same in this process (same files)."""
+    from master import pipeline
 
     sim = eff["simulation"]
     if pantograph:
         eff["pantograph"]["model"] = pantograph
+    # forked first: the workers import scipy.signal and matplotlib while this process sets up
+    stats_w, plots_w = pipeline.start_workers(parallel)
+    try:
+        return _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w)
+    finally:
+        stats_w.close()
+        plots_w.close()
+
+
+def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
+    from master import pipeline
+
     cat_values, cat_params = catenary_values(eff)
     step = sim["step"] or cat_params.dt
     if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
@@ -177,8 +185,9 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
     record_every = max(1, round(sim["output_interval"] / step)) if sim["output_interval"] else 1
     n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
     cat_values = dict(cat_values)
+    fields = out / "fields.csv"
     if sim["fields_interval"] > 0:
-        cat_values["fields_file"] = str((out / "fields.csv").resolve())
+        cat_values["fields_file"] = str(fields.resolve())
         cat_values["fields_interval"] = sim["fields_interval"]
     names_ts = ["time", "contact_force", "head_displacement", "head_velocity",
                 "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
@@ -192,8 +201,7 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
         force_name=variables.get("contact_force", "contact_force"), dropper_count=n_drop)
     n_steps = int(round(sim["t_end"] / step))
     ts_path = out / "timeseries.csv"
-    # the columns the summary needs, 8 bytes a value (timeseries.csv holds everything)
-    t_col, f_col, w_col, u_col = (array("d") for _ in range(4))
+    raw_path = out / "timeseries.raw"
     bar = None
     if not quiet:
         from tqdm import tqdm
@@ -207,86 +215,63 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
             bar.update(k - last[0])
             last[0] = k
 
-    status, error = "ok", None
-    with post.TimeseriesWriter(ts_path, names_ts, flush_every=200) as writer:
-        def record(row):
-            writer.write_row(row)
-            t_col.append(row[0])
-            f_col.append(row[1])
-            w_col.append(row[2])
-            u_col.append(row[5])
-
-        try:
-            timing = run_fmus(setup, record, progress)
-        except CoSimError as err:
-            status, error, timing = "failed", str(err), None
-    if bar is not None:
-        bar.close()
-    t = np.asarray(t_col)
-    force = np.asarray(f_col)
+    status, error, timing = "ok", None, None
+    recorder = pipeline.RawRecorder(raw_path, len(names_ts))
+    # the stats worker writes timeseries.csv from the raw stream while the run goes; it keeps
+    # time, force, head displacement and uplift (columns 0, 1, 2, 5) for the summary
+    stats_w.submit(pipeline.stream_csv, str(ts_path), names_ts, [0, 1, 2, 5], str(raw_path),
+                   with_stop=True)
+    try:
+        timing = run_fmus(setup, recorder.record, progress)
+    except CoSimError as err:
+        status, error = "failed", str(err)
+    except KeyboardInterrupt:
+        status, error = "interrupted", "interrupted by the user (Ctrl-C)"
+    finally:
+        recorder.close()
+        if bar is not None:
+            bar.close()
+    win = analysis_window(eff)
+    dt_rec = step * record_every
+    if status == "ok":
+        stats_w.submit(pipeline.summarize, win, dt_rec, sim["cutoff_hz"])
+        plot_every = max(1, (n_steps // record_every + 1) // pipeline.PLOT_SAMPLES)
+        t_head = pipeline.read_raw(raw_path, len(names_ts), [0, 2], every=plot_every)
+        plots_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
+                       str(fields) if sim["fields_interval"] > 0 else None,
+                       sim["snapshot_time"], eff["name"], plot_every)
+    else:
+        stats_w.submit(len, ())  # any message ends the stream job
+    streamed = stats_w.result()  # timeseries.csv is complete now
     summary = {"case": eff["name"], "formulation": cat_params.formulation,
                "speed_kmh": cat_params.speed_kmh, "dt": step, "t_end": sim["t_end"],
                "steps": n_steps, "pantograph": model, "coupling": sim["coupling"],
                "status": status}
     if status != "ok":
         summary["error"] = error
-        summary["t_reached"] = float(t[-1]) if t.size else 0.0
+        summary["t_reached"] = streamed["t_last"] or 0.0
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        raw_path.unlink(missing_ok=True)
+        if status == "interrupted":
+            raise KeyboardInterrupt
         raise CoSimError(f"{error} (the time series up to t = {summary['t_reached']:.4g} s is "
                          f"in {ts_path})")
-    win = analysis_window(eff)
-    dt_rec = step * record_every
-    stats = post.contact_statistics(force, t, dt_rec, win, cutoff_hz=sim["cutoff_hz"])
-    filtered = post.lowpass(force, dt_rec, sim["cutoff_hz"])
-    sel = (t >= win[0] - 1e-9) & (t <= win[1] + 1e-9)
+    numbers = stats_w.result()
+    raw_path.unlink(missing_ok=True)
+    plot = numbers.pop("plot")
+    plots_w.submit(pipeline.plot_force_and_psd, str(out), plot, win, eff["name"])
+    rss = {"master": pipeline.peak_rss_mib(), "stats": numbers.pop("peak_rss_mib")}
     summary.update({
         "wall_time_s": timing["wall_time_s"],
         "realtime_factor": sim["t_end"] / timing["wall_time_s"],
         "analysis_window_s": list(win),
-        "contact_force": stats["contact_force"],
-        "contact_force_raw": stats["contact_force_raw"],
-        "head_displacement": _stats(np.asarray(w_col)[sel]),
-        "uplift_at_support_max_mm": float(np.max(np.asarray(u_col)[sel]) * 1e3),
+        **numbers,
     })
-    _add_filtered_column(ts_path, filtered)
+    plots_w.result()
+    rss["plots"] = plots_w.result()
+    summary["peak_rss_mib"] = rss
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    _plots(out, t, force, filtered, np.asarray(w_col), win, dt_rec, sim, eff["name"])
     return summary
-
-
-def _add_filtered_column(path: Path, filtered: np.ndarray):
-    tmp = path.with_suffix(".tmp")
-    with open(path) as src, open(tmp, "w") as dst:
-        head = src.readline().rstrip("\n").split(",")
-        head.insert(2, "contact_force_filtered")
-        dst.write(",".join(head) + "\n")
-        for value, line in zip(filtered, src, strict=True):
-            cells = line.rstrip("\n").split(",")
-            cells.insert(2, f"{value:.17g}")
-            dst.write(",".join(cells) + "\n")
-    os.replace(tmp, path)
-
-
-def _plots(out, t, force, filtered, head, win, dt_rec, sim, name):
-    from master import post
-
-    # a long run is drawn from at most ~20,000 samples a curve (a figure is ~1000 pixels wide;
-    # drawing 857,000 samples of a 600 s run costs memory and seconds, not detail)
-    k = max(1, len(t) // 20000)
-    post.plot_contact_force(out / "contact_force.png", t[::k], force[::k], filtered[::k],
-                            window=win, title=f"{name}: contact force"
-                            + (f" (every {k}th sample drawn)" if k > 1 else ""))
-    post.plot_overlay(out / "head_displacement.png", [(name, t[::k], head[::k])],
-                      "head displacement [m]", f"{name}: pantograph-head displacement")
-    sel = (t >= win[0]) & (t <= win[1])
-    f, pxx = post.psd(filtered[sel], dt_rec)
-    post.plot_psd(out / "psd.png", [(name, f, pxx)], marks=[("span passing", 1.16),
-                                                             ("droppers", 10.4)])
-    fields = out / "fields.csv"
-    if fields.exists():
-        ts, xp, x, wc, ww = read_snapshot(fields, sim["snapshot_time"])
-        post.plot_wires(out / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],
-                        title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)")
 
 
 def clean_dir(path: Path):

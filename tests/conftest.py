@@ -7,9 +7,24 @@ has written its report, so that a crash in the interpreter's finalisation cannot
 passing run into a failing one (or the reverse)."""
 
 import os
+import subprocess
 import sys
+from pathlib import Path
 
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
 _status = {}
+
+
+@pytest.fixture(scope="session")
+def all_fmus(tmp_path_factory):
+    """All FMUs built once per session with the project's build command (in a subprocess)."""
+    out = tmp_path_factory.mktemp("all_fmus")
+    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out)], cwd=REPO,
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr + run.stdout
+    return out
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -13,16 +13,6 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope="session")
-def all_fmus(tmp_path_factory):
-    """All FMUs built once with the project's build command (in a subprocess)."""
-    out = tmp_path_factory.mktemp("all_fmus")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out)], cwd=REPO,
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr + run.stdout
-    return out
-
-
 def _cli(args, fmu_dir, cwd):
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
     return subprocess.run([sys.executable, "-m", "master", *args], cwd=cwd, env=env,

@@ -20,12 +20,8 @@ def _cli(args, fmu_dir, cwd):
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("study_fmus")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out)], cwd=REPO,
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    return out
+def fmus(all_fmus):
+    return all_fmus
 
 
 @pytest.mark.fmu

@@ -1,0 +1,344 @@
+"""The output pipeline of a run, spread over processes so that post-processing overlaps the
+co-simulation.
+
+A run's co-simulation loop is one Python thread; this machine (and most) has more cores. The
+parent process only appends each recorded row to a raw binary file (:class:`RawRecorder`,
+float64, one ``write`` per block of rows); two helper processes, forked before the FMUs are
+loaded, do the rest:
+
+- the *stats* worker imports ``scipy.signal`` while the run starts, then follows the raw file
+  (:func:`stream_csv`) and writes ``timeseries.csv`` as the rows arrive, so the CSV is never
+  more than a block or two behind the run (and a run that fails or is killed keeps its CSV);
+  when the run ends it filters the contact force, computes the statistics and the PSD and
+  adds the filtered column (:func:`summarize`);
+- the *plots* worker imports matplotlib meanwhile and draws the PNGs.
+
+Each worker is a :class:`Prewarmed` process: it imports its modules at once, then runs the
+calls it is sent (module-level functions, pickled by name), one after the other, and sends
+back each result or the error's traceback. A job can keep data for the next one in
+:data:`STATE` (the worker's own memory). Where ``fork`` is not available, or with
+``parallel=False``, :class:`Inline` runs the same functions in the calling process: the files
+are the same either way (``tests/test_master.py`` compares them).
+
+Memory: the parent holds one block of rows; the stats worker holds the four columns the
+summary needs (8 bytes a value) and the filtered force; the plots worker at most ~20,000
+samples a curve. Nothing holds the whole record.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import traceback
+from array import array
+from pathlib import Path
+
+import numpy as np
+
+#: data a job leaves for the next job of the same worker (in that worker's process)
+STATE: dict = {}
+#: rows per write of the raw file (and per CSV flush): ~25 KB at 16 columns
+BLOCK_ROWS = 200
+#: the most samples of a curve drawn in a plot (a figure is ~1000 pixels wide)
+PLOT_SAMPLES = 20000
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident set size (VmHWM) in MiB; 0 where /proc is absent."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+class RawRecorder:
+    """Appends recorded rows (``ncols`` floats each) to a raw float64 file, one ``write``
+    every ``block`` rows; the file is the stream the stats worker follows."""
+
+    def __init__(self, path: Path, ncols: int, block: int = BLOCK_ROWS):
+        self.path = Path(path)
+        self.ncols = int(ncols)
+        self._limit = self.ncols * int(block)
+        self._buf = array("d")
+        self._fh = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+
+    def record(self, row) -> None:
+        buf = self._buf
+        buf.extend(row)
+        if len(buf) >= self._limit:
+            self._fh.write(buf)
+            del buf[:]
+
+    def close(self) -> None:
+        if self._fh is not None:
+            if self._buf:
+                self._fh.write(self._buf)
+                del self._buf[:]
+            self._fh.close()
+            self._fh = None
+
+
+def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
+             chunk_rows: int = 65536) -> np.ndarray:
+    """Columns ``columns`` of every ``every``-th row of a raw file, read in chunks (the whole
+    file is never in memory)."""
+    out = []
+    row_bytes = 8 * ncols
+    start = 0  # index of the next row to read
+    with open(path, "rb") as fh:
+        while True:
+            data = fh.read(row_bytes * chunk_rows)
+            n = len(data) // row_bytes
+            if n == 0:
+                break
+            block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
+            first = (-start) % every
+            out.append(block[first::every][:, columns].copy())
+            start += n
+    return np.concatenate(out) if out else np.empty((0, len(columns)))
+
+
+# ------------------------------------------------------------------ stats worker's jobs
+def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
+               should_stop) -> dict:
+    """Follow the raw file and write its rows to ``csv_path`` as they arrive, until
+    ``should_stop()`` (a message waiting, or the parent gone); then read what is left and
+    close the CSV. The columns ``keep`` stay in :data:`STATE` for :func:`summarize`."""
+    import time
+
+    from master.post import _FLOAT_FMT, _check_names
+
+    ncols = len(names)
+    row_bytes = 8 * ncols
+    fmt = ",".join([_FLOAT_FMT] * ncols) + "\n"
+    kept = [array("d") for _ in keep]
+    rows = 0
+    pending = b""
+    with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
+                                           newline="\n") as csv:
+        csv.write(",".join(_check_names(names)) + "\n")
+        csv.flush()
+        stopping = False
+        while True:
+            data = pending + raw.read()
+            n = len(data) // row_bytes
+            if n:
+                block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
+                csv.write("".join([fmt % tuple(r) for r in block.tolist()]))
+                csv.flush()
+                for a, j in zip(kept, keep, strict=True):
+                    a.extend(block[:, j])
+                rows += n
+            pending = data[n * row_bytes:]
+            if stopping:
+                break
+            if should_stop():
+                stopping = True  # one more read: the parent closed the file before saying so
+            elif not n:
+                time.sleep(0.01)
+    STATE["columns"] = [np.frombuffer(a, dtype=np.float64) for a in kept]
+    STATE["csv_path"] = csv_path
+    t_last = float(STATE["columns"][0][-1]) if rows and keep and keep[0] == 0 else None
+    return {"rows": rows, "t_last": t_last}
+
+
+def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
+    """Statistics of the streamed run (columns t, force, head, uplift in :data:`STATE`): the
+    summary's numbers, the filtered column added to the CSV, and the plot data (every k-th
+    sample, the PSD of the filtered force in the window)."""
+    from master import post
+
+    t, force, head, uplift = STATE.pop("columns")
+    stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz)
+    filtered = post.lowpass(force, dt_rec, cutoff_hz)
+    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    w = head[sel]
+    result = {
+        "contact_force": stats["contact_force"],
+        "contact_force_raw": stats["contact_force_raw"],
+        "head_displacement": {"mean": float(np.mean(w)), "std": float(np.std(w)),
+                              "max": float(np.max(w)), "min": float(np.min(w))},
+        "uplift_at_support_max_mm": float(np.max(uplift[sel]) * 1e3),
+    }
+    add_filtered_column(Path(STATE.pop("csv_path")), filtered)
+    sel_psd = (t >= window[0]) & (t <= window[1])
+    f, pxx = post.psd(filtered[sel_psd], dt_rec)
+    k = max(1, len(t) // PLOT_SAMPLES)
+    result["plot"] = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
+                      "filtered": filtered[::k].copy(), "head": head[::k].copy(),
+                      "psd_f": f, "psd": pxx}
+    result["peak_rss_mib"] = peak_rss_mib()
+    return result
+
+
+def add_filtered_column(path: Path, filtered: np.ndarray):
+    """Insert ``contact_force_filtered`` as the third column of the CSV at ``path``."""
+    tmp = path.with_suffix(".tmp")
+    with open(path) as src, open(tmp, "w") as dst:
+        head = src.readline().rstrip("\n").split(",")
+        head.insert(2, "contact_force_filtered")
+        dst.write(",".join(head) + "\n")
+        for value, line in zip(filtered, src, strict=True):
+            cells = line.rstrip("\n").split(",")
+            cells.insert(2, f"{value:.17g}")
+            dst.write(",".join(cells) + "\n")
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------ plots worker's jobs
+def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
+                        name: str, every: int) -> None:
+    """head_displacement.png, and wires.png from the fields.csv snapshot nearest
+    ``snapshot_time`` (when there is a fields file)."""
+    from master import post
+    from master.run import read_snapshot
+
+    post.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
+                      "head displacement [m]", f"{name}: pantograph-head displacement")
+    if fields and Path(fields).exists():
+        ts, xp, x, wc, ww = read_snapshot(Path(fields), snapshot_time)
+        post.plot_wires(Path(out) / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],
+                        title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)")
+
+
+def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
+    """contact_force.png and psd.png from :func:`summarize`'s plot data; returns this
+    process's peak RSS [MiB]."""
+    from master import post
+
+    k = plot["every"]
+    post.plot_contact_force(Path(out) / "contact_force.png", plot["t"], plot["force"],
+                            plot["filtered"], window=window,
+                            title=f"{name}: contact force"
+                            + (f" (every {k}th sample drawn)" if k > 1 else ""))
+    post.plot_psd(Path(out) / "psd.png", [(name, plot["psd_f"], plot["psd"])],
+                  marks=[("span passing", 1.16), ("droppers", 10.4)])
+    return peak_rss_mib()
+
+
+# ------------------------------------------------------------------ workers
+#: the parent's ends of the workers' pipes: a worker closes its copies, so that each worker
+#: sees end-of-file when the parent is gone
+_PARENT_ENDS: list = []
+
+
+def _worker_main(conn, modules: list[str]):
+    import importlib
+    import signal
+
+    for end in _PARENT_ENDS:
+        end.close()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C keeps the CSV
+    try:
+        os.nice(5)  # the co-simulation loop keeps its core; the workers share what is left
+    except OSError:
+        pass
+    for m in modules:
+        importlib.import_module(m)
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            break
+        fn, args, kwargs, wants_stop = job
+        try:
+            if wants_stop:
+                kwargs = dict(kwargs, should_stop=conn.poll)
+            conn.send(("ok", fn(*args, **kwargs)))
+        except BaseException as err:  # noqa: BLE001 - every failure goes back to the parent
+            text = traceback.format_exc()
+            try:
+                conn.send(("error", (err, text)))
+            except (OSError, BrokenPipeError):
+                break
+            except Exception:  # noqa: BLE001 - an exception that does not pickle
+                conn.send(("error", (None, text)))
+
+
+class WorkerError(RuntimeError):
+    """A job failed in a worker process; the message holds the worker's traceback."""
+
+
+class Prewarmed:
+    """A forked process that imports ``modules`` at once and then runs the jobs it is sent,
+    in order. ``submit`` returns at once; ``result`` waits for the oldest job's result."""
+
+    def __init__(self, name: str, modules: list[str]):
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        _PARENT_ENDS.append(self._conn)
+        self.name = name
+        self._proc = ctx.Process(target=_worker_main, args=(child, modules), name=name,
+                                 daemon=True)
+        sys.stdout.flush()  # the child must not inherit (and later flush) buffered output
+        sys.stderr.flush()
+        self._proc.start()
+        child.close()
+
+    def submit(self, fn, *args, with_stop: bool = False, **kwargs) -> None:
+        """Queue ``fn(*args, **kwargs)``; ``with_stop``: pass ``should_stop`` (true once the
+        next message is waiting or the parent is gone) for a job that runs until told."""
+        self._conn.send((fn, args, kwargs, with_stop))
+
+    def result(self):
+        try:
+            status, value = self._conn.recv()
+        except EOFError:
+            raise WorkerError(f"the {self.name} worker process ended (exit code "
+                              f"{self._proc.exitcode})") from None
+        if status != "ok":
+            err, text = value
+            if isinstance(err, Exception):
+                err.add_note(f"(raised in the {self.name} worker process)\n{text}")
+                raise err
+            raise WorkerError(f"{self.name} worker: {text}")
+        return value
+
+    def close(self) -> None:
+        if self._conn in _PARENT_ENDS:
+            _PARENT_ENDS.remove(self._conn)
+        self._conn.close()
+        self._proc.join(timeout=10)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()
+
+
+class Inline:
+    """:class:`Prewarmed`'s interface in this process: each job runs when its result is asked
+    for (a job that runs until told, such as :func:`stream_csv`, then finds the run over)."""
+
+    def __init__(self, name: str, modules: list[str] | None = None):
+        self.name = name
+        self._jobs = []
+
+    def submit(self, fn, *args, with_stop: bool = False, **kwargs) -> None:
+        if with_stop:
+            kwargs = dict(kwargs, should_stop=lambda: True)
+        self._jobs.append((fn, args, kwargs))
+
+    def result(self):
+        fn, args, kwargs = self._jobs.pop(0)
+        return fn(*args, **kwargs)
+
+    def close(self) -> None:
+        self._jobs.clear()
+
+
+def can_fork() -> bool:
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+def start_workers(parallel: bool = True) -> tuple:
+    """(stats worker, plots worker): forked :class:`Prewarmed` processes when ``parallel``
+    and fork is available, else :class:`Inline`."""
+    if parallel and can_fork():
+        return (Prewarmed("stats", ["scipy.signal", "master.post"]),
+                Prewarmed("plots", ["matplotlib.figure", "matplotlib.backends.backend_agg",
+                                    "master.post"]))
+    return Inline("stats"), Inline("plots")

@@ -1,0 +1,144 @@
+"""The run's output pipeline (master/pipeline.py): the forked workers give the same files as
+the same functions run in one process, a killed run keeps its CSV, a worker's error comes back
+as the error it was."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from master import pipeline
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _raw_rows(path: Path, rows: np.ndarray):
+    rec = pipeline.RawRecorder(path, rows.shape[1], block=7)
+    for r in rows.tolist():
+        rec.record(r)
+    rec.close()
+
+
+def test_raw_file_round_trip(tmp_path):
+    """Rows recorded in blocks read back exactly, whole or every k-th row in small chunks."""
+    rows = np.random.default_rng(1).normal(size=(1001, 5))
+    _raw_rows(tmp_path / "x.raw", rows)
+    assert np.array_equal(pipeline.read_raw(tmp_path / "x.raw", 5, [0, 1, 2, 3, 4]), rows)
+    got = pipeline.read_raw(tmp_path / "x.raw", 5, [3, 0], every=7, chunk_rows=10)
+    assert np.array_equal(got, rows[::7][:, [3, 0]])
+
+
+@pytest.mark.parametrize("parallel", [True, False])
+def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
+    """The stats worker's stream job writes the CSV while rows arrive and stops when told; the
+    CSV equals the rows bit for bit (17 digits) in both modes."""
+    from master.post import read_timeseries_csv
+
+    if parallel and not pipeline.can_fork():
+        pytest.skip("fork not available")
+    stats, plots = pipeline.start_workers(parallel)
+    try:
+        raw = tmp_path / "ts.raw"
+        rows = np.random.default_rng(2).normal(size=(900, 4))
+        rec = pipeline.RawRecorder(raw, 4, block=50)
+        names = ["time", "a", "b", "c"]
+        stats.submit(pipeline.stream_csv, str(tmp_path / "ts.csv"), names, [0, 2], str(raw),
+                     with_stop=True)
+        for i, r in enumerate(rows.tolist()):
+            rec.record(r)
+            if parallel and i == 450:  # the worker catches up while the "run" goes on
+                csv, seen, deadline = tmp_path / "ts.csv", 0, time.time() + 60
+                while seen < 400 and time.time() < deadline:
+                    time.sleep(0.05)
+                    seen = csv.read_text().count("\n") - 1 if csv.exists() else 0
+                assert 400 <= seen <= 451, seen  # streamed, at most a block behind
+        rec.close()
+        stats.submit(len, ())
+        done = stats.result()
+        assert done == {"rows": 900, "t_last": rows[-1, 0]}
+        ts = read_timeseries_csv(tmp_path / "ts.csv")
+        assert list(ts) == names
+        assert np.array_equal(np.column_stack(list(ts.values())), rows)
+    finally:
+        stats.close()
+        plots.close()
+
+
+def test_worker_error_comes_back_as_itself():
+    """An exception in a job is raised in the parent as the same type, with the worker's
+    traceback as a note; the worker goes on with the next job."""
+    if not pipeline.can_fork():
+        pytest.skip("fork not available")
+    w = pipeline.Prewarmed("test", [])
+    try:
+        w.submit(int, "not a number")
+        with pytest.raises(ValueError, match="invalid literal") as info:
+            w.result()
+        assert "worker process" in "".join(info.value.__notes__)
+        w.submit(sum, [1, 2, 3])
+        assert w.result() == 6
+    finally:
+        w.close()
+
+
+@pytest.mark.fmu
+def test_parallel_and_inline_give_the_same_files(all_fmus, tmp_path, monkeypatch):
+    """A short TC1 run with the workers and in one process: identical timeseries.csv and the
+    same summary numbers (timings and memory apart); the raw stream is removed."""
+    from master.config import load_case
+    from master.run import run_case
+
+    monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
+    sums = {}
+    for parallel in (True, False):
+        out = tmp_path / str(parallel)
+        sums[parallel] = run_case(load_case("thesis-tc1", ["simulation.t_end=1.5"]), out,
+                                  quiet=True, parallel=parallel)
+        assert not (out / "timeseries.raw").exists()
+        for name in ("contact_force.png", "head_displacement.png", "psd.png", "wires.png"):
+            assert (out / name).stat().st_size > 10000, name
+    a, b = ((tmp_path / str(p) / "timeseries.csv").read_bytes() for p in (True, False))
+    assert a == b
+    for s in sums.values():
+        for key in ("wall_time_s", "realtime_factor", "peak_rss_mib"):
+            s.pop(key)
+    assert sums[True] == sums[False]
+    assert json.loads((tmp_path / "True" / "summary.json").read_text())["status"] == "ok"
+
+
+@pytest.mark.fmu
+def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
+    """SIGKILL to the master process mid-run: the stats worker sees its pipe close, writes out
+    the rows already streamed and exits; the CSV has whole rows only."""
+    from master.post import read_timeseries_csv
+
+    out = tmp_path / "killed"
+    env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
+    proc = subprocess.Popen([sys.executable, "-m", "master", "run", "--t-end", "60", "--set",
+                             "simulation.fields_interval=0", "--out", str(out)], cwd=tmp_path,
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    csv = out / "timeseries.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if csv.exists() and csv.stat().st_size > 500_000:
+            break
+        time.sleep(0.1)
+    else:
+        proc.kill()
+        pytest.fail("the CSV did not grow: " + proc.stderr.read().decode()[-2000:])
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(2.0)  # the worker finishes after its parent
+    ts = read_timeseries_csv(csv)  # raises on a torn row
+    n = ts["time"].size
+    assert n > 1000
+    assert np.allclose(np.diff(ts["time"]), 7e-4)
+    assert (out / "timeseries.raw").exists()  # the stream itself stays, next to the CSV
+    raw_rows = (out / "timeseries.raw").stat().st_size // (8 * 16)
+    assert n == raw_rows
