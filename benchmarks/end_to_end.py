@@ -10,7 +10,8 @@ summary.json (FMU instantiation to termination) with its real-time factor.
 Table 2, the breakdown of ``wall_time_s`` (a profile by subtraction, measured in a fresh worker
 process per case with the built FMUs; best of --repeat runs each):
 
-- full: run_fmus as master/run.py calls it (CSV writer, four columns kept in lists, fields.csv);
+- full: run_fmus as master/run.py calls it (rows appended to the raw stream that the stats
+  worker turns into timeseries.csv in its own process, fields.csv);
 - no fields: the same without the fields.csv snapshots (fields_interval = 0);
 - no recording: the same without recording (record = no-op);
 - in process: master.cosim.run_in_process on the same cores (compiled kernels), recording the
@@ -59,7 +60,7 @@ def worker(case: str, repeat: int) -> dict:
     """All measurements of one case in this process."""
     from fmus.catenary import make_catenary
     from fmus.pantograph.core import TwoMassPantograph
-    from master import post
+    from master import pipeline
     from master.config import load_case
     from master.cosim import CoSimSetup, run_fmus, run_in_process
     from master.run import catenary_values, ensure_fmus, pantograph_values
@@ -86,16 +87,12 @@ def worker(case: str, repeat: int) -> dict:
                           dropper_count=n_drop)
 
     def fmu_run(fields: bool, recording: bool):
-        cols = ([], [], [], [])
-        with post.TimeseriesWriter(tmp / "ts.csv", names, flush_every=200) as writer:
-            def record(row):  # as master/run.py records
-                writer.write_row(row)
-                cols[0].append(row[0])
-                cols[1].append(row[1])
-                cols[2].append(row[2])
-                cols[3].append(row[5])
-
-            timing = run_fmus(setup(fields), record if recording else (lambda row: None))
+        recorder = pipeline.RawRecorder(tmp / "ts.raw", len(names))  # as master/run.py records
+        try:
+            timing = run_fmus(setup(fields), recorder.record if recording else
+                              (lambda row: None))
+        finally:
+            recorder.close()
         return timing["wall_time_s"], timing["loop_time_s"]
 
     def best(fn):
@@ -192,7 +189,7 @@ def main(argv=None):
             ("pantograph core", r["pantograph"]),
             ("master loop (in-process part)", r["in_process"] - r["catenary"] - r["pantograph"]),
             ("FMI calls and adapters", r["no_record_loop"] - r["in_process"]),
-            ("recording (run.py: CSV + lists)", r["no_fields_loop"] - r["no_record_loop"]),
+            ("recording (raw stream)", r["no_fields_loop"] - r["no_record_loop"]),
             ("fields.csv snapshots", r["full_loop"] - r["no_fields_loop"]),
             ("FMU set-up and termination", r["full_wall"] - r["full_loop"]),
         ]

@@ -78,12 +78,12 @@ class FmuSpec:
 
 #: Output file name -> how to build it.
 FMUS: dict[str, FmuSpec] = {
-    "catenary.fmu": FmuSpec("fmus/catenary/catenary_fmu.py", options=HANDLES_STATE,
-                            kernels="fmus.catenary.kernels"),
+    "catenary.fmu": FmuSpec("fmus/catenary/catenary_fmu.py", ("fmus/fastio",),
+                            options=HANDLES_STATE, kernels="fmus.catenary.kernels"),
     "pantograph_2mass.fmu": FmuSpec("fmus/pantograph/pantograph_2mass_fmu.py",
-                                    options=HANDLES_STATE),
+                                    ("fmus/fastio",), options=HANDLES_STATE),
     "pantograph_3mass.fmu": FmuSpec("fmus/pantograph/pantograph_3mass_fmu.py",
-                                    options=HANDLES_STATE),
+                                    ("fmus/fastio",), options=HANDLES_STATE),
 }
 
 #: Unit name -> exponents of the SI base units (and factor) for <UnitDefinitions>.

@@ -11,7 +11,11 @@ puts in its place a small C library (compiled here with the system C compiler) t
   build's site-packages in front of ``PYTHONPATH``, and loads the build's shared libpython
   with ``RTLD_GLOBAL`` (numpy's extension modules need its symbols too);
 - then loads ``<Id>.pythonfmu.so`` beside it and forwards every ``fmi2*`` function to it (an
-  indirect jump each, x86-64).
+  indirect jump each, x86-64),
+- except that ``fmi2GetReal`` / ``fmi2SetReal`` answer in C for the exchange variables an
+  adapter registered with ``pantocat_register`` during ``fmi2Instantiate`` (the values block
+  of :mod:`fmus.fastio`; ``fmi2FreeInstance`` forgets it). Everything else, and every call
+  while the block is inactive, is forwarded.
 
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
 forwarding happens. The paths are recorded at build time: the FMU then works on machines
@@ -38,11 +42,126 @@ TEMPLATE = r"""
 #include <stdlib.h>
 #include <string.h>
 
+#include <math.h>
+#include <pthread.h>
+
 #define N_FUNCS %(n)d
 static const char *names[N_FUNCS] = {%(names)s};
 __attribute__((visibility("hidden"))) void *pantocat_fwd[N_FUNCS];
 
 %(forwarders)s
+
+/* The exchange values an adapter shares (fmus/fastio: class Spec has this layout). */
+#define PANTOCAT_FAST_MAX 32
+typedef struct {
+    int active, n;
+    unsigned int vr[PANTOCAT_FAST_MAX];
+    int kind[PANTOCAT_FAST_MAX]; /* 0 input, 1 output, 2 spring output */
+    double *ptr[PANTOCAT_FAST_MAX];
+    double *spring_head, *spring_wire;
+    double spring_gain;
+} pantocat_fast;
+
+static __thread pantocat_fast *pending;
+#define TABLE_MAX 256
+static void *table_comp[TABLE_MAX];
+static pantocat_fast *table_fast[TABLE_MAX];
+static int table_n;
+static pthread_mutex_t table_lock = PTHREAD_MUTEX_INITIALIZER;
+
+__attribute__((visibility("default"))) int pantocat_register(pantocat_fast *spec) {
+    pending = spec;
+    return 1;
+}
+
+static pantocat_fast *find(void *c) {
+    pantocat_fast *f = NULL;
+    pthread_mutex_lock(&table_lock);
+    for (int i = 0; i < table_n; i++)
+        if (table_comp[i] == c) { f = table_fast[i]; break; }
+    pthread_mutex_unlock(&table_lock);
+    return f;
+}
+
+static int slot(const pantocat_fast *f, unsigned int vr) {
+    for (int k = 0; k < f->n; k++)
+        if (f->vr[k] == vr) return k;
+    return -1;
+}
+
+typedef void *(*inst_t)(const char *, int, const char *, const char *, const void *, int, int);
+typedef void (*free_t)(void *);
+typedef int (*get_t)(void *, const unsigned int *, size_t, double *);
+typedef int (*set_t)(void *, const unsigned int *, size_t, const double *);
+
+__attribute__((visibility("default"))) void *fmi2Instantiate(const char *name, int type,
+        const char *guid, const char *resources, const void *callbacks, int visible,
+        int logging) {
+    pending = NULL;
+    void *c = ((inst_t)pantocat_fwd[%(i_inst)d])(name, type, guid, resources, callbacks,
+                                                 visible, logging);
+    if (c && pending) {
+        pthread_mutex_lock(&table_lock);
+        if (table_n < TABLE_MAX) {
+            table_comp[table_n] = c;
+            table_fast[table_n] = pending;
+            table_n++;
+        }
+        pthread_mutex_unlock(&table_lock);
+    }
+    pending = NULL;
+    return c;
+}
+
+__attribute__((visibility("default"))) void fmi2FreeInstance(void *c) {
+    pthread_mutex_lock(&table_lock);
+    for (int i = 0; i < table_n; i++)
+        if (table_comp[i] == c) {
+            table_n--;
+            table_comp[i] = table_comp[table_n];
+            table_fast[i] = table_fast[table_n];
+            break;
+        }
+    pthread_mutex_unlock(&table_lock);
+    ((free_t)pantocat_fwd[%(i_free)d])(c);
+}
+
+__attribute__((visibility("default"))) int fmi2GetReal(void *c, const unsigned int *vr,
+                                                       size_t nvr, double *value) {
+    pantocat_fast *f = find(c);
+    if (f && f->active) {
+        size_t i;
+        for (i = 0; i < nvr; i++) {
+            int k = slot(f, vr[i]);
+            if (k < 0) break;
+            if (f->kind[k] == 2) {
+                double w = *f->spring_head, pen = w - *f->spring_wire;
+                value[i] = (isfinite(w) && pen > 0.0) ? f->spring_gain * pen : 0.0;
+            } else {
+                value[i] = *f->ptr[k];
+            }
+        }
+        if (i == nvr) return 0;
+    }
+    return ((get_t)pantocat_fwd[%(i_get)d])(c, vr, nvr, value);
+}
+
+__attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned int *vr,
+                                                       size_t nvr, const double *value) {
+    pantocat_fast *f = find(c);
+    if (f && f->active) {
+        size_t i;
+        for (i = 0; i < nvr; i++) {
+            int k = slot(f, vr[i]);
+            if (k < 0 || f->kind[k] != 0) break;
+        }
+        if (i == nvr) {
+            for (i = 0; i < nvr; i++) *f->ptr[slot(f, vr[i])] = value[i];
+            return 0;
+        }
+    }
+    return ((set_t)pantocat_fwd[%(i_set)d])(c, vr, nvr, value);
+}
 
 __attribute__((constructor)) static void pantocat_load(void) {
     Dl_info info;
@@ -118,21 +237,28 @@ def add_loader(fmu: Path) -> str | None:
         member = members[0]
         real = z.read(member)
     names = _exported_fmi2(real)
+    own = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal")
+    missing = [n for n in own if n not in names]
+    if missing:
+        return f"no C loader: the binary lacks {', '.join(missing)}"
     real_name = Path(member).stem + ".pythonfmu.so"
     paths = sysconfig.get_paths()
     pythonpath = ":".join(dict.fromkeys([paths["purelib"], paths["platlib"]]))
     forwarders = "\n".join(
         f'__asm__(".globl {n}\\n.type {n},@function\\n{n}:\\n'
-        f'\\tjmp *pantocat_fwd+{8 * i}(%rip)\\n");' for i, n in enumerate(names))
+        f'\\tjmp *pantocat_fwd+{8 * i}(%rip)\\n");' for i, n in enumerate(names)
+        if n not in own)
     source = TEMPLATE % {"n": len(names), "names": ", ".join(_c_string(n) for n in names),
                          "forwarders": forwarders, "home": _c_string(sys.base_prefix),
                          "pythonpath": _c_string(pythonpath), "libpython": _c_string(str(lib)),
-                         "real": _c_string(real_name)}
+                         "real": _c_string(real_name),
+                         **{f"i_{k}": names.index(n) for k, n in
+                            zip(("inst", "free", "get", "set"), own, strict=True)}}
     with tempfile.TemporaryDirectory(prefix="fmu_loader_") as tmp:
         src, out = Path(tmp) / "loader.c", Path(tmp) / "loader.so"
         src.write_text(source)
-        done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", str(out), str(src),
-                               "-ldl"], capture_output=True, text=True)
+        done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-pthread", "-o", str(out),
+                               str(src), "-ldl"], capture_output=True, text=True)
         if done.returncode != 0:
             return f"no C loader: gcc failed: {done.stderr.strip()[-500:]}"
         shim = out.read_bytes()

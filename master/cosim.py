@@ -108,22 +108,29 @@ class Unit:
         bad = [m for s, m in self.messages if s != "OK"] or [m for _, m in self.messages]
         return bad[-1] if bad else "no message logged"
 
-    def raw(self, name: str):
+    def raw(self, name: str, typed: bool = True):
         """fmpy's ctypes function ``name`` of this FMU, called without releasing the GIL: the
         FMUs run in this interpreter (pythonfmu takes the GIL back at once, PyGILState_Ensure
-        nests) or are native code, so releasing it only costs a hand-over per call."""
+        nests) or are native code, so releasing it only costs a hand-over per call.
+        ``typed=False``: without argument types, for calls whose arguments are all ctypes
+        objects already (checking an array against ``POINTER(c_uint)`` costs ~0.9 us a call,
+        more than the call itself)."""
         import ctypes
 
         fn = self.slave._functions[name]
-        proto = ctypes.PYFUNCTYPE(fn.restype, *fn.argtypes)
+        proto = ctypes.PYFUNCTYPE(fn.restype, *(fn.argtypes if typed else ()))
         return proto(ctypes.cast(fn, ctypes.c_void_p).value)
 
     def real_io(self, vrs: list[int]):
         """(fmi2GetReal, fmi2SetReal, component, vr array, value array) for a fixed list of
-        value references: the raw functions, the arrays allocated once."""
+        value references: the raw functions without argument types, the component as a
+        c_void_p, the arrays allocated once. Call them as ``get(c, vr, c_size_t(n), values)``."""
+        import ctypes
+
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
-        return (self.raw("fmi2GetReal"), self.raw("fmi2SetReal"), self.slave.component,
+        return (self.raw("fmi2GetReal", typed=False), self.raw("fmi2SetReal", typed=False),
+                ctypes.c_void_p(self.slave.component),
                 (fmi2ValueReference * len(vrs))(*vrs), (fmi2Real * len(vrs))())
 
     def _error(self, what: str, err: Exception, t: float | None) -> CoSimError:
@@ -209,6 +216,7 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
     then dropper[1..dropper_count].force.
     """
     import time
+    from ctypes import c_size_t
 
     cat = Unit.load("catenary", setup.catenary_fmu)
     pan = Unit.load("pantograph", setup.pantograph_fmu)
@@ -250,7 +258,8 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         p_get, _, pc, p_out_vr, p_out_v = pan.real_io(p_out)
         _, p_set, _, p_in_vr, p_in = pan.real_io([pan.vr(setup.force_name)])
         c_do, p_do = cat.raw("fmi2DoStep"), pan.raw("fmi2DoStep")
-        n_rec, n_out = len(c_out_vr), len(p_out)
+        n_rec, n_out = c_size_t(len(c_out_vr)), c_size_t(len(p_out))
+        one = c_size_t(1)
         gauss_seidel = setup.coupling == "gauss-seidel"
         every = setup.record_every
         nan = float("nan")
@@ -260,14 +269,14 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
             if (st := p_get(pc, p_out_vr, n_out, p_out_v)) > 1:
                 pan.fail("fmi2GetReal", st, t)
             c_in[0] = head = p_out_v[0]
-            if (st := c_set(cc, c_in_vr, 1, c_in)) > 1:
+            if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
                 cat.fail("fmi2SetReal", st, t)
             recording = k % every == 0
             # contact force (direct feedthrough) first, then the recorded outputs, one call
-            if (st := c_get(cc, c_out_vr, n_rec if recording else 1, c_out)) > 1:
+            if (st := c_get(cc, c_out_vr, n_rec if recording else one, c_out)) > 1:
                 cat.fail("fmi2GetReal", st, t)
             p_in[0] = force = c_out[0]
-            if (st := p_set(pc, p_in_vr, 1, p_in)) > 1:
+            if (st := p_set(pc, p_in_vr, one, p_in)) > 1:
                 pan.fail("fmi2SetReal", st, t)
             if recording:
                 record([t, force, head, p_out_v[1] if with_velocity else nan, *c_out[1:]])
@@ -278,10 +287,10 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
             if gauss_seidel:
                 if (st := p_do(pc, t, h, 1)) > 1:
                     pan.fail("fmi2DoStep", st, t)
-                if (st := p_get(pc, p_out_vr, 1, p_out_v)) > 1:
+                if (st := p_get(pc, p_out_vr, one, p_out_v)) > 1:
                     pan.fail("fmi2GetReal", st, t)
                 c_in[0] = p_out_v[0]
-                if (st := c_set(cc, c_in_vr, 1, c_in)) > 1:
+                if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
                     cat.fail("fmi2SetReal", st, t)
                 if (st := c_do(cc, t, h, 1)) > 1:
                     cat.fail("fmi2DoStep", st, t)

@@ -222,6 +222,19 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
 
 
 # ------------------------------------------------------------------ workers
+def _tracer(who: str):
+    """With PANTOCAT_TRACE=1: print(time since the epoch, who, what) on stderr, to see how the
+    processes overlap; else a no-op."""
+    if not os.environ.get("PANTOCAT_TRACE"):
+        return lambda what: None
+    import time
+
+    def trace(what: str):
+        print(f"{time.time():.3f} {who}: {what}", file=sys.stderr, flush=True)
+
+    return trace
+
+
 #: the parent's ends of the workers' pipes: a worker closes its copies, so that each worker
 #: sees end-of-file when the parent is gone
 _PARENT_ENDS: list = []
@@ -235,11 +248,24 @@ def _worker_main(conn, modules: list[str]):
         end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C keeps the CSV
     try:
-        os.nice(5)  # the co-simulation loop keeps its core; the workers share what is left
-    except OSError:
+        os.nice(19)  # the co-simulation loop keeps its core; the workers share what is left
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) > 1:  # off the master's first core while it runs (see release())
+            os.sched_setaffinity(0, cpus[1:])
+    except (OSError, AttributeError):
         pass
-    for m in modules:
-        importlib.import_module(m)
+    trace = _tracer(multiprocessing.current_process().name)
+
+    def prewarm():
+        for m in modules:
+            importlib.import_module(m)
+        trace("imports done")
+
+    # the imports run in a thread: a job that waits for data (stream_csv) goes on meanwhile;
+    # a job that needs a module blocks on the import lock until it is there
+    import threading
+
+    threading.Thread(target=prewarm, daemon=True).start()
     while True:
         try:
             job = conn.recv()
@@ -249,7 +275,10 @@ def _worker_main(conn, modules: list[str]):
         try:
             if wants_stop:
                 kwargs = dict(kwargs, should_stop=conn.poll)
-            conn.send(("ok", fn(*args, **kwargs)))
+            trace(f"{fn.__name__} starts")
+            result = fn(*args, **kwargs)
+            trace(f"{fn.__name__} ends")
+            conn.send(("ok", result))
         except BaseException as err:  # noqa: BLE001 - every failure goes back to the parent
             text = traceback.format_exc()
             try:
@@ -258,6 +287,9 @@ def _worker_main(conn, modules: list[str]):
                 break
             except Exception:  # noqa: BLE001 - an exception that does not pickle
                 conn.send(("error", (None, text)))
+
+
+TRACE = _tracer("master")
 
 
 class WorkerError(RuntimeError):
@@ -299,6 +331,13 @@ class Prewarmed:
             raise WorkerError(f"{self.name} worker: {text}")
         return value
 
+    def release(self) -> None:
+        """Let the worker use every core (the run is over: the master's core is free)."""
+        try:
+            os.sched_setaffinity(self._proc.pid, os.sched_getaffinity(0))
+        except (OSError, AttributeError):
+            pass
+
     def close(self) -> None:
         if self._conn in _PARENT_ENDS:
             _PARENT_ENDS.remove(self._conn)
@@ -325,6 +364,9 @@ class Inline:
     def result(self):
         fn, args, kwargs = self._jobs.pop(0)
         return fn(*args, **kwargs)
+
+    def release(self) -> None:
+        pass
 
     def close(self) -> None:
         self._jobs.clear()

@@ -534,11 +534,16 @@ def _new_axes(figsize: tuple[float, float] = (8.0, 4.5)):
     return fig, fig.add_subplot(1, 1, 1)
 
 
-def _save(fig, ax, path: PathLike) -> Path:
+def _save(fig, ax, path: PathLike, legend: str = "best") -> Path:
     ax.grid(True, alpha=0.4)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize="small")
-    fig.tight_layout()
+        # "best" tests every vertex of every curve against the legend box: for long time
+        # series a fixed corner (``legend``) saves ~0.1 s a figure
+        ax.legend(loc=legend, fontsize="small")
+    # fixed margins for the fixed figure sizes of _new_axes: tight_layout draws the whole
+    # figure once more to measure it (~45 % of a figure's time)
+    width = fig.get_figwidth()
+    fig.subplots_adjust(left=0.9 / width, right=1.0 - 0.25 / width, bottom=0.13, top=0.92)
     out = Path(path)
     # fast zlib level: the default (6) costs ~0.25 s per figure here for ~10% smaller files
     fig.savefig(out, dpi=120, format="png", pil_kwargs={"compress_level": 1})
@@ -568,7 +573,7 @@ def plot_contact_force(
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("contact force F [N]")
     ax.set_title(title)
-    return _save(fig, ax, path)
+    return _save(fig, ax, path, legend="upper right")
 
 
 def plot_overlay(
@@ -593,7 +598,7 @@ def plot_psd(
     path: PathLike,
     curves: Sequence[tuple[str, ArrayLike, ArrayLike]],
     fmax: float = 30.0,
-    ylabel: str = "PSD [N$^2$/Hz]",
+    ylabel: str = "PSD [N²/Hz]",
     title: str = "Power spectral density",
     marks: Sequence[tuple[str, float]] = (),
 ) -> Path:
@@ -618,6 +623,11 @@ def plot_psd(
             textcoords="offset points",
             fontsize="small",
         )
+    from matplotlib.ticker import LogFormatter, NullFormatter
+
+    # plain "1e-05" tick labels: the default 10^x labels go through mathtext (~0.1 s a figure)
+    ax.yaxis.set_major_formatter(LogFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlim(0.0, fmax)
     ax.set_xlabel("frequency f [Hz]")
     ax.set_ylabel(ylabel)

@@ -149,6 +149,7 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
         eff["pantograph"]["model"] = pantograph
     # forked first: the workers import scipy.signal and matplotlib while this process sets up
     stats_w, plots_w = pipeline.start_workers(parallel)
+    pipeline.TRACE("workers started")
     try:
         return _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w)
     finally:
@@ -221,6 +222,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
     # time, force, head displacement and uplift (columns 0, 1, 2, 5) for the summary
     stats_w.submit(pipeline.stream_csv, str(ts_path), names_ts, [0, 1, 2, 5], str(raw_path),
                    with_stop=True)
+    pipeline.TRACE("run starts")
     try:
         timing = run_fmus(setup, recorder.record, progress)
     except CoSimError as err:
@@ -231,6 +233,9 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
         recorder.close()
         if bar is not None:
             bar.close()
+    pipeline.TRACE("run ends")
+    stats_w.release()
+    plots_w.release()
     win = analysis_window(eff)
     dt_rec = step * record_every
     if status == "ok":
@@ -271,6 +276,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
     rss["plots"] = plots_w.result()
     summary["peak_rss_mib"] = rss
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    pipeline.TRACE("summary written")
     return summary
 
 

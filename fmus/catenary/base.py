@@ -120,14 +120,18 @@ class CatenaryModel:
 
     def step(self, w_head: float) -> float:
         """Advance one dt with the contact force of the present state; return that force."""
-        w_head = self._check_input("head_displacement", w_head, self.t)
+        w_head = float(w_head)
+        if not math.isfinite(w_head):  # the message's time only when it is needed
+            self._check_input("head_displacement", w_head, self.t)
         force = self.contact_force(w_head)
         self.advance(force)
         return force
 
     def advance(self, force: float) -> None:
         """Advance one dt with the prescribed contact force [N] (upward on the wire)."""
-        force = self._check_input("contact force", force, self.t)
+        force = float(force)
+        if not math.isfinite(force):
+            self._check_input("contact force", force, self.t)
         if self.compiled:
             status = self._kernel(self._packed.fa, self._packed.ia, self.j, force)
             if status != kernels.OK:

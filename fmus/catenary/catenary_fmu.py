@@ -58,6 +58,7 @@ from fmus.catenary.params import (
     CatenaryParams,
     params_from_values,
 )
+from fmus.fastio import FastIO, array_ptr
 
 # pythonfmu 0.7.0's binary re-executes this module's source in its globals on every
 # fmi2Instantiate and then drops one reference to that (borrowed) dict; without giving it back
@@ -134,7 +135,9 @@ class Catenary(Fmi2Slave):
         self._core = None
         self._fields = None
         self._start_time = 0.0
-        self.head_displacement = 0.0
+        # values[0]: the head-displacement input, values[1]: 0.0 (unused dropper slots)
+        self._io = FastIO(self.resources, 2)
+        self._t_next = None  # the time of the next doStep when the host steps on
         self._row = [0.0] * len(OUTPUTS)  # values of OUTPUTS at core step self._row_step
         self._row_step = -1
         self._step_size = None  # the last communication step validated, and its dt count
@@ -189,6 +192,17 @@ class Catenary(Fmi2Slave):
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._slot = {by_name[name]: k for k, name in enumerate(OUTPUTS)}
         self._vr_head = by_name["head_displacement"]
+        self._out_vrs = [by_name[name] for name in OUTPUTS]
+        self._io.input(self._vr_head, 0)
+
+    @property
+    def head_displacement(self) -> float:
+        """The input, kept in the values block that the C loader's fmi2SetReal writes."""
+        return self._io.values[0]
+
+    @head_displacement.setter
+    def head_displacement(self, value: float):
+        self._io.values[0] = value
 
     # ------------------------------------------------------------------ parameters
     def params(self) -> CatenaryParams:
@@ -223,6 +237,21 @@ class Catenary(Fmi2Slave):
 
     def _copy_outputs(self):
         self._row_step = -1
+
+    def _publish(self):
+        """Point the loader's output slots at the compiled core's output buffer (monitors:
+        contact wire at the pantograph, uplift, pantograph_x, dropper forces); the contact
+        force is the spring output k_cont * max(w_head - w_wire, 0) of eq. (3.21). The numpy
+        core's monitors are new arrays each step: then pythonfmu's path serves them."""
+        io, core = self._io, self._core
+        io.deactivate()
+        if core is None or not core.compiled:
+            return
+        out = core.monitors()
+        io.spring(self._out_vrs[0], 0, array_ptr(out, 0), core.p.contact_stiffness)
+        for k, vr in enumerate(self._out_vrs[1:]):
+            io.output(vr, array_ptr(out, k) if k < out.size else io.value_ptr(1))
+        io.activate(keep=out)
 
     def get_real(self, vrs):
         slot = self._slot
@@ -259,6 +288,7 @@ class Catenary(Fmi2Slave):
             self._fields.write(",".join(head) + "\n")
             self._write_fields()
         self._copy_outputs()
+        self._publish()
 
     def _write_fields(self):
         core = self._core
@@ -280,22 +310,28 @@ class Catenary(Fmi2Slave):
                 return False
             self._step_size, self._steps_per_call = step_size, n
         n = self._steps_per_call
-        expected = self._start_time + core.t
-        if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
-            self.log(f"doStep at t = {current_time!r} s, but the catenary is at t = "
-                     f"{expected!r} s: a step was skipped or repeated without restoring the "
-                     "FMU state", Fmi2Status.discard)
-            return False
-        w_head = float(self.head_displacement)
+        if current_time != self._t_next:  # else: the time this step ended last, exactly
+            expected = self._start_time + core.t
+            if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
+                self.log(f"doStep at t = {current_time!r} s, but the catenary is at t = "
+                         f"{expected!r} s: a step was skipped or repeated without restoring "
+                         "the FMU state", Fmi2Status.discard)
+                return False
+        w_head = self._io.values[0]
+        fields = self._fields
         try:
-            for _ in range(n):
+            if n == 1 and fields is None:
                 core.step(w_head)
-                if self._fields is not None and core.j % self._fields_every == 0:
-                    self._write_fields()
+            else:
+                for _ in range(n):
+                    core.step(w_head)
+                    if fields is not None and core.j % self._fields_every == 0:
+                        self._write_fields()
         except (ValueError, FloatingPointError) as err:
             self.log(f"at t = {current_time!r} s: {err}", Fmi2Status.discard)
             return False
-        self._copy_outputs()
+        self._row_step = -1
+        self._t_next = current_time + step_size
         return True
 
     def terminate(self):
@@ -316,10 +352,13 @@ class Catenary(Fmi2Slave):
         saved = state.pop("_catenary_core", None)
         super()._set_fmu_state(state)
         if saved is None:
+            self._io.deactivate()
             self._core = None
             return
         if self._core is None:
             self._core = make_catenary(self.params())
         self._start_time = saved["start_time"]
         self._core.set_state(saved)
+        self._t_next = None
         self._copy_outputs()
+        self._publish()

@@ -411,6 +411,11 @@ class LumpedPantograph:
         """Head velocity, upward positive [m/s]."""
         return float(self._xu[self.n_bodies])
 
+    def outputs(self) -> tuple[float, float]:
+        """(head_displacement, head_velocity) in one call (the FMU adapter's per-step copy)."""
+        xu = self._xu
+        return self._h0 + xu.item(0), xu.item(self.n_bodies)
+
     @property
     def initial_head_displacement(self) -> float:
         """The head's equilibrium position set by the last reset [m]."""

@@ -54,6 +54,7 @@ from types import SimpleNamespace
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 
+from fmus.fastio import FastIO
 from fmus.pantograph.core import DEFAULT_DT
 
 #: Units of the variables every pantograph FMU has besides its core parameters.
@@ -95,6 +96,11 @@ class PantographSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # the exchange values (read and written by the C loader's fmi2GetReal/fmi2SetReal):
+        # [contact_force (input), head_displacement, head_velocity]
+        self._io = FastIO(self.resources, 3)
+        self._vals = self._io.values
+        self._t_next = None  # the time of the next doStep when the host steps on
         defaults = self.params_type()
         self.contact_force = 0.0
         self.head_displacement = defaults.initial_head_displacement
@@ -132,8 +138,20 @@ class PantographSlave(Fmi2Slave):
         self._fast_get = {by_name[n]: n for n in ("head_displacement", "head_velocity",
                                                   "contact_force")}
         self._vr_force = by_name["contact_force"]
+        io = self._io
+        io.input(self._vr_force, 0)
+        io.output(by_name["head_displacement"], io.value_ptr(1))
+        io.output(by_name["head_velocity"], io.value_ptr(2))
         self._step_size = None  # the last communication step validated, and its dt count
         self._steps_per_call = 0
+
+    # the exchange variables live in the values block
+    contact_force = property(lambda self: self._io.values[0],
+                             lambda self, v: self._io.values.__setitem__(0, v))
+    head_displacement = property(lambda self: self._io.values[1],
+                                 lambda self, v: self._io.values.__setitem__(1, v))
+    head_velocity = property(lambda self: self._io.values[2],
+                             lambda self, v: self._io.values.__setitem__(2, v))
 
     def _params(self):
         values = {}
@@ -146,8 +164,7 @@ class PantographSlave(Fmi2Slave):
         return self.params_type(**values)
 
     def _copy_outputs(self):
-        self.head_displacement = self._core.head_displacement
-        self.head_velocity = self._core.head_velocity
+        self._vals[1], self._vals[2] = self._core.outputs()
 
     def get_real(self, vrs):
         fast = self._fast_get
@@ -173,6 +190,7 @@ class PantographSlave(Fmi2Slave):
             self.log(f"invalid pantograph parameters: {err}", Fmi2Status.error)
             raise
         self._copy_outputs()
+        self._io.activate()
 
     def do_step(self, current_time, step_size):
         core = self._core
@@ -188,21 +206,27 @@ class PantographSlave(Fmi2Slave):
                 return False
             self._step_size, self._steps_per_call = step_size, n
         n = self._steps_per_call
-        expected = self._start_time + core.t
-        if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
-            self.log(f"doStep at t = {current_time!r} s, but the pantograph is at "
-                     f"t = {expected!r} s (start {self._start_time!r} s + {core.t!r} s): a step "
-                     f"was skipped or repeated without restoring the FMU state",
-                     Fmi2Status.discard)
-            return False
-        force = self.contact_force
+        if current_time != self._t_next:  # else: the time this step ended last, exactly
+            expected = self._start_time + core.t
+            if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
+                self.log(f"doStep at t = {current_time!r} s, but the pantograph is at "
+                         f"t = {expected!r} s (start {self._start_time!r} s + {core.t!r} s): a "
+                         f"step was skipped or repeated without restoring the FMU state",
+                         Fmi2Status.discard)
+                return False
+        force = self._vals[0]
         try:
-            for _ in range(n):
+            if n == 1:
                 core.step(force)
+            else:
+                for _ in range(n):
+                    core.step(force)
         except ValueError as err:
             self.log(f"at t = {current_time!r} s: {err}", Fmi2Status.discard)
             return False
-        self._copy_outputs()
+        vals = self._vals
+        vals[1], vals[2] = core.outputs()
+        self._t_next = current_time + step_size
         return True
 
     def _get_fmu_state(self):
@@ -218,6 +242,7 @@ class PantographSlave(Fmi2Slave):
         saved = state.pop(_CORE_STATE, None)
         super()._set_fmu_state(state)
         if saved is None:
+            self._io.deactivate()
             self._core = None
             return
         if self._core is None:
@@ -225,3 +250,6 @@ class PantographSlave(Fmi2Slave):
         self._start_time = saved["start_time"]
         self._core.reset(saved["h0"])
         self._core.set_state(saved["x"], saved["t"])
+        self._t_next = None
+        self._copy_outputs()
+        self._io.activate()
