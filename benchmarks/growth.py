@@ -6,10 +6,12 @@ SS and LS runs of 10, 60 and 600 s, each in its own subprocess.
 Two kinds of run per simulated time:
 
 - ``command``: ``python -m master run thesis-tc1[-ls] --t-end T --set
-  simulation.fields_interval=0`` (results streamed to timeseries.csv; master/run.py also keeps
-  four columns in lists for its summary, and plots every sample); wall_time_s / T from its
-  summary.json, peak RSS of the whole process;
-- ``stream``: run_fmus with only the streaming CSV writer (no lists, no post-processing): the
+  simulation.fields_interval=0``: the master appends rows to the raw stream, the stats worker
+  writes timeseries.csv from it and keeps four columns for the summary, the plots worker draws
+  at most ~20,000 samples a curve (master/pipeline.py); wall_time_s / T from its summary.json,
+  peak RSS (VmHWM) of each of the three processes from its ``peak_rss_mib`` and their sum (an
+  upper bound of the command's footprint: forked pages shared with the master count twice);
+- ``stream``: run_fmus with only the raw stream (no workers, no post-processing): the
   co-simulation's own growth.
 
 LS needs a line long enough for the run: spans = ceil((start + v T + one span) / span). An LS
@@ -65,7 +67,7 @@ import os; os._exit(code)
 STREAM = """
 import json, resource, sys, tempfile
 from pathlib import Path
-from master import post
+from master import pipeline
 from master.config import load_case
 from master.cosim import CoSimSetup, run_fmus
 from master.run import catenary_values, ensure_fmus, pantograph_values
@@ -81,11 +83,13 @@ n = len(cat_params.dropper_positions)
 names = ["time", "contact_force", "head_displacement", "head_velocity",
          "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
     f"dropper_{i}" for i in range(1, n + 1)]
-out = Path(tempfile.mkdtemp()) / "ts.csv"
+out = Path(tempfile.mkdtemp()) / "ts.raw"
 setup = CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], cat_values,
                    pan_values, t_end, cat_params.dt, dropper_count=n)
-with post.TimeseriesWriter(out, names, flush_every=200) as w:
-    timing = run_fmus(setup, w.write_row)
+rec = pipeline.RawRecorder(out, len(names))
+timing = run_fmus(setup, rec.record)
+rec.close()
+out.unlink()
 print(json.dumps({"wall_time_s": timing["wall_time_s"], "steps": timing["steps"],
                   "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 sys.stdout.flush()
@@ -119,7 +123,8 @@ def main(argv=None):
 
     print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
           f"{np.__version__}")
-    print(f"{'run':<28}{'steps':>9}{'wall_time_s':>13}{'s per sim s':>13}{'peak RSS MiB':>14}")
+    print(f"{'run':<28}{'steps':>9}{'wall_time_s':>13}{'s per sim s':>13}"
+          f"{'peak RSS MiB: master':>22}{'stats':>7}{'plots':>7}{'sum':>7}")
     py = sys.executable
     for label, case, t_ends in (("SS", "thesis-tc1", args.t_ends),
                                 ("LS", "thesis-tc1-ls", args.ls_t_ends)):
@@ -133,12 +138,15 @@ def main(argv=None):
                     cmd += ["--set", f"catenary.spans={spans}"]
                 _, rss, _ = run_child(cmd)
                 summary = json.loads((Path(tmp) / "summary.json").read_text())
+            r = summary["peak_rss_mib"]
             print(f"{name + ' command':<28}{summary['steps']:>9}{summary['wall_time_s']:>13.2f}"
-                  f"{summary['wall_time_s'] / t_end:>13.3f}{rss:>14.0f}")
+                  f"{summary['wall_time_s'] / t_end:>13.3f}{max(rss, r['master']):>22.0f}"
+                  f"{r['stats']:>7.0f}{r['plots']:>7.0f}"
+                  f"{max(rss, r['master']) + r['stats'] + r['plots']:>7.0f}")
             _, rss, out = run_child([py, "-c", STREAM, case, str(t_end), str(spans)])
             r = json.loads(out.strip().splitlines()[-1])
             print(f"{name + ' stream':<28}{r['steps']:>9}{r['wall_time_s']:>13.2f}"
-                  f"{r['wall_time_s'] / t_end:>13.3f}{rss:>14.0f}")
+                  f"{r['wall_time_s'] / t_end:>13.3f}{rss:>22.0f}")
     if args.ls_600_sample:
         spans = ls_spans(600.0)
         _, rss, out = run_child([py, "-c", SAMPLE, str(spans), "2000"])

@@ -83,6 +83,12 @@ static pantocat_fast *find(void *c) {
     return f;
 }
 
+/* -1: no values block for this instance; 0: registered, inactive; 1: answering in C */
+__attribute__((visibility("default"))) int pantocat_fast_state(void *c) {
+    pantocat_fast *f = find(c);
+    return f ? f->active : -1;
+}
+
 static int slot(const pantocat_fast *f, unsigned int vr) {
     for (int k = 0; k < f->n; k++)
         if (f->vr[k] == vr) return k;

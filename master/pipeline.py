@@ -84,7 +84,7 @@ class RawRecorder:
 
 
 def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
-             chunk_rows: int = 65536) -> np.ndarray:
+             chunk_rows: int = 4096) -> np.ndarray:
     """Columns ``columns`` of every ``every``-th row of a raw file, read in chunks (the whole
     file is never in memory)."""
     out = []
@@ -125,7 +125,9 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
         csv.flush()
         stopping = False
         while True:
-            data = pending + raw.read()
+            # at most BLOCK_ROWS * 20 rows at a time: a backlog (the worker was importing)
+            # is formatted in pieces, so memory does not grow with it
+            data = pending + raw.read(row_bytes * BLOCK_ROWS * 20)
             n = len(data) // row_bytes
             if n:
                 block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
@@ -135,6 +137,8 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                     a.extend(block[:, j])
                 rows += n
             pending = data[n * row_bytes:]
+            if n == BLOCK_ROWS * 20:
+                continue  # more is waiting
             if stopping:
                 break
             if should_stop():
@@ -154,8 +158,9 @@ def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
     from master import post
 
     t, force, head, uplift = STATE.pop("columns")
-    stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz)
     filtered = post.lowpass(force, dt_rec, cutoff_hz)
+    stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz,
+                                    filtered=filtered)
     sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
     w = head[sel]
     result = {
@@ -170,8 +175,17 @@ def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
     f, pxx = post.psd(filtered[sel_psd], dt_rec)
     k = max(1, len(t) // PLOT_SAMPLES)
     result["plot"] = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
-                      "filtered": filtered[::k].copy(), "head": head[::k].copy(),
-                      "psd_f": f, "psd": pxx}
+                      "filtered": filtered[::k].copy(), "psd_f": f, "psd": pxx,
+                      "band": None}
+    if k > 1:  # long records as their range per bin: every peak and loss shows, and the
+        # drawing costs the same memory for any length (a dense zigzag does not)
+        bins = PLOT_SAMPLES // 10
+        size = len(t) // bins
+        m = bins * size
+        mid = t[:m:size] + 0.5 * size * dt_rec
+        for key, y in (("band", force), ("band_filtered", filtered)):
+            blocks = y[:m].reshape(bins, size)
+            result["plot"][key] = (mid, blocks.min(axis=1), blocks.max(axis=1), size * dt_rec)
     result["peak_rss_mib"] = peak_rss_mib()
     return result
 
@@ -211,11 +225,9 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
     process's peak RSS [MiB]."""
     from master import post
 
-    k = plot["every"]
     post.plot_contact_force(Path(out) / "contact_force.png", plot["t"], plot["force"],
-                            plot["filtered"], window=window,
-                            title=f"{name}: contact force"
-                            + (f" (every {k}th sample drawn)" if k > 1 else ""))
+                            plot["filtered"], window=window, title=f"{name}: contact force",
+                            raw_band=plot["band"], filtered_band=plot.get("band_filtered"))
     post.plot_psd(Path(out) / "psd.png", [(name, plot["psd_f"], plot["psd"])],
                   marks=[("span passing", 1.16), ("droppers", 10.4)])
     return peak_rss_mib()
@@ -230,7 +242,8 @@ def _tracer(who: str):
     import time
 
     def trace(what: str):
-        print(f"{time.time():.3f} {who}: {what}", file=sys.stderr, flush=True)
+        print(f"{time.time():.3f} {who}: {what} (peak RSS {peak_rss_mib():.0f} MiB)",
+              file=sys.stderr, flush=True)
 
     return trace
 

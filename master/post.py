@@ -259,6 +259,7 @@ def contact_statistics(
     dt: float,
     window: tuple[float, float] | None,
     cutoff_hz: float = 20.0,
+    filtered: ArrayLike | None = None,
 ) -> dict[str, dict[str, float]]:
     """Statistics of the filtered and the raw contact force over an analysis window.
 
@@ -273,7 +274,9 @@ def contact_statistics(
 
     ``loss_percent`` is counted on the RAW force in both: contact loss is a physical event of
     the unfiltered force, which the filter would smooth away. ``dt`` must match the step of
-    ``t`` (within 1e-6 dt). Raises ValueError as ``lowpass`` and ``force_statistics`` do.
+    ``t`` (within 1e-6 dt). ``filtered``: ``lowpass(raw_force, dt, cutoff_hz)`` when the caller
+    has it already (it is not filtered again). Raises ValueError as ``lowpass`` and
+    ``force_statistics`` do.
     """
     raw = _as_1d_finite(raw_force, "contact_statistics: raw_force")
     tt = _as_1d_finite(t, "contact_statistics: t")
@@ -284,7 +287,8 @@ def contact_statistics(
     if abs(dt_t - dt) > _TIME_RTOL * dt:
         raise ValueError(f"dt={dt} s does not match the step of t ({dt_t} s)")
     _window_mask(tt, dt, window)  # fail on a bad window before filtering
-    filtered = lowpass(raw, dt, cutoff_hz)
+    if filtered is None:
+        filtered = lowpass(raw, dt, cutoff_hz)
     return {
         "contact_force": force_statistics(filtered, tt, window, loss_force=raw),
         "contact_force_raw": force_statistics(raw, tt, window),
@@ -360,16 +364,27 @@ def psd(
     nperseg = max(2, min(x.size, round(segment_s / dt)))
     if int(pad) < 1:
         raise ValueError(f"psd: pad must be a whole number >= 1, got {pad}")
-    f, pxx = welch(
-        x,
-        fs=1.0 / dt,
-        window="hann",
-        nperseg=nperseg,
-        nfft=nperseg * int(pad),
-        noverlap=nperseg // 2,
-        detrend="constant",
-        scaling="density",
-    )
+    def welch_of(part):
+        return welch(part, fs=1.0 / dt, window="hann", nperseg=nperseg,
+                     nfft=nperseg * int(pad), noverlap=nperseg // 2, detrend="constant",
+                     scaling="density")
+
+    # Welch's estimate is the mean of the segments' periodograms: a long record is taken in
+    # batches of whole segments (welch holds every segment and its FFT at once, ~4 times the
+    # record's size); the weighted mean of the batches is the same estimate
+    step = nperseg - nperseg // 2
+    n_seg = (x.size - nperseg) // step + 1
+    batch = 16
+    if n_seg <= batch:
+        f, pxx = welch_of(x)
+    else:
+        pxx = None
+        for first in range(0, n_seg, batch):
+            count = min(batch, n_seg - first)
+            start = first * step
+            f, p = welch_of(x[start:start + (count - 1) * step + nperseg])
+            pxx = p * count if pxx is None else pxx + p * count
+        pxx /= n_seg
     if fmax is not None:
         if not fmax > 0.0:
             raise ValueError(f"psd: fmax must be > 0 Hz, got {fmax}")
@@ -558,15 +573,31 @@ def plot_contact_force(
     window: tuple[float, float] | None = None,
     label: str = "",
     title: str = "Contact force",
+    raw_band: tuple | None = None,
+    filtered_band: tuple | None = None,
 ) -> Path:
     """Raw (thin) and filtered (thick) contact force over time; the analysis window shaded.
 
-    ``label`` prefixes the legend entries (e.g. ``"LS"``). Returns the PNG path.
+    ``label`` prefixes the legend entries (e.g. ``"LS"``). ``raw_band = (t_mid, lo, hi,
+    width)``: draw the raw force as its range (min to max) in bins of ``width`` seconds
+    instead of the ``raw`` curve (long records: every peak and every contact loss stays
+    visible, and drawing costs the same for any length); ``filtered_band`` alike for the
+    filtered force. Returns the PNG path.
     """
     fig, ax = _new_axes()
     prefix = f"{label} " if label else ""
-    ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
-    ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
+    if raw_band is None:
+        ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
+    else:
+        tb, lo, hi, width = raw_band
+        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.5, color="tab:gray",
+                        label=f"{prefix}raw, range per {width:.3g} s")
+    if filtered_band is None:
+        ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
+    else:
+        tb, lo, hi, width = filtered_band
+        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.6, color="tab:blue",
+                        label=f"{prefix}filtered, range per {width:.3g} s")
     ax.axhline(0.0, color="k", lw=0.8)
     if window is not None:
         ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")

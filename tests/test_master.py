@@ -71,6 +71,45 @@ def test_fmu_cosimulation_equals_in_process_loop(all_fmus, formulation, spans, c
     assert ref[:, 1].max() > 50.0  # the pantograph did press on the wire
 
 
+def _fast_states(fmu_dir, monkeypatch, fastpath: str):
+    """(catenary, pantograph) pantocat_fast_state after exitInitializationMode, and a 0.3 s
+    co-simulation's rows, with PANTOCAT_FMI_FASTPATH=fastpath."""
+    import ctypes
+
+    from fmus.pantograph.core import parameter_set
+    from master.cosim import CoSimSetup, Unit, run_fmus
+
+    monkeypatch.setenv("PANTOCAT_FMI_FASTPATH", fastpath)
+    states = []
+    for name, role in (("catenary.fmu", "catenary"), ("pantograph_2mass.fmu", "pantograph")):
+        unit = Unit.load(role, fmu_dir / name)
+        unit.instantiate()
+        unit.slave.setupExperiment(startTime=0.0)
+        unit.slave.enterInitializationMode()
+        unit.slave.exitInitializationMode()
+        query = unit.slave.dll.pantocat_fast_state
+        query.argtypes, query.restype = [ctypes.c_void_p], ctypes.c_int
+        states.append(query(unit.slave.component))
+        unit.close()
+    rows = []
+    pan_values = parameter_set("en50318", static_uplift=340.0).structured()
+    run_fmus(CoSimSetup(fmu_dir / "catenary.fmu", fmu_dir / "pantograph_2mass.fmu", {},
+                        pan_values, 0.3, 7e-4), rows.append)
+    return states, np.array(rows)
+
+
+@pytest.mark.fmu
+def test_fmi_fast_path_is_on_and_changes_nothing(all_fmus, monkeypatch):
+    """The loader answers the exchange variables in C (state 1 for both FMUs once
+    initialised); with PANTOCAT_FMI_FASTPATH=0 no block registers (-1) and every call goes
+    through pythonfmu; the time series are equal bit for bit."""
+    on, rows_on = _fast_states(all_fmus, monkeypatch, "1")
+    off, rows_off = _fast_states(all_fmus, monkeypatch, "0")
+    assert on == [1, 1] and off == [-1, -1]
+    assert rows_on.shape == rows_off.shape and np.array_equal(rows_on, rows_off)
+    assert rows_on[:, 1].max() > 50.0
+
+
 @pytest.mark.fmu
 def test_catenary_fmu_state_rollback(all_fmus):
     """getFMUstate / setFMUstate restore the catenary: repeating steps after a rollback gives

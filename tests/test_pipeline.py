@@ -142,3 +142,52 @@ def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
     assert (out / "timeseries.raw").exists()  # the stream itself stays, next to the CSV
     raw_rows = (out / "timeseries.raw").stat().st_size // (8 * 16)
     assert n == raw_rows
+
+
+def test_psd_in_batches_equals_scipy_welch():
+    """A record of many Welch segments is averaged in batches of whole segments: the same
+    estimate as scipy.signal.welch over the whole record (to round-off)."""
+    from scipy.signal import welch
+
+    from master.post import psd
+
+    x = np.random.default_rng(3).normal(size=60 * 14286 // 10)  # 42 segments of 10 s
+    f, p = psd(x, 7e-4)
+    f_ref, p_ref = welch(x, fs=1 / 7e-4, window="hann", nperseg=14286, noverlap=7143,
+                         detrend="constant", scaling="density")
+    assert np.array_equal(f, f_ref)
+    assert np.abs(p - p_ref).max() <= 1e-12 * p_ref.max()
+
+
+def test_summarize_long_record(tmp_path):
+    """summarize on a record longer than PLOT_SAMPLES: the statistics equal those of the
+    in-memory functions, the filtered column lands in the CSV, and the plot data carry the
+    min-max bands (every raw sample inside its bin's range) instead of 857,000-point curves."""
+    from master import post
+
+    dt = 7e-4
+    n = 3 * pipeline.PLOT_SAMPLES + 17
+    t = np.arange(n) * dt
+    rng = np.random.default_rng(4)
+    force = np.maximum(40 + 30 * np.sin(2 * np.pi * 1.16 * t) + 10 * rng.normal(size=n), 0)
+    head = 0.02 + 0.005 * np.sin(t)
+    uplift = 0.01 * np.cos(t)
+    csv = tmp_path / "ts.csv"
+    rows = zip(t.tolist(), force.tolist(), strict=True)
+    csv.write_text("time,contact_force\n" + "".join(f"{a!r},{b!r}\n" for a, b in rows))
+    pipeline.STATE.update(columns=[t, force, head, uplift], csv_path=str(csv))
+    res = pipeline.summarize((2.0, t[-1]), dt, 20.0)
+    ref = post.contact_statistics(force, t, dt, (2.0, t[-1]), 20.0)
+    assert res["contact_force"] == ref["contact_force"]
+    ts = post.read_timeseries_csv(csv)
+    assert list(ts) == ["time", "contact_force", "contact_force_filtered"]
+    assert np.allclose(ts["contact_force_filtered"], post.lowpass(force, dt, 20.0), atol=1e-9)
+    mid, lo, hi, width = res["plot"]["band"]
+    assert len(mid) == pipeline.PLOT_SAMPLES // 10 and width == pytest.approx(30 * dt)
+    size = round(width / dt)
+    blocks = force[:len(mid) * size].reshape(len(mid), size)
+    assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
+    out = tmp_path / "png"
+    out.mkdir()
+    pipeline.plot_force_and_psd(str(out), res["plot"], (2.0, t[-1]), "long")
+    assert (out / "contact_force.png").stat().st_size > 10000
