@@ -1,6 +1,7 @@
-"""Core step cost of the catenary: microseconds per step for SS (1 span) and LS (1, 2, 4, 8, 16
-spans), compiled kernel (numba) and numpy reference, the LS cost against spans (a straight
-line?), and whether the SS step cost grows with simulated time.
+"""Core step cost of the catenary: microseconds per step for SS (1 span, the thesis's set-up;
+and the project's default SS of 2 spans) and LS (1, 2, 4, 8, 16 spans), compiled kernel
+(numba) and numpy reference, the LS cost against spans (a straight line?), and whether the SS
+step cost grows with simulated time.
 
     python benchmarks/step_cost.py [--steps N] [--repeat R]
 
@@ -53,7 +54,7 @@ def main(argv=None):
     paths = [True, False] if kernels.AVAILABLE else [False]
     head = "".join(f"{'compiled' if c else 'numpy':>10}" for c in paths)
     print(f"{'model':<14}{'unknowns':>9}   us/step:{head}   compiled / LS-1 compiled")
-    models = [("SS 1 span", CatenaryParams(formulation="SS"), args.steps)]
+    models = [("SS 1 span", CatenaryParams.thesis_ss(), args.steps)]
     for spans in (1, 2, 4, 8, 16):
         p = CatenaryParams(formulation="LS", spans=spans, pantograph_position=5.0)
         models.append((f"LS {spans} spans", p,
@@ -63,12 +64,17 @@ def main(argv=None):
         us = [per_step(lambda p=p, c=c: make_catenary(p, compiled=c), steps, args.repeat)
               for c in paths]
         rows.append((name, 2 * p.nodes, us))
+    # the project's default SS (2 spans, damping layers, slack droppers), for reference
+    p = CatenaryParams(formulation="SS")
+    rows.append((f"SS {p.spans} (dflt)", 2 * p.nodes,
+                 [per_step(lambda c=c: make_catenary(p, compiled=c), args.steps, args.repeat)
+                  for c in paths]))
     ls1 = rows[1][2][0]
     for name, n, us in rows:
         cells = "".join(f"{u:>10.1f}" for u in us)
         print(f"{name:<14}{n:>9}            {cells}{us[0] / ls1:>14.2f}")
     spans = np.array([1, 2, 4, 8, 16])
-    cost = np.array([r[2][0] for r in rows[1:]])
+    cost = np.array([r[2][0] for r in rows[1:6]])
     b, a = np.polyfit(spans, cost, 1)
     fit = a + b * spans
     print(f"LS cost ~ {a:.1f} + {b:.2f} * spans us/step (least squares); largest deviation "
