@@ -165,25 +165,41 @@ def _gttrs_two_blocks(dl, d, du, du2, ipiv, b, n):
     """:func:`_gttrs` for A = blockdiag(A_c, A_w) of two n x n blocks whose factors do not
     couple (zero dl, du, du2 and no interchange between the blocks, checked when packing): the
     same operations as dgtts2, bit for bit, with the two wires' recurrences interleaved (they
-    are independent chains of dependent operations, so the processor overlaps them)."""
+    are independent chains of dependent operations, so the processor overlaps them) and each
+    recurrence's last values kept in registers instead of re-read from ``b`` (a store and its
+    re-load sat on the chain: 3.1 -> 2.1 us for 2 x 151 unknowns)."""
+    x, y = b[0], b[n]
     for i in range(n - 1):  # L x = b; the step between the blocks changes nothing
-        ip = ipiv[i] - 1
-        temp = b[2 * i + 1 - ip] - dl[i] * b[ip]
-        b[i] = b[ip]
-        b[i + 1] = temp
         k = n + i
-        ip = ipiv[k] - 1
-        temp = b[2 * k + 1 - ip] - dl[k] * b[ip]
-        b[k] = b[ip]
-        b[k + 1] = temp
-    for top in (0, n):  # U x = b: the last two rows of each block
-        last = top + n - 1
-        b[last] = b[last] / d[last]
-        b[last - 1] = (b[last - 1] - du[last - 1] * b[last]) / d[last - 1]
+        nxt = b[i + 1]
+        if ipiv[i] == i + 1:  # no interchange: b[i+1] -= dl[i] b[i]
+            x = nxt - dl[i] * x
+        else:  # rows i, i+1 interchanged
+            b[i] = nxt
+            x = x - dl[i] * nxt
+        b[i + 1] = x
+        nxt = b[k + 1]
+        if ipiv[k] == k + 1:
+            y = nxt - dl[k] * y
+        else:
+            b[k] = nxt
+            y = y - dl[k] * nxt
+        b[k + 1] = y
+    last, klast = n - 1, 2 * n - 1  # U x = b: the last two rows of each block
+    x1 = b[last] / d[last]
+    y1 = b[klast] / d[klast]
+    b[last], b[klast] = x1, y1
+    x0 = (b[last - 1] - du[last - 1] * x1) / d[last - 1]
+    y0 = (b[klast - 1] - du[klast - 1] * y1) / d[klast - 1]
+    b[last - 1], b[klast - 1] = x0, y0
+    x2, x1, y2, y1 = x1, x0, y1, y0
     for i in range(n - 3, -1, -1):
-        b[i] = (b[i] - du[i] * b[i + 1] - du2[i] * b[i + 2]) / d[i]
         k = n + i
-        b[k] = (b[k] - du[k] * b[k + 1] - du2[k] * b[k + 2]) / d[k]
+        x0 = (b[i] - du[i] * x1 - du2[i] * x2) / d[i]
+        b[i] = x0
+        y0 = (b[k] - du[k] * y1 - du2[k] * y2) / d[k]
+        b[k] = y0
+        x2, x1, y2, y1 = x1, x0, y1, y0
 
 
 @njit
