@@ -14,7 +14,8 @@ puts in its place a small C library (compiled here with the system C compiler) t
   indirect jump each, x86-64),
 - except that ``fmi2GetReal`` / ``fmi2SetReal`` answer in C for the exchange variables an
   adapter registered with ``pantocat_register`` during ``fmi2Instantiate`` (the values block
-  of :mod:`fmus.fastio`; ``fmi2FreeInstance`` forgets it). Everything else, and every call
+  of :mod:`fmus.fastio`; ``fmi2Reset`` takes the new adapter object's block, ``fmi2FreeInstance``
+  forgets it). Everything else, and every call
   while the block is inactive, is forwarded.
 
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
@@ -97,6 +98,7 @@ static int slot(const pantocat_fast *f, unsigned int vr) {
 
 typedef void *(*inst_t)(const char *, int, const char *, const char *, const void *, int, int);
 typedef void (*free_t)(void *);
+typedef int (*reset_t)(void *);
 typedef int (*get_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*set_t)(void *, const unsigned int *, size_t, const double *);
 
@@ -117,6 +119,34 @@ __attribute__((visibility("default"))) void *fmi2Instantiate(const char *name, i
     }
     pending = NULL;
     return c;
+}
+
+/* fmi2Reset makes pythonfmu create a new adapter object, which registers a new block: the
+   old one is freed with the old object */
+__attribute__((visibility("default"))) int fmi2Reset(void *c) {
+    pending = NULL;
+    int status = ((reset_t)pantocat_fwd[%(i_reset)d])(c);
+    pthread_mutex_lock(&table_lock);
+    for (int i = 0; i < table_n; i++)
+        if (table_comp[i] == c) {
+            if (pending) {
+                table_fast[i] = pending;
+            } else {
+                table_n--;
+                table_comp[i] = table_comp[table_n];
+                table_fast[i] = table_fast[table_n];
+            }
+            pending = NULL;
+            break;
+        }
+    if (pending && table_n < TABLE_MAX) {  /* registered now, not before */
+        table_comp[table_n] = c;
+        table_fast[table_n] = pending;
+        table_n++;
+    }
+    pthread_mutex_unlock(&table_lock);
+    pending = NULL;
+    return status;
 }
 
 __attribute__((visibility("default"))) void fmi2FreeInstance(void *c) {
@@ -243,7 +273,7 @@ def add_loader(fmu: Path) -> str | None:
         member = members[0]
         real = z.read(member)
     names = _exported_fmi2(real)
-    own = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal")
+    own = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal", "fmi2Reset")
     missing = [n for n in own if n not in names]
     if missing:
         return f"no C loader: the binary lacks {', '.join(missing)}"
@@ -259,7 +289,7 @@ def add_loader(fmu: Path) -> str | None:
                          "pythonpath": _c_string(pythonpath), "libpython": _c_string(str(lib)),
                          "real": _c_string(real_name),
                          **{f"i_{k}": names.index(n) for k, n in
-                            zip(("inst", "free", "get", "set"), own, strict=True)}}
+                            zip(("inst", "free", "get", "set", "reset"), own, strict=True)}}
     with tempfile.TemporaryDirectory(prefix="fmu_loader_") as tmp:
         src, out = Path(tmp) / "loader.c", Path(tmp) / "loader.so"
         src.write_text(source)

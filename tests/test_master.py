@@ -111,6 +111,42 @@ def test_fmi_fast_path_is_on_and_changes_nothing(all_fmus, monkeypatch):
 
 
 @pytest.mark.fmu
+def test_fmi_reset_keeps_the_fast_path_right(all_fmus):
+    """fmi2Reset gives pythonfmu a new adapter object: the loader takes its values block (the
+    old one is freed with the old object), and the steps after the reset equal a fresh
+    instance's."""
+    import ctypes
+
+    from master.cosim import Unit
+
+    def steps(unit, n=200, reset=False):
+        s = unit.slave
+        if reset:
+            s.reset()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        vr_in, vr_out = unit.vr("head_displacement"), unit.vr("contact_force")
+        out = []
+        for k in range(n):
+            s.setReal([vr_in], [0.004 + 1e-5 * k])
+            out.append(s.getReal([vr_out, unit.vr("contact_wire_displacement")]))
+            s.doStep(k * 7e-4, 7e-4)
+        query = s.dll.pantocat_fast_state
+        query.argtypes, query.restype = [ctypes.c_void_p], ctypes.c_int
+        return np.array(out), query(s.component)
+
+    unit = Unit.load("catenary", all_fmus / "catenary.fmu")
+    unit.instantiate()
+    first, state_first = steps(unit)
+    again, state_again = steps(unit, reset=True)
+    unit.close()
+    assert state_first == state_again == 1
+    assert np.array_equal(first, again)
+    assert first[:, 0].max() > 10.0
+
+
+@pytest.mark.fmu
 def test_catenary_fmu_state_rollback(all_fmus):
     """getFMUstate / setFMUstate restore the catenary: repeating steps after a rollback gives
     bit-identical outputs."""
