@@ -280,7 +280,7 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
                 pan.fail("fmi2SetReal", st, t)
             if recording:
                 record([t, force, head, p_out_v[1] if with_velocity else nan, *c_out[1:]])
-                if progress is not None:
+                if progress is not None and not k & 255:
                     progress(k)
             if k == n_steps:
                 break
