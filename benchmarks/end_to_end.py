@@ -143,6 +143,83 @@ def worker(case: str, repeat: int) -> dict:
             "pantograph": t_pan}
 
 
+def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
+    """Table 3: the FMUs with their default parameters (default SS, 2-mass pantograph) from
+    the minimal C host of tests/c_host/fmi2_host.c (gcc -O2; get/set answered by the loader
+    in C, doStep through pythonfmu into Python), from the fmpy master (run_fmus, no
+    recording) and the in-process loop of the same cores: loop seconds, best of ``repeat``.
+    None where the host cannot be built or the FMUs have no C loader."""
+    import shutil
+    import zipfile
+
+    import numpy as np
+    from fmpy import read_model_description
+
+    from fmus.catenary import CatenaryParams, make_catenary
+    from fmus.pantograph.core import TwoMassPantograph, TwoMassParams
+    from master.cosim import CoSimSetup, run_fmus, run_in_process
+    from master.run import ensure_fmus
+
+    if shutil.which("gcc") is None:
+        return None
+    h = 7e-4
+    n = int(round(t_end / h))
+    paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
+    tmp = Path(tempfile.mkdtemp(prefix="e2e_host_"))
+    host = tmp / "fmi2_host"
+    done = subprocess.run(["gcc", "-O2", "-o", str(host), str(ROOT / "tests" / "c_host" /
+                                                             "fmi2_host.c"), "-ldl"],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        return None
+    argv = []
+    for role, name, names in (("catenary", "catenary.fmu", ["head_displacement",
+                                                            "contact_force",
+                                                            "contact_wire_displacement"]),
+                              ("pantograph", "pantograph_2mass.fmu",
+                               ["contact_force", "head_displacement",
+                                "initial_head_displacement"])):
+        md = read_model_description(str(paths[name]))
+        with zipfile.ZipFile(paths[name]) as z:
+            z.extractall(tmp / role)
+        mid = md.coSimulation.modelIdentifier
+        if not (tmp / role / "binaries" / "linux64" / f"{mid}.pythonfmu.so").exists():
+            return None  # no C loader: the host would need LD_PRELOAD etc.
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        argv += [str(tmp / role / "binaries" / "linux64" / f"{mid}.so"),
+                 (tmp / role / "resources").as_uri(), md.guid, mid,
+                 *(str(vr[v]) for v in names)]
+    argv += [str(n), repr(h), "time"]
+    host_s = {"1": [], "0": []}
+    for _ in range(repeat):
+        for fast in host_s:  # with and without the loader's C answers to get/set
+            out = subprocess.run([str(host), *argv], capture_output=True, text=True, cwd=tmp,
+                                 env=dict(os.environ, PANTOCAT_FMI_FASTPATH=fast))
+            if out.returncode != 0:
+                raise RuntimeError(out.stderr[-2000:])
+            host_s[fast].append(float(out.stdout.split()[1]))
+    fmpy_s = {"1": [], "0": []}
+    for _ in range(repeat):
+        for fast in fmpy_s:
+            os.environ["PANTOCAT_FMI_FASTPATH"] = fast  # read by the adapters at instantiation
+            timing = run_fmus(CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"],
+                                         {}, {}, n * h, h), lambda row: None)
+            fmpy_s[fast].append(timing["loop_time_s"])
+    os.environ.pop("PANTOCAT_FMI_FASTPATH")
+    in_s = []
+    for _ in range(repeat):
+        cat = make_catenary(CatenaryParams())
+        pan = TwoMassPantograph(TwoMassParams(
+            initial_head_displacement=cat.contact_wire_at_pantograph()), h)
+        t0 = time.perf_counter()
+        run_in_process(cat, pan, n * h, h)
+        in_s.append(time.perf_counter() - t0)
+    shutil.rmtree(tmp, ignore_errors=True)
+    return {"steps": n, "c_host": min(host_s["1"]), "c_host_slow": min(host_s["0"]),
+            "fmpy": min(fmpy_s["1"]), "fmpy_slow": min(fmpy_s["0"]),
+            "in_process": float(np.min(in_s))}
+
+
 def command(case: str) -> dict:
     """The whole `python -m master run CASE` in a subprocess."""
     with tempfile.TemporaryDirectory(prefix="e2e_cmd_") as tmp:
@@ -163,6 +240,10 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker == "c-host":
+        print(json.dumps(c_host(args.repeat)))
+        sys.stdout.flush()
+        os._exit(0)
     if args.worker:
         print(json.dumps(worker(args.worker, args.repeat)))
         sys.stdout.flush()
@@ -201,6 +282,26 @@ def main(argv=None):
         print(f"FMI overhead: FMU loop without recording / in-process loop = "
               f"{r['no_record_loop']:.3f} / {r['in_process']:.3f} = "
               f"{r['no_record_loop'] / r['in_process']:.2f}")
+
+    out = subprocess.run([sys.executable, __file__, "--worker", "c-host", "--repeat",
+                          str(args.repeat)], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    if r is None:
+        print("\n3. C host: not measured (no gcc, or FMUs without the C loader)")
+        return
+    n = r["steps"]
+    print(f"\n3. FMU defaults (SS 2 spans, 2-mass), {n} steps, loop only (best of "
+          f"{args.repeat}): the same FMUs from a C host and from the fmpy master")
+    print(f"{'loop':<34}{'s':>8}{'us/step':>10}{'/ in-process':>14}")
+    for name, key in (("in-process (Python, the cores)", "in_process"),
+                      ("C host (tests/c_host/fmi2_host.c)", "c_host"),
+                      ("C host, PANTOCAT_FMI_FASTPATH=0", "c_host_slow"),
+                      ("fmpy master (master/cosim.py)", "fmpy"),
+                      ("fmpy master, PANTOCAT_FMI_FASTPATH=0", "fmpy_slow")):
+        print(f"{name:<34}{r[key]:>8.3f}{r[key] / n * 1e6:>10.1f}"
+              f"{r[key] / r['in_process']:>14.2f}")
 
 
 if __name__ == "__main__":

@@ -4,13 +4,17 @@
  *
  * usage: fmi2_host CAT_SO CAT_RESOURCES_URI CAT_GUID CAT_MODEL_ID vr_head vr_force vr_cwd
  *                  PAN_SO PAN_RESOURCES_URI PAN_GUID PAN_MODEL_ID vr_force vr_head vr_init
- *                  N_STEPS STEP
- * (model ids are unused on Linux: the FMI 2 functions have their plain names)
+ *                  N_STEPS STEP [time]
+ * (model ids are unused on Linux: the FMI 2 functions have their plain names). With "time"
+ * as the last argument the rows are not printed: one line "loop_s N" (the loop's wall time,
+ * CLOCK_MONOTONIC, and the steps) instead, for benchmarks/end_to_end.py.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 typedef void *fmi2Component;
@@ -87,7 +91,9 @@ static unit_t load(const char *so, const char *uri, const char *guid, const char
 }
 
 int main(int argc, char **argv) {
-    if (argc != 17) { fprintf(stderr, "usage: see the source\n"); return 1; }
+    if (argc != 17 && argc != 18) { fprintf(stderr, "usage: see the source\n"); return 1; }
+    int timing = argc == 18 && strcmp(argv[17], "time") == 0;
+    struct timespec t0, t1;
     unit_t cat = load(argv[1], argv[2], argv[3], "catenary");
     fmi2ValueReference c_head = atoi(argv[5]), c_force = atoi(argv[6]), c_cwd = atoi(argv[7]);
     unit_t pan = load(argv[8], argv[9], argv[10], "pantograph");
@@ -104,17 +110,21 @@ int main(int argc, char **argv) {
     check(cat.get(cat.c, &c_cwd, 1, &cwd), "getReal", "catenary");
     check(pan.set(pan.c, &p_init, 1, &cwd), "setReal", "pantograph");  /* head on the wire */
     check(pan.exit_(pan.c), "exitInit", "pantograph");
+    clock_gettime(CLOCK_MONOTONIC, &t0);
     for (int k = 0; k <= n; k++) {
         double t = k * h;
         check(pan.get(pan.c, &p_head, 1, &w), "getReal", "pantograph");
         check(cat.set(cat.c, &c_head, 1, &w), "setReal", "catenary");
         check(cat.get(cat.c, &c_force, 1, &f), "getReal", "catenary");
         check(pan.set(pan.c, &p_force, 1, &f), "setReal", "pantograph");
-        printf("%.17g %.17g %.17g\n", t, f, w);
+        if (!timing) printf("%.17g %.17g %.17g\n", t, f, w);
         if (k == n) break;
         check(cat.step(cat.c, t, h, 1), "doStep", "catenary");
         check(pan.step(pan.c, t, h, 1), "doStep", "pantograph");
     }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    if (timing)
+        printf("loop_s %.6f %d\n", (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec), n);
     fflush(stdout);
     _exit(0);  /* skip freeing: pythonfmu 0.7.0 and several instances (master/__main__.py) */
 }
