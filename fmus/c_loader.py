@@ -96,9 +96,38 @@ static int slot(const pantocat_fast *f, unsigned int vr) {
     return -1;
 }
 
+/* A C/C++ host's thread has no Python thread state: pythonfmu (which initialises Python on a
+   thread of its own) then calls PyGILState_Ensure/Release around every FMI call, and each pair
+   creates and deletes a thread state. Once per host thread, after Python is up, the loader
+   gives the thread a thread state of its own and keeps it (without holding the GIL between
+   calls), so that pythonfmu's pair only takes and drops the GIL. A Python thread (a Python
+   host) has one already: nothing is done there. */
+typedef int (*py_int_t)(void);
+typedef void *(*py_ptr_t)(void);
+static __thread int thread_ready;
+static py_int_t py_is_initialized, py_gil_ensure;
+static py_ptr_t py_this_thread_state, py_save_thread;
+
+static void python_thread(void) {
+    if (!py_is_initialized) {
+        py_is_initialized = (py_int_t)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+        py_this_thread_state = (py_ptr_t)dlsym(RTLD_DEFAULT, "PyGILState_GetThisThreadState");
+        py_gil_ensure = (py_int_t)dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+        py_save_thread = (py_ptr_t)dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    }
+    if (!py_is_initialized || !py_this_thread_state || !py_gil_ensure || !py_save_thread
+        || !py_is_initialized())
+        return; /* not yet: try again at the next call */
+    thread_ready = 1;
+    if (py_this_thread_state()) return;
+    py_gil_ensure();   /* a thread state for this thread, kept for good ... */
+    py_save_thread();  /* ... and the GIL released: pythonfmu takes it per call */
+}
+
 typedef void *(*inst_t)(const char *, int, const char *, const char *, const void *, int, int);
 typedef void (*free_t)(void *);
 typedef int (*reset_t)(void *);
+typedef int (*step_t)(void *, double, double, int);
 typedef int (*get_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*set_t)(void *, const unsigned int *, size_t, const double *);
 
@@ -108,6 +137,7 @@ __attribute__((visibility("default"))) void *fmi2Instantiate(const char *name, i
     pending = NULL;
     void *c = ((inst_t)pantocat_fwd[%(i_inst)d])(name, type, guid, resources, callbacks,
                                                  visible, logging);
+    if (!thread_ready) python_thread();
     if (c && pending) {
         pthread_mutex_lock(&table_lock);
         if (table_n < TABLE_MAX) {
@@ -162,6 +192,12 @@ __attribute__((visibility("default"))) void fmi2FreeInstance(void *c) {
     ((free_t)pantocat_fwd[%(i_free)d])(c);
 }
 
+__attribute__((visibility("default"))) int fmi2DoStep(void *c, double t, double h,
+                                                      int no_set_prior) {
+    if (!thread_ready) python_thread();
+    return ((step_t)pantocat_fwd[%(i_step)d])(c, t, h, no_set_prior);
+}
+
 __attribute__((visibility("default"))) int fmi2GetReal(void *c, const unsigned int *vr,
                                                        size_t nvr, double *value) {
     pantocat_fast *f = find(c);
@@ -179,6 +215,7 @@ __attribute__((visibility("default"))) int fmi2GetReal(void *c, const unsigned i
         }
         if (i == nvr) return 0;
     }
+    if (!thread_ready) python_thread();
     return ((get_t)pantocat_fwd[%(i_get)d])(c, vr, nvr, value);
 }
 
@@ -196,6 +233,7 @@ __attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned i
             return 0;
         }
     }
+    if (!thread_ready) python_thread();
     return ((set_t)pantocat_fwd[%(i_set)d])(c, vr, nvr, value);
 }
 
@@ -273,7 +311,8 @@ def add_loader(fmu: Path) -> str | None:
         member = members[0]
         real = z.read(member)
     names = _exported_fmi2(real)
-    own = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal", "fmi2Reset")
+    own = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal", "fmi2Reset",
+           "fmi2DoStep")
     missing = [n for n in own if n not in names]
     if missing:
         return f"no C loader: the binary lacks {', '.join(missing)}"
@@ -289,7 +328,8 @@ def add_loader(fmu: Path) -> str | None:
                          "pythonpath": _c_string(pythonpath), "libpython": _c_string(str(lib)),
                          "real": _c_string(real_name),
                          **{f"i_{k}": names.index(n) for k, n in
-                            zip(("inst", "free", "get", "set", "reset"), own, strict=True)}}
+                            zip(("inst", "free", "get", "set", "reset", "step"), own,
+                                strict=True)}}
     with tempfile.TemporaryDirectory(prefix="fmu_loader_") as tmp:
         src, out = Path(tmp) / "loader.c", Path(tmp) / "loader.so"
         src.write_text(source)
