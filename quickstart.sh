@@ -24,4 +24,7 @@ fi
 # building the FMUs also compiles the catenary's numba kernels once (a few seconds) into
 # fmus/catenary/__pycache__ and into catenary.fmu, so that no run compiles them
 PATH="$PWD/.venv/bin:$PATH" ./build_fmus.sh
+# byte-compile the sources once (no interpreter then compiles them at every start, also where
+# PYTHONDONTWRITEBYTECODE is set)
+.venv/bin/python -m compileall -q master fmus benchmarks tests >/dev/null
 .venv/bin/python -m master run "$@"

@@ -13,7 +13,8 @@ process per case with the built FMUs; best of --repeat runs each):
 - full: run_fmus as master/run.py calls it (rows appended to the raw stream that the stats
   worker turns into timeseries.csv in its own process, fields.csv);
 - no fields: the same without the fields.csv snapshots (fields_interval = 0);
-- no recording: the same without recording (record = no-op);
+- no recording: the same without recording (record = no-op); also with the master's loop in
+  Python (PANTOCAT_MASTER_LOOP=python) instead of master/_loop.c;
 - in process: master.cosim.run_in_process on the same cores (compiled kernels), recording the
   same values into a list;
 - catenary alone: the catenary core's steps with the contact forces of that run;
@@ -90,7 +91,9 @@ def worker(case: str, repeat: int) -> dict:
         recorder = pipeline.RawRecorder(tmp / "ts.raw", len(names))  # as master/run.py records
         try:
             timing = run_fmus(setup(fields), recorder.record if recording else
-                              (lambda row: None))
+                              (lambda row: None),
+                              record_block=recorder.record_block if recording else
+                              (lambda rows: None))
         finally:
             recorder.close()
         return timing["wall_time_s"], timing["loop_time_s"]
@@ -102,6 +105,9 @@ def worker(case: str, repeat: int) -> dict:
     full = best(lambda: fmu_run(True, True))
     no_fields = best(lambda: fmu_run(False, True))
     no_record = best(lambda: fmu_run(False, False))
+    os.environ["PANTOCAT_MASTER_LOOP"] = "python"  # the same loop in Python, for comparison
+    no_record_py = best(lambda: fmu_run(False, False))
+    os.environ.pop("PANTOCAT_MASTER_LOOP")
 
     def cores():
         cat = make_catenary(cat_params)
@@ -139,7 +145,8 @@ def worker(case: str, repeat: int) -> dict:
     return {"case": case, "formulation": cat_params.formulation, "spans": cat_params.spans,
             "steps": len(forces), "t_end": sim["t_end"],
             "full_wall": full[0], "full_loop": full[1], "no_fields_loop": no_fields[1],
-            "no_record_loop": no_record[1], "in_process": t_inproc, "catenary": t_cat,
+            "no_record_loop": no_record[1], "no_record_loop_python": no_record_py[1],
+            "in_process": t_inproc, "catenary": t_cat,
             "pantograph": t_pan}
 
 
@@ -281,7 +288,9 @@ def main(argv=None):
             print(f"{name:<34}{t:>8.3f}{t / n * 1e6:>10.1f}{t / r['full_wall']:>8.0%}")
         print(f"FMI overhead: FMU loop without recording / in-process loop = "
               f"{r['no_record_loop']:.3f} / {r['in_process']:.3f} = "
-              f"{r['no_record_loop'] / r['in_process']:.2f}")
+              f"{r['no_record_loop'] / r['in_process']:.2f} (the master's loop in C); "
+              f"{r['no_record_loop_python'] / r['in_process']:.2f} with the loop in Python "
+              "(PANTOCAT_MASTER_LOOP=python)")
 
     out = subprocess.run([sys.executable, __file__, "--worker", "c-host", "--repeat",
                           str(args.repeat)], cwd=ROOT, capture_output=True, text=True)

@@ -19,11 +19,15 @@ displacement and velocity, the catenary's monitoring outputs. :func:`run_in_proc
 same loop over the numerical cores without FMI, for the FMU-vs-core check and the overhead
 benchmark.
 
-The loop calls the FMUs' entry points (fmpy's, with its argument types, but without releasing
-the GIL) directly, with value-reference and value arrays allocated once: fmpy's
-``getReal``/``setReal`` build both per call and wrap the call in two more Python layers. One
-``fmi2GetReal`` reads the contact force and all recorded catenary outputs together. Every
-status is checked as fmpy checks it (worse than fmi2Warning is an error).
+fmpy loads, instantiates and initialises the FMUs; the stepping loop then calls their entry
+points directly, with value-reference and value arrays allocated once (fmpy's
+``getReal``/``setReal`` build both per call and wrap the call in two more Python layers), and
+without releasing the GIL. One ``fmi2GetReal`` reads the contact force and all recorded
+catenary outputs together. Every status is checked as fmpy checks it (worse than fmi2Warning
+is an error). Where a C compiler is available the loop runs compiled (master/_loop.c via
+master/cloop.py: the same calls in the same order, rows equal bit for bit; a ctypes call from
+Python costs more than the FMU's answer to it); ``PANTOCAT_MASTER_LOOP=python`` keeps it in
+Python.
 """
 
 from __future__ import annotations
@@ -209,11 +213,14 @@ class CoSimSetup:
 
 
 def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
-             progress: Callable[[int], None] | None = None) -> dict:
+             progress: Callable[[int], None] | None = None,
+             record_block: Callable[[np.ndarray], None] | None = None) -> dict:
     """Run the coupled FMUs; call ``record(row)`` at each recorded point. Returns timing info.
 
     Row layout: time, contact_force, head_displacement, head_velocity, the catenary monitors,
-    then dropper[1..dropper_count].force.
+    then dropper[1..dropper_count].force. ``record_block(rows)``, when given, takes the rows
+    of the compiled loop (master/cloop.py) a block at a time instead (a 2-D array, valid
+    during the call only). ``timing["loop"]`` says which loop ran ("c" or "python").
     """
     import time
     from ctypes import c_size_t
@@ -263,8 +270,15 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         gauss_seidel = setup.coupling == "gauss-seidel"
         every = setup.record_every
         nan = float("nan")
+        from master import cloop
+
+        run_c = cloop.library()
         t_loop = time.perf_counter()
-        for k in range(n_steps + 1):
+        if run_c is not None:
+            _c_loop(run_c, cat, pan, (cc, c_out_vr, c_in_vr, c_out), (pc, p_out_vr, p_in_vr,
+                    p_out_v), h, n_steps, every, gauss_seidel, with_velocity, record,
+                    record_block, progress)
+        for k in range(n_steps + 1 if run_c is None else 0):
             t = k * h
             if (st := p_get(pc, p_out_vr, n_out, p_out_v)) > 1:
                 pan.fail("fmi2GetReal", st, t)
@@ -305,7 +319,52 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
             u.close()
     t_end_wall = time.perf_counter()
     return {"wall_time_s": t_end_wall - t0_wall, "loop_time_s": t_done - t_loop,
-            "steps": n_steps}
+            "steps": n_steps, "loop": "python" if run_c is None else "c"}
+
+
+def _c_loop(run_c, cat: Unit, pan: Unit, cat_io, pan_io, h, n_steps, every, gauss_seidel,
+            with_velocity, record, record_block, progress):
+    """run_fmus's loop in C (master/_loop.c), a block of rows per call."""
+    import ctypes
+
+    from master import cloop
+
+    cc, c_out_vr, c_in_vr, c_out = cat_io
+    pc, p_out_vr, p_in_vr, p_out_v = pan_io
+
+    def fn(unit, name):
+        return ctypes.cast(unit.slave._functions[name], ctypes.c_void_p).value
+
+    def arr(a, kind):
+        return ctypes.cast(a, kind)
+
+    loop = cloop.Loop(
+        cc=cc.value, pc=pc.value, c_get=fn(cat, "fmi2GetReal"), c_set=fn(cat, "fmi2SetReal"),
+        c_do=fn(cat, "fmi2DoStep"), p_get=fn(pan, "fmi2GetReal"), p_set=fn(pan, "fmi2SetReal"),
+        p_do=fn(pan, "fmi2DoStep"), c_out_vr=arr(c_out_vr, cloop._PU),
+        c_in_vr=arr(c_in_vr, cloop._PU), p_out_vr=arr(p_out_vr, cloop._PU),
+        p_in_vr=arr(p_in_vr, cloop._PU), n_rec=len(c_out_vr), n_pout=len(p_out_v), h=h,
+        n_steps=n_steps, every=every, gauss_seidel=int(gauss_seidel),
+        with_velocity=int(with_velocity), k=0, c_out=arr(c_out, cloop._PD),
+        p_out=arr(p_out_v, cloop._PD))
+    ncols = 3 + len(c_out_vr)
+    block_rows, max_points = 256, 4096
+    rows = np.zeros((block_rows, ncols))
+    rows_ptr = rows.ctypes.data_as(cloop._PD)
+    ref = ctypes.byref(loop)
+    while loop.k <= n_steps:
+        n = run_c(ref, rows_ptr, block_rows, max_points)
+        if n:
+            if record_block is not None:
+                record_block(rows[:n])
+            else:
+                for row in rows[:n].tolist():
+                    record(row)
+        if loop.fail_call:
+            role, call = cloop.CALLS[loop.fail_call]
+            (cat if role == "catenary" else pan).fail(call, loop.fail_status, loop.fail_t)
+        if progress is not None:
+            progress(loop.k - 1)
 
 
 def run_in_process(catenary, pantograph, t_end: float, step: float, coupling: str = "jacobi",

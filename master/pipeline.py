@@ -74,6 +74,13 @@ class RawRecorder:
             self._fh.write(buf)
             del buf[:]
 
+    def record_block(self, rows: np.ndarray) -> None:
+        """Append a block of rows (a C-contiguous 2-D float64 array of ``ncols`` columns)."""
+        if self._buf:
+            self._fh.write(self._buf)
+            del self._buf[:]
+        self._fh.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+
     def close(self) -> None:
         if self._fh is not None:
             if self._buf:

@@ -224,7 +224,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
                    with_stop=True)
     pipeline.TRACE("run starts")
     try:
-        timing = run_fmus(setup, recorder.record, progress)
+        timing = run_fmus(setup, recorder.record, progress, record_block=recorder.record_block)
     except CoSimError as err:
         status, error = "failed", str(err)
     except KeyboardInterrupt:

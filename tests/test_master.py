@@ -147,6 +147,58 @@ def test_fmi_reset_keeps_the_fast_path_right(all_fmus):
 
 
 @pytest.mark.fmu
+@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
+def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
+    """The master's loop in C (master/_loop.c) makes the same calls with the same arithmetic
+    as the Python loop: rows equal bit for bit, with recording every 3rd point, both couplings;
+    rows by block (record_block) equal rows one by one."""
+    from master import cloop
+    from master.cosim import CoSimSetup, run_fmus
+
+    if cloop.library() is None:
+        pytest.skip("no C compiler: the Python loop is the only one")
+    out = {}
+    for mode in ("c", "python"):
+        monkeypatch.setenv("PANTOCAT_MASTER_LOOP", mode)
+        rows = []
+        setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
+                           {"formulation": "SS"}, {}, 0.7, 7e-4, record_every=3,
+                           coupling=coupling)
+        timing = run_fmus(setup, rows.append)
+        assert timing["loop"] == mode
+        out[mode] = np.array(rows)
+    blocks = []
+    monkeypatch.setenv("PANTOCAT_MASTER_LOOP", "c")
+    run_fmus(setup, None, record_block=lambda b: blocks.append(b.copy()))
+    assert out["c"].shape == (round(0.7 / 7e-4) // 3 + 1, 16)
+    assert np.array_equal(out["c"], out["python"], equal_nan=True)
+    assert np.array_equal(np.concatenate(blocks), out["c"], equal_nan=True)
+
+
+@pytest.mark.fmu
+def test_compiled_loop_reports_a_failure_like_the_python_loop(all_fmus, monkeypatch):
+    """An LS line too short: both loops fail at the same call and time with the same message
+    and keep the same rows."""
+    from master import cloop
+    from master.cosim import CoSimError, CoSimSetup, run_fmus
+
+    if cloop.library() is None:
+        pytest.skip("no C compiler")
+    seen = {}
+    for mode in ("c", "python"):
+        monkeypatch.setenv("PANTOCAT_MASTER_LOOP", mode)
+        rows = []
+        setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
+                           {"formulation": "LS", "spans": 4}, {}, 4.0, 7e-4)
+        with pytest.raises(CoSimError) as err:
+            run_fmus(setup, rows.append)
+        seen[mode] = (str(err.value), np.array(rows))
+    assert seen["c"][0] == seen["python"][0]
+    assert "fmi2DoStep" in seen["c"][0] and "outside the LS line" in seen["c"][0]
+    assert np.array_equal(seen["c"][1], seen["python"][1], equal_nan=True)
+
+
+@pytest.mark.fmu
 def test_catenary_fmu_state_rollback(all_fmus):
     """getFMUstate / setFMUstate restore the catenary: repeating steps after a rollback gives
     bit-identical outputs."""
