@@ -110,6 +110,28 @@ def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
     return np.concatenate(out) if out else np.empty((0, len(columns)))
 
 
+def read_raw_band(path: Path, ncols: int, column: int, size: int, chunk_rows: int = 4096):
+    """(first row index of each bin, min, max) of one column of a raw file in bins of ``size``
+    rows (a last partial bin is left out), read in chunks."""
+    chunk_rows = max(size, chunk_rows // size * size)  # whole bins per chunk
+    lo, hi = [], []
+    row_bytes = 8 * ncols
+    with open(path, "rb") as fh:
+        while True:
+            data = fh.read(row_bytes * chunk_rows)
+            n = len(data) // row_bytes // size * size
+            if n == 0:
+                break
+            y = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)[:, column]
+            blocks = y.reshape(-1, size)
+            lo.append(blocks.min(axis=1))
+            hi.append(blocks.max(axis=1))
+            if len(data) < row_bytes * chunk_rows:
+                break
+    lo = np.concatenate(lo) if lo else np.empty(0)
+    return np.arange(lo.size) * size, lo, np.concatenate(hi) if hi else np.empty(0)
+
+
 # ------------------------------------------------------------------ stats worker's jobs
 def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                should_stop) -> dict:
@@ -213,14 +235,21 @@ def add_filtered_column(path: Path, filtered: np.ndarray):
 
 # ------------------------------------------------------------------ plots worker's jobs
 def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
-                        name: str, every: int) -> None:
-    """head_displacement.png, and wires.png from the fields.csv snapshot nearest
+                        name: str, band=None) -> None:
+    """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
+    width)``: its range per bin), and wires.png from the fields.csv snapshot nearest
     ``snapshot_time`` (when there is a fields file)."""
     from master import post
     from master.run import read_snapshot
 
-    post.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
-                      "head displacement [m]", f"{name}: pantograph-head displacement")
+    if band is None:
+        post.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
+                          "head displacement [m]", f"{name}: pantograph-head displacement")
+    else:
+        mid, lo, hi, width = band
+        post.plot_overlay(Path(out) / "head_displacement.png", [], "head displacement [m]",
+                          f"{name}: pantograph-head displacement",
+                          bands=[(f"{name}, range per {width:.3g} s", mid, lo, hi)])
     if fields and Path(fields).exists():
         ts, xp, x, wc, ww = read_snapshot(Path(fields), snapshot_time)
         post.plot_wires(Path(out) / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],

@@ -613,12 +613,16 @@ def plot_overlay(
     ylabel: str,
     title: str,
     xlabel: str = "time t [s]",
+    bands: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]] = (),
 ) -> Path:
     """Overlay of several curves ``series = [(label, x, y), ...]`` (e.g. LS vs SS head
-    displacement). ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
+    displacement) and ranges ``bands = [(label, x_mid, lo, hi), ...]`` (a long record as its
+    min to max per bin). ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
     fig, ax = _new_axes()
     for label, x, y in series:
         ax.plot(x, y, lw=1.2, label=label)
+    for label, x, lo, hi in bands:
+        ax.fill_between(x, lo, hi, step="mid", lw=0.0, alpha=0.6, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)

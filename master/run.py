@@ -240,11 +240,18 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
     dt_rec = step * record_every
     if status == "ok":
         stats_w.submit(pipeline.summarize, win, dt_rec, sim["cutoff_hz"])
-        plot_every = max(1, (n_steps // record_every + 1) // pipeline.PLOT_SAMPLES)
-        t_head = pipeline.read_raw(raw_path, len(names_ts), [0, 2], every=plot_every)
-        plots_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
-                       str(fields) if sim["fields_interval"] > 0 else None,
-                       sim["snapshot_time"], eff["name"], plot_every)
+        n_rows = n_steps // record_every + 1
+        fields_file = str(fields) if sim["fields_interval"] > 0 else None
+        if n_rows <= pipeline.PLOT_SAMPLES:
+            t_head = pipeline.read_raw(raw_path, len(names_ts), [0, 2])
+            plots_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
+                           fields_file, sim["snapshot_time"], eff["name"])
+        else:  # a long record: its range per bin (as summarize does for the force)
+            size = n_rows // (pipeline.PLOT_SAMPLES // 10)
+            first, lo, hi = pipeline.read_raw_band(raw_path, len(names_ts), 2, size)
+            mid = (first + 0.5 * size) * dt_rec
+            plots_w.submit(pipeline.plot_head_and_wires, str(out), None, None, fields_file,
+                           sim["snapshot_time"], eff["name"], (mid, lo, hi, size * dt_rec))
     else:
         stats_w.submit(len, ())  # any message ends the stream job
     streamed = stats_w.result()  # timeseries.csv is complete now

@@ -34,6 +34,17 @@ def test_raw_file_round_trip(tmp_path):
     assert np.array_equal(got, rows[::7][:, [3, 0]])
 
 
+def test_raw_band_is_the_range_per_bin(tmp_path):
+    """read_raw_band: min and max of one column per bin of rows, read in chunks that are not
+    multiples of the bin; a last partial bin is left out."""
+    rows = np.random.default_rng(5).normal(size=(10_007, 4))
+    _raw_rows(tmp_path / "b.raw", rows)
+    first, lo, hi = pipeline.read_raw_band(tmp_path / "b.raw", 4, 2, 30, chunk_rows=1000)
+    blocks = rows[:10_007 // 30 * 30, 2].reshape(-1, 30)
+    assert np.array_equal(first, np.arange(len(blocks)) * 30)
+    assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
+
+
 @pytest.mark.parametrize("parallel", [True, False])
 def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
     """The stats worker's stream job writes the CSV while rows arrive and stops when told; the
