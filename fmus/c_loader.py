@@ -75,6 +75,26 @@ __attribute__((visibility("default"))) int pantocat_register(pantocat_fast *spec
     return 1;
 }
 
+/* c's block is f from now on (f NULL: c has none); the caller holds table_lock */
+static void table_put(void *c, pantocat_fast *f) {
+    for (int i = 0; i < table_n; i++)
+        if (table_comp[i] == c) {
+            if (f) {
+                table_fast[i] = f;
+            } else {
+                table_n--;
+                table_comp[i] = table_comp[table_n];
+                table_fast[i] = table_fast[table_n];
+            }
+            return;
+        }
+    if (f && table_n < TABLE_MAX) {
+        table_comp[table_n] = c;
+        table_fast[table_n] = f;
+        table_n++;
+    }
+}
+
 static pantocat_fast *find(void *c) {
     pantocat_fast *f = NULL;
     pthread_mutex_lock(&table_lock);
@@ -140,11 +160,7 @@ __attribute__((visibility("default"))) void *fmi2Instantiate(const char *name, i
     if (!thread_ready) python_thread();
     if (c && pending) {
         pthread_mutex_lock(&table_lock);
-        if (table_n < TABLE_MAX) {
-            table_comp[table_n] = c;
-            table_fast[table_n] = pending;
-            table_n++;
-        }
+        table_put(c, pending);
         pthread_mutex_unlock(&table_lock);
     }
     pending = NULL;
@@ -157,23 +173,7 @@ __attribute__((visibility("default"))) int fmi2Reset(void *c) {
     pending = NULL;
     int status = ((reset_t)pantocat_fwd[%(i_reset)d])(c);
     pthread_mutex_lock(&table_lock);
-    for (int i = 0; i < table_n; i++)
-        if (table_comp[i] == c) {
-            if (pending) {
-                table_fast[i] = pending;
-            } else {
-                table_n--;
-                table_comp[i] = table_comp[table_n];
-                table_fast[i] = table_fast[table_n];
-            }
-            pending = NULL;
-            break;
-        }
-    if (pending && table_n < TABLE_MAX) {  /* registered now, not before */
-        table_comp[table_n] = c;
-        table_fast[table_n] = pending;
-        table_n++;
-    }
+    table_put(c, pending); /* the new block, or none: forget the old one */
     pthread_mutex_unlock(&table_lock);
     pending = NULL;
     return status;
@@ -181,13 +181,7 @@ __attribute__((visibility("default"))) int fmi2Reset(void *c) {
 
 __attribute__((visibility("default"))) void fmi2FreeInstance(void *c) {
     pthread_mutex_lock(&table_lock);
-    for (int i = 0; i < table_n; i++)
-        if (table_comp[i] == c) {
-            table_n--;
-            table_comp[i] = table_comp[table_n];
-            table_fast[i] = table_fast[table_n];
-            break;
-        }
+    table_put(c, NULL);
     pthread_mutex_unlock(&table_lock);
     ((free_t)pantocat_fwd[%(i_free)d])(c);
 }

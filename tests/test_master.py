@@ -146,27 +146,36 @@ def test_fmi_reset_keeps_the_fast_path_right(all_fmus):
     assert first[:, 0].max() > 10.0
 
 
-@pytest.mark.fmu
-@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
-def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
-    """The master's loop in C (master/_loop.c) makes the same calls with the same arithmetic
-    as the Python loop: rows equal bit for bit, with recording every 3rd point, both couplings;
-    rows by block (record_block) equal rows one by one."""
+def _both_loops(monkeypatch, setup):
+    """{"c" | "python": (rows, error message or None)} of run_fmus(setup) with each loop."""
     from master import cloop
-    from master.cosim import CoSimSetup, run_fmus
+    from master.cosim import CoSimError, run_fmus
 
     if cloop.library() is None:
         pytest.skip("no C compiler: the Python loop is the only one")
     out = {}
     for mode in ("c", "python"):
         monkeypatch.setenv("PANTOCAT_MASTER_LOOP", mode)
-        rows = []
-        setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
-                           {"formulation": "SS"}, {}, 0.7, 7e-4, record_every=3,
-                           coupling=coupling)
-        timing = run_fmus(setup, rows.append)
-        assert timing["loop"] == mode
-        out[mode] = np.array(rows)
+        rows, error = [], None
+        try:
+            assert run_fmus(setup, rows.append)["loop"] == mode
+        except CoSimError as err:
+            error = str(err)
+        out[mode] = (np.array(rows), error)
+    return out
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
+def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
+    """The master's loop in C (master/_loop.c) makes the same calls with the same arithmetic
+    as the Python loop: rows equal bit for bit, with recording every 3rd point, both couplings;
+    rows by block (record_block) equal rows one by one."""
+    from master.cosim import CoSimSetup, run_fmus
+
+    setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
+                       {"formulation": "SS"}, {}, 0.7, 7e-4, record_every=3, coupling=coupling)
+    out = {mode: rows for mode, (rows, _) in _both_loops(monkeypatch, setup).items()}
     blocks = []
     monkeypatch.setenv("PANTOCAT_MASTER_LOOP", "c")
     run_fmus(setup, None, record_block=lambda b: blocks.append(b.copy()))
@@ -179,23 +188,14 @@ def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
 def test_compiled_loop_reports_a_failure_like_the_python_loop(all_fmus, monkeypatch):
     """An LS line too short: both loops fail at the same call and time with the same message
     and keep the same rows."""
-    from master import cloop
-    from master.cosim import CoSimError, CoSimSetup, run_fmus
+    from master.cosim import CoSimSetup
 
-    if cloop.library() is None:
-        pytest.skip("no C compiler")
-    seen = {}
-    for mode in ("c", "python"):
-        monkeypatch.setenv("PANTOCAT_MASTER_LOOP", mode)
-        rows = []
-        setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
-                           {"formulation": "LS", "spans": 4}, {}, 4.0, 7e-4)
-        with pytest.raises(CoSimError) as err:
-            run_fmus(setup, rows.append)
-        seen[mode] = (str(err.value), np.array(rows))
-    assert seen["c"][0] == seen["python"][0]
-    assert "fmi2DoStep" in seen["c"][0] and "outside the LS line" in seen["c"][0]
-    assert np.array_equal(seen["c"][1], seen["python"][1], equal_nan=True)
+    setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
+                       {"formulation": "LS", "spans": 4}, {}, 4.0, 7e-4)
+    seen = _both_loops(monkeypatch, setup)
+    assert seen["c"][1] == seen["python"][1]
+    assert "fmi2DoStep" in seen["c"][1] and "outside the LS line" in seen["c"][1]
+    assert np.array_equal(seen["c"][0], seen["python"][0], equal_nan=True)
 
 
 @pytest.mark.fmu
