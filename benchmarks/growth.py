@@ -6,9 +6,9 @@ SS and LS runs of 10, 60 and 600 s, each in its own subprocess.
 Two kinds of run per simulated time:
 
 - ``command``: ``python -m master run thesis-tc1[-ls] --t-end T --set
-  simulation.fields_interval=0``: the master appends rows to the raw stream, the stats worker
-  writes timeseries.csv from it and keeps four columns for the summary, the plots worker draws
-  at most ~20,000 samples a curve (master/pipeline.py); wall_time_s / T from its summary.json,
+  simulation.fields_interval=0``: the master appends rows to the raw stream, the writer worker
+  writes timeseries.csv from it and draws, the stats worker reads four columns of it for the
+  summary (master/pipeline.py); wall_time_s / T from its summary.json,
   peak RSS (VmHWM) of each of the three processes from its ``peak_rss_mib`` and their sum (an
   upper bound of the command's footprint: forked pages shared with the master count twice);
 - ``stream``: run_fmus with only the raw stream (no workers, no post-processing): the
@@ -124,7 +124,7 @@ def main(argv=None):
     print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
           f"{np.__version__}")
     print(f"{'run':<28}{'steps':>9}{'wall_time_s':>13}{'s per sim s':>13}"
-          f"{'peak RSS MiB: master':>22}{'stats':>7}{'plots':>7}{'sum':>7}")
+          f"{'peak RSS MiB: master':>22}{'stats':>7}{'writer':>7}{'sum':>7}")
     py = sys.executable
     for label, case, t_ends in (("SS", "thesis-tc1", args.t_ends),
                                 ("LS", "thesis-tc1-ls", args.ls_t_ends)):
@@ -141,8 +141,8 @@ def main(argv=None):
             r = summary["peak_rss_mib"]
             print(f"{name + ' command':<28}{summary['steps']:>9}{summary['wall_time_s']:>13.2f}"
                   f"{summary['wall_time_s'] / t_end:>13.3f}{max(rss, r['master']):>22.0f}"
-                  f"{r['stats']:>7.0f}{r['plots']:>7.0f}"
-                  f"{max(rss, r['master']) + r['stats'] + r['plots']:>7.0f}")
+                  f"{r['stats']:>7.0f}{r['writer']:>7.0f}"
+                  f"{max(rss, r['master']) + r['stats'] + r['writer']:>7.0f}")
             _, rss, out = run_child([py, "-c", STREAM, case, str(t_end), str(spans)])
             r = json.loads(out.strip().splitlines()[-1])
             print(f"{name + ' stream':<28}{r['steps']:>9}{r['wall_time_s']:>13.2f}"

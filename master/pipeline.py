@@ -1,28 +1,29 @@
 """The output pipeline of a run, spread over processes so that post-processing overlaps the
 co-simulation.
 
-A run's co-simulation loop is one Python thread; this machine (and most) has more cores. The
-parent process only appends each recorded row to a raw binary file (:class:`RawRecorder`,
-float64, one ``write`` per block of rows); two helper processes, forked before the FMUs are
-loaded, do the rest:
+A run's co-simulation loop is one thread; this machine (and most) has more cores. The parent
+process only appends each recorded row to a raw binary file (:class:`RawRecorder`, float64,
+one ``write`` per block of rows); two helper processes, forked before the FMUs are loaded, do
+the rest:
 
-- the *stats* worker imports ``scipy.signal`` while the run starts, then follows the raw file
+- the *writer* worker imports matplotlib while the run starts, follows the raw file
   (:func:`stream_csv`) and writes ``timeseries.csv`` as the rows arrive, so the CSV is never
   more than a block or two behind the run (and a run that fails or is killed keeps its CSV);
-  when the run ends it filters the contact force, computes the statistics and the PSD and
-  adds the filtered column (:func:`summarize`);
-- the *plots* worker imports matplotlib meanwhile and draws the PNGs.
+  when the run ends it draws the PNGs and adds the filtered column to the CSV;
+- the *stats* worker imports ``scipy.signal`` meanwhile (its import is the longest, so it has
+  nothing else to do), and when the run ends reads the columns it needs from the raw file,
+  filters the contact force, computes the statistics and the PSD (:func:`summarize`).
 
-Each worker is a :class:`Prewarmed` process: it imports its modules at once, then runs the
-calls it is sent (module-level functions, pickled by name), one after the other, and sends
-back each result or the error's traceback. A job can keep data for the next one in
-:data:`STATE` (the worker's own memory). Where ``fork`` is not available, or with
-``parallel=False``, :class:`Inline` runs the same functions in the calling process: the files
-are the same either way (``tests/test_master.py`` compares them).
+Each worker is a :class:`Prewarmed` process: it imports its modules (in a thread, so that a
+job can start meanwhile), then runs the calls it is sent (module-level functions, pickled by
+name), one after the other, and sends back each result or the error. Where ``fork`` is not
+available, or with ``parallel=False``, :class:`Inline` runs the same functions in the calling
+process: the files are the same either way (``tests/test_pipeline.py`` compares them).
 
-Memory: the parent holds one block of rows; the stats worker holds the four columns the
-summary needs (8 bytes a value) and the filtered force; the plots worker at most ~20,000
-samples a curve. Nothing holds the whole record.
+Memory: the parent holds one block of rows; the stats worker the four columns the summary needs
+(8 bytes a value) and the filtered force; the writer a piece of the CSV at a time, the filtered
+force while it adds the column, and ~2000-20,000 values a curve to draw. Nothing holds the whole
+record.
 """
 
 from __future__ import annotations
@@ -137,7 +138,8 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                should_stop) -> dict:
     """Follow the raw file and write its rows to ``csv_path`` as they arrive, until
     ``should_stop()`` (a message waiting, or the parent gone); then read what is left and
-    close the CSV. The columns ``keep`` stay in :data:`STATE` for :func:`summarize`."""
+    close the CSV. The columns ``keep`` stay in :data:`STATE` (for a job that needs them).
+    Returns the rows written and the last row's time (column 0)."""
     import time
 
     from master.post import _FLOAT_FMT, _check_names
@@ -146,7 +148,7 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
     row_bytes = 8 * ncols
     fmt = ",".join([_FLOAT_FMT] * ncols) + "\n"
     kept = [array("d") for _ in keep]
-    rows = 0
+    rows, t_last = 0, None
     pending = b""
     with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
                                            newline="\n") as csv:
@@ -165,6 +167,7 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                 for a, j in zip(kept, keep, strict=True):
                     a.extend(block[:, j])
                 rows += n
+                t_last = float(block[-1, 0])
             pending = data[n * row_bytes:]
             if n == BLOCK_ROWS * 20:
                 continue  # more is waiting
@@ -175,19 +178,22 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
             elif not n:
                 time.sleep(0.01)
     STATE["columns"] = [np.frombuffer(a, dtype=np.float64) for a in kept]
-    STATE["csv_path"] = csv_path
-    t_last = float(STATE["columns"][0][-1]) if rows and keep and keep[0] == 0 else None
     return {"rows": rows, "t_last": t_last}
 
 
-def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
-    """Statistics of the streamed run (columns t, force, head, uplift in :data:`STATE`): the
-    summary's numbers, the filtered column added to the CSV, and the plot data (every k-th
-    sample, the PSD of the filtered force in the window)."""
+def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float,
+              filtered_path: str) -> dict:
+    """Statistics of a finished run from its raw file (columns 0 time, 1 contact force, 2 head
+    displacement, 5 uplift): the summary's numbers and the plot data (the curves, or for a
+    long record their range per bin; the PSD of the filtered force in the window). The whole
+    filtered force goes to ``filtered_path`` (raw float64) for the CSV's column."""
     from master import post
 
-    t, force, head, uplift = STATE.pop("columns")
+    cols = read_raw(Path(raw_path), ncols, [0, 1, 2, 5])
+    t, force, head, uplift = (np.ascontiguousarray(cols[:, i]) for i in range(4))
+    del cols
     filtered = post.lowpass(force, dt_rec, cutoff_hz)
+    filtered.tofile(filtered_path)
     stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz,
                                     filtered=filtered)
     sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
@@ -199,7 +205,6 @@ def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
                               "max": float(np.max(w)), "min": float(np.min(w))},
         "uplift_at_support_max_mm": float(np.max(uplift[sel]) * 1e3),
     }
-    add_filtered_column(Path(STATE.pop("csv_path")), filtered)
     sel_psd = (t >= window[0]) & (t <= window[1])
     f, pxx = post.psd(filtered[sel_psd], dt_rec)
     k = max(1, len(t) // PLOT_SAMPLES)
@@ -219,6 +224,13 @@ def summarize(window, dt_rec: float, cutoff_hz: float) -> dict:
     return result
 
 
+def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
+    """:func:`add_filtered_column` with the filtered force from a raw float64 file (removed
+    after)."""
+    add_filtered_column(Path(csv_path), np.fromfile(filtered_path))
+    Path(filtered_path).unlink(missing_ok=True)
+
+
 def add_filtered_column(path: Path, filtered: np.ndarray):
     """Insert ``contact_force_filtered`` as the third column of the CSV at ``path``."""
     tmp = path.with_suffix(".tmp")
@@ -233,7 +245,7 @@ def add_filtered_column(path: Path, filtered: np.ndarray):
     os.replace(tmp, path)
 
 
-# ------------------------------------------------------------------ plots worker's jobs
+# ------------------------------------------------------------------ writer worker's plots
 def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
                         name: str, band=None) -> None:
     """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
@@ -426,10 +438,10 @@ def can_fork() -> bool:
 
 
 def start_workers(parallel: bool = True) -> tuple:
-    """(stats worker, plots worker): forked :class:`Prewarmed` processes when ``parallel``
+    """(stats worker, writer worker): forked :class:`Prewarmed` processes when ``parallel``
     and fork is available, else :class:`Inline`."""
     if parallel and can_fork():
         return (Prewarmed("stats", ["scipy.signal", "master.post"]),
-                Prewarmed("plots", ["matplotlib.figure", "matplotlib.backends.backend_agg",
-                                    "master.post"]))
-    return Inline("stats"), Inline("plots")
+                Prewarmed("writer", ["master.post", "matplotlib.figure",
+                                     "matplotlib.backends.backend_agg"]))
+    return Inline("stats"), Inline("writer")

@@ -148,16 +148,16 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
     if pantograph:
         eff["pantograph"]["model"] = pantograph
     # forked first: the workers import scipy.signal and matplotlib while this process sets up
-    stats_w, plots_w = pipeline.start_workers(parallel)
+    stats_w, writer_w = pipeline.start_workers(parallel)
     pipeline.TRACE("workers started")
     try:
-        return _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w)
+        return _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w)
     finally:
         stats_w.close()
-        plots_w.close()
+        writer_w.close()
 
 
-def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
+def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
     from master import pipeline
 
     cat_values, cat_params = catenary_values(eff)
@@ -218,10 +218,9 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
 
     status, error, timing = "ok", None, None
     recorder = pipeline.RawRecorder(raw_path, len(names_ts))
-    # the stats worker writes timeseries.csv from the raw stream while the run goes; it keeps
-    # time, force, head displacement and uplift (columns 0, 1, 2, 5) for the summary
-    stats_w.submit(pipeline.stream_csv, str(ts_path), names_ts, [0, 1, 2, 5], str(raw_path),
-                   with_stop=True)
+    # the writer worker writes timeseries.csv from the raw stream while the run goes
+    writer_w.submit(pipeline.stream_csv, str(ts_path), names_ts, [], str(raw_path),
+                    with_stop=True)
     pipeline.TRACE("run starts")
     try:
         timing = run_fmus(setup, recorder.record, progress, record_block=recorder.record_block)
@@ -235,26 +234,28 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
             bar.close()
     pipeline.TRACE("run ends")
     stats_w.release()
-    plots_w.release()
+    writer_w.release()
     win = analysis_window(eff)
     dt_rec = step * record_every
+    filtered_path = out / "timeseries.filtered.raw"
     if status == "ok":
-        stats_w.submit(pipeline.summarize, win, dt_rec, sim["cutoff_hz"])
+        stats_w.submit(pipeline.summarize, str(raw_path), len(names_ts), win, dt_rec,
+                       sim["cutoff_hz"], str(filtered_path))
         n_rows = n_steps // record_every + 1
         fields_file = str(fields) if sim["fields_interval"] > 0 else None
         if n_rows <= pipeline.PLOT_SAMPLES:
             t_head = pipeline.read_raw(raw_path, len(names_ts), [0, 2])
-            plots_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
+            writer_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
                            fields_file, sim["snapshot_time"], eff["name"])
         else:  # a long record: its range per bin (as summarize does for the force)
             size = n_rows // (pipeline.PLOT_SAMPLES // 10)
             first, lo, hi = pipeline.read_raw_band(raw_path, len(names_ts), 2, size)
             mid = (first + 0.5 * size) * dt_rec
-            plots_w.submit(pipeline.plot_head_and_wires, str(out), None, None, fields_file,
+            writer_w.submit(pipeline.plot_head_and_wires, str(out), None, None, fields_file,
                            sim["snapshot_time"], eff["name"], (mid, lo, hi, size * dt_rec))
     else:
-        stats_w.submit(len, ())  # any message ends the stream job
-    streamed = stats_w.result()  # timeseries.csv is complete now
+        writer_w.submit(len, ())  # any message ends the stream job
+    streamed = writer_w.result()  # timeseries.csv is complete now (the next job ended it)
     summary = {"case": eff["name"], "formulation": cat_params.formulation,
                "speed_kmh": cat_params.speed_kmh, "dt": step, "t_end": sim["t_end"],
                "steps": n_steps, "pantograph": model, "coupling": sim["coupling"],
@@ -271,7 +272,8 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
     numbers = stats_w.result()
     raw_path.unlink(missing_ok=True)
     plot = numbers.pop("plot")
-    plots_w.submit(pipeline.plot_force_and_psd, str(out), plot, win, eff["name"])
+    writer_w.submit(pipeline.add_filtered_column_from, str(ts_path), str(filtered_path))
+    writer_w.submit(pipeline.plot_force_and_psd, str(out), plot, win, eff["name"])
     rss = {"master": pipeline.peak_rss_mib(), "stats": numbers.pop("peak_rss_mib")}
     summary.update({
         "wall_time_s": timing["wall_time_s"],
@@ -279,8 +281,9 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, plots_w) -> dict:
         "analysis_window_s": list(win),
         **numbers,
     })
-    plots_w.result()
-    rss["plots"] = plots_w.result()
+    writer_w.result()  # head displacement and wires
+    writer_w.result()  # the filtered column
+    rss["writer"] = writer_w.result()
     summary["peak_rss_mib"] = rss
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     pipeline.TRACE("summary written")

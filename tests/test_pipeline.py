@@ -186,10 +186,17 @@ def test_summarize_long_record(tmp_path):
     csv = tmp_path / "ts.csv"
     rows = zip(t.tolist(), force.tolist(), strict=True)
     csv.write_text("time,contact_force\n" + "".join(f"{a!r},{b!r}\n" for a, b in rows))
-    pipeline.STATE.update(columns=[t, force, head, uplift], csv_path=str(csv))
-    res = pipeline.summarize((2.0, t[-1]), dt, 20.0)
+    # the raw stream's layout: time, force, head, velocity, wire, uplift
+    raw_rows = np.column_stack([t, force, head, np.zeros(n), np.zeros(n), uplift])
+    _raw_rows(tmp_path / "ts.raw", raw_rows)
+    filtered_path = tmp_path / "filtered.raw"
+    res = pipeline.summarize(str(tmp_path / "ts.raw"), 6, (2.0, t[-1]), dt, 20.0,
+                             str(filtered_path))
     ref = post.contact_statistics(force, t, dt, (2.0, t[-1]), 20.0)
     assert res["contact_force"] == ref["contact_force"]
+    assert res["uplift_at_support_max_mm"] == pytest.approx(1e3 * uplift[t >= 2.0].max())
+    pipeline.add_filtered_column_from(str(csv), str(filtered_path))
+    assert not filtered_path.exists()
     ts = post.read_timeseries_csv(csv)
     assert list(ts) == ["time", "contact_force", "contact_force_filtered"]
     assert np.allclose(ts["contact_force_filtered"], post.lowpass(force, dt, 20.0), atol=1e-9)
