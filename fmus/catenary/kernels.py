@@ -121,6 +121,10 @@ def _node_weights(x, dx, nodes):
 def _blend(x_bd, width):
     """Dropper-stiffness blending (3.18): 0 at the boundary, 1 from ``width`` on."""
     s = min(max(x_bd * (1.0 / width), 0.0), 1.0)
+    if s >= 1.0:  # the formula's value here, to the last bit (1 + 3.9e-17 rounds to 1)
+        return 1.0
+    if s <= 0.0:
+        return 0.0
     return s - math.sin(2 * math.pi * s) * (1.0 / (2 * math.pi))
 
 
@@ -419,7 +423,7 @@ def ss_step(fa, ia, j, force):
     m = _ss_masts(par, ipar, j + 1, xm)
     if m:
         # GT: the columns of G = A_c^-1 as rows; g and S row-major
-        GT, g, S = _fslot(fa, ia, _GT), _fslot(fa, ia, _GM), _fslot(fa, ia, _S)
+        GT, S = _fslot(fa, ia, _GT), _fslot(fa, ia, _S)
         ld = xm.size
         for b in range(m):
             nm[b], am[b] = _node_weights(xm[b], dx, N)
@@ -429,23 +433,36 @@ def ss_step(fa, ia, j, force):
                 am[b] = 0.0
                 if nm[b] > N - 2:
                     nm[b], am[b] = N - 2, 1.0
-            c0, c1 = nm[b] * N, (nm[b] + 1) * N
-            for i in range(N):
-                g[b * N + i] = GT[c0 + i] * (1 - am[b]) + GT[c1 + i] * am[b]
+        # g_b = (1 - alpha_b) GT[n_b] + alpha_b GT[n_b + 1], evaluated where it is needed (at
+        # the constraint nodes for S, then in the correction) instead of stored whole
         for a in range(m):
             for b in range(m):
-                S[a * ld + b] = (1 - am[a]) * g[b * N + nm[a]] + am[a] * g[b * N + nm[a] + 1]
+                c0, c1 = nm[b] * N, (nm[b] + 1) * N
+                i = nm[a]
+                g0 = GT[c0 + i] * (1 - am[b]) + GT[c1 + i] * am[b]
+                g1 = GT[c0 + i + 1] * (1 - am[b]) + GT[c1 + i + 1] * am[b]
+                S[a * ld + b] = (1 - am[a]) * g0 + am[a] * g1
             lam[a] = -((1 - am[a]) * w[nm[a]] + am[a] * w[nm[a] + 1])
             S[a * ld + a] += _mast_compliance(xm[a], L, par[12], dx)
         if m > 1:
             _solve_small(S, ld, lam, m)
         else:
             lam[0] = lam[0] / S[0]
-        for i in range(N):
-            acc = 0.0
-            for b in range(m):
-                acc += g[b * N + i] * lam[b]
-            w[i] += acc
+        if m == 2:  # one span: two masts (the common case), the loop unrolled
+            c0, c1, d0, d1 = nm[0] * N, (nm[0] + 1) * N, nm[1] * N, (nm[1] + 1) * N
+            a0, a1, l0, l1 = am[0], am[1], lam[0], lam[1]
+            for i in range(N):
+                acc = 0.0
+                acc += (GT[c0 + i] * (1 - a0) + GT[c1 + i] * a0) * l0
+                acc += (GT[d0 + i] * (1 - a1) + GT[d1 + i] * a1) * l1
+                w[i] += acc
+        else:
+            for i in range(N):
+                acc = 0.0
+                for b in range(m):
+                    acc += (GT[nm[b] * N + i] * (1 - am[b]) + GT[(nm[b] + 1) * N + i] * am[b]) \
+                        * lam[b]
+                w[i] += acc
     if not math.isfinite(w[N + n_p]) or not _all_finite(w):
         return NONFINITE
     _shift(U, w)
