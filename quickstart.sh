@@ -24,6 +24,8 @@ fi
 # building the FMUs also compiles the catenary's numba kernels once (a few seconds) into
 # fmus/catenary/__pycache__ and into catenary.fmu, so that no run compiles them
 PATH="$PWD/.venv/bin:$PATH" ./build_fmus.sh
+# the master's co-simulation loop in C (master/_loop.c; without gcc the Python loop runs)
+.venv/bin/python -c "from master import cloop; cloop.library()"
 # byte-compile the sources once (no interpreter then compiles them at every start, also where
 # PYTHONDONTWRITEBYTECODE is set)
 .venv/bin/python -m compileall -q master fmus benchmarks tests >/dev/null

@@ -439,7 +439,10 @@ def can_fork() -> bool:
 
 def start_workers(parallel: bool = True) -> tuple:
     """(stats worker, writer worker): forked :class:`Prewarmed` processes when ``parallel``
-    and fork is available, else :class:`Inline`."""
+    and fork is available (and ``PANTOCAT_RUN_WORKERS`` is not 0: a sweep's runs, which
+    already fill the cores, set it), else :class:`Inline`."""
+    if os.environ.get("PANTOCAT_RUN_WORKERS", "1").strip() == "0":
+        parallel = False
     if parallel and can_fork():
         return (Prewarmed("stats", ["scipy.signal", "master.post"]),
                 Prewarmed("writer", ["master.post", "matplotlib.figure",

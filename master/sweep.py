@@ -344,8 +344,11 @@ def run_one(task: dict) -> dict:
     case = run_dir / "case.toml"
     write_case(task["eff"], case)
     t0 = time.perf_counter()
+    # the sweep's runs fill the cores already: each post-processes in its own process, without
+    # the two worker processes a single run forks (master/pipeline.py)
     proc = subprocess.run([sys.executable, "-c", _CHILD, "run", str(case), "--out",
-                           str(run_dir)], capture_output=True, text=True)
+                           str(run_dir)], capture_output=True, text=True,
+                          env=dict(os.environ, PANTOCAT_RUN_WORKERS="0"))
     wall = time.perf_counter() - t0
     (run_dir / "run.log").write_text(proc.stdout + proc.stderr)
     summary = None
