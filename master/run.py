@@ -5,11 +5,17 @@ Output folder (default ``runs/<case>``):
 - ``timeseries.csv``: time [s], contact_force [N] (raw), contact_force_filtered [N] (zero-phase
   low-pass, ``cutoff_hz``), head_displacement [m], head_velocity [m/s],
   contact_wire_displacement [m], uplift_at_support [m], pantograph_x [m], dropper_1..n [N]
-  (droppers of the span under the pantograph). Written row by row while the run goes, so a run
-  that fails keeps what it computed; the filtered column is added when the run ends.
+  (droppers of the span under the pantograph). Written while the run goes (the writer worker
+  follows ``timeseries.raw``, the rows the loop appends), so a run that fails or is killed
+  keeps what it computed; the filtered column is added when the run ends.
 - ``fields.csv``: both wires every ``fields_interval`` s (written by the catenary FMU).
 - ``summary.json``: statistics over the analysis window (see README), wall time, real-time
-  factor; ``case.toml``: the effective case; PNG plots.
+  factor, the processes' peak memory; ``case.toml``: the effective case; PNG plots.
+
+The post-processing runs in two worker processes forked at the start (master/pipeline.py):
+the stats worker (scipy.signal: filter, statistics, PSD) and the writer worker (matplotlib:
+the CSV and the plots); ``parallel=False`` or ``PANTOCAT_RUN_WORKERS=0`` does the same in
+this process.
 """
 
 from __future__ import annotations
