@@ -134,6 +134,7 @@ class Catenary(Fmi2Slave):
             self._v[f"dropper[{i + 1}].length"] = length
         self._core = None
         self._fields = None
+        self._fields_fmt = None
         self._start_time = 0.0
         # values[0]: the head-displacement input, values[1]: 0.0 (unused dropper slots)
         self._io = FastIO(self.resources, 2)
@@ -293,8 +294,10 @@ class Catenary(Fmi2Slave):
     def _write_fields(self):
         core = self._core
         _, wc, ww = core.fields()
-        row = [self._start_time + core.t, core.pantograph_x, *wc, *ww]
-        self._fields.write(",".join(repr(float(v)) for v in row) + "\n")
+        if self._fields_fmt is None:  # one format for the whole row: %.17g reads back exactly
+            self._fields_fmt = ",".join(["%.17g"] * (2 + wc.size + ww.size)) + "\n"
+        self._fields.write(self._fields_fmt % (self._start_time + core.t, core.pantograph_x,
+                                               *wc.tolist(), *ww.tolist()))
 
     def do_step(self, current_time, step_size):
         core = self._core
