@@ -2,7 +2,8 @@
 
 pythonfmu's binary enters Python on every FMI call: ``fmi2GetReal`` and ``fmi2SetReal`` cost
 about 3 us each before any adapter code runs (a Python list per call, a method looked up by
-name, four strings built for the log queue), twice the cost of a catenary step. The loader
+name, four strings built for the log queue), and a co-simulation step makes four of them
+against one catenary step of 6-8 us. The loader
 that :mod:`fmus.c_loader` puts into each FMU answers them in C instead, for the variables an
 adapter registers here:
 
@@ -18,7 +19,8 @@ Any other value reference, and every call while the block is not ``active`` (bef
 ``exitInitializationMode``, or with the numpy core), goes to pythonfmu as before. ``fmi2DoStep``
 always runs the adapter's Python ``do_step``. The registration happens in the adapter's
 ``__init__``, which runs inside the loader's ``fmi2Instantiate``: the loader ties the block to
-the instance it returns and forgets it in ``fmi2FreeInstance``. Without the loader (no C
+the instance it returns, takes the new adapter object's block in ``fmi2Reset`` (pythonfmu
+makes a new object there) and forgets it in ``fmi2FreeInstance``. Without the loader (no C
 compiler at build time, another platform), or with ``PANTOCAT_FMI_FASTPATH=0`` in the
 environment, nothing registers and every call takes pythonfmu's path; the results are the
 same bit for bit (``tests/test_master.py``).
