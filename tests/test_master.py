@@ -354,3 +354,34 @@ def test_libcosimpy_runs_catenary(all_fmus, formulation):
     expected = [cat.contact_force(head), cat.contact_wire_at_pantograph()]
     assert expected[0] > 10.0
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
+
+
+MANY_INSTANCES = """
+import sys
+from pathlib import Path
+from master.cosim import Unit
+for _ in range(3):
+    for role, name in (("catenary", "catenary.fmu"), ("pantograph", "pantograph_2mass.fmu"),
+                       ("pantograph", "pantograph_3mass.fmu")):
+        u = Unit.load(role, Path(sys.argv[1]) / name)
+        u.instantiate()
+        u.slave.setupExperiment(startTime=0.0)
+        u.slave.enterInitializationMode()
+        u.slave.exitInitializationMode()
+        for i in range(5):
+            u.slave.doStep(i * 7e-4, 7e-4)
+        u.close()
+print("done")
+"""
+
+
+@pytest.mark.fmu
+def test_many_instances_in_one_process_exit_cleanly(all_fmus, tmp_path):
+    """pythonfmu 0.7.0 drops a reference to the adapter module's globals at every
+    fmi2Instantiate (fmus/fastio/adapter.py gives it back): a plain process with three
+    instances of each FMU, ending normally (no os._exit), exits 0 every time (giving the
+    reference to another dict crashed every run, or aborted at exit about one run in five)."""
+    for _ in range(4):
+        run = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(all_fmus)], cwd=REPO,
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr[-2000:]

@@ -35,7 +35,6 @@ go through pythonfmu's getters and setters as before.
 
 from __future__ import annotations
 
-import ctypes
 import math
 
 from pythonfmu import (
@@ -59,13 +58,7 @@ from fmus.catenary.params import (
     params_from_values,
 )
 from fmus.fastio import FastIO, array_ptr
-
-# pythonfmu 0.7.0's binary re-executes this module's source in its globals on every
-# fmi2Instantiate and then drops one reference to that (borrowed) dict; without giving it back
-# the dict is freed too early and the process aborts at exit ("corrupted double-linked list")
-# after two or more instances. One reference per execution balances it (the pantograph
-# adapters do the same in fmus/pantograph/slave.py).
-ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
+from fmus.fastio.adapter import SteppedSlave
 
 _D = CatenaryParams()
 #: The outputs in the order of the core's monitoring vector, the contact force first.
@@ -112,9 +105,10 @@ for _i in range(1, MAX_DROPPERS + 1):
     UNITS[f"dropper[{_i}].force"] = "N"
 
 
-class Catenary(Fmi2Slave):
+class Catenary(SteppedSlave, Fmi2Slave):
     """Catenary of two tensioned Euler-Bernoulli wires with droppers, SS or LS (thesis ch. 2-3)."""
 
+    model = "catenary"
     author = "pantocat contributors"
     license = "MIT"
     description = ("Catenary (contact and carrier wire, droppers, masts): small-scale moving "
@@ -135,14 +129,10 @@ class Catenary(Fmi2Slave):
         self._core = None
         self._fields = None
         self._fields_fmt = None
-        self._start_time = 0.0
         # values[0]: the head-displacement input, values[1]: 0.0 (unused dropper slots)
         self._io = FastIO(self.resources, 2)
-        self._t_next = None  # the time of the next doStep when the host steps on
         self._row = [0.0] * len(OUTPUTS)  # values of OUTPUTS at core step self._row_step
         self._row_step = -1
-        self._step_size = None  # the last communication step validated, and its dt count
-        self._steps_per_call = 0
 
         def param(var_type, name, description, variability=Fmi2Variability.fixed):
             self.register_variable(var_type(
@@ -269,9 +259,6 @@ class Catenary(Fmi2Slave):
         else:
             super().set_real(vrs, values)
 
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._start_time = float(start_time)
-
     def exit_initialization_mode(self):
         try:
             self._core = make_catenary(self.params())
@@ -300,26 +287,13 @@ class Catenary(Fmi2Slave):
                                                *wc.tolist(), *ww.tolist()))
 
     def do_step(self, current_time, step_size):
+        if step_size == self._step_size and current_time == self._t_next:
+            n = self._steps_per_call  # the host steps on exactly (fmus/fastio/adapter.py)
+        else:
+            n = self._steps_for(current_time, step_size)
+            if not n:
+                return False
         core = self._core
-        if core is None:
-            self.log("do_step before exitInitializationMode", Fmi2Status.discard)
-            return False
-        if step_size != self._step_size:
-            n = round(step_size / core.dt) if math.isfinite(step_size) else 0
-            if n < 1 or abs(n * core.dt - step_size) > 1e-9 * step_size:
-                self.log(f"communication step {step_size!r} s is not a positive whole multiple "
-                         f"of the catenary's dt = {core.dt!r} s; use a multiple of dt or change "
-                         "dt", Fmi2Status.discard)
-                return False
-            self._step_size, self._steps_per_call = step_size, n
-        n = self._steps_per_call
-        if current_time != self._t_next:  # else: the time this step ended last, exactly
-            expected = self._start_time + core.t
-            if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
-                self.log(f"doStep at t = {current_time!r} s, but the catenary is at t = "
-                         f"{expected!r} s: a step was skipped or repeated without restoring "
-                         "the FMU state", Fmi2Status.discard)
-                return False
         w_head = self._io.values[0]
         fields = self._fields
         try:
@@ -354,6 +328,7 @@ class Catenary(Fmi2Slave):
         state = dict(state)
         saved = state.pop("_catenary_core", None)
         super()._set_fmu_state(state)
+        self._t_next = None
         if saved is None:
             self._io.deactivate()
             self._core = None
@@ -362,6 +337,5 @@ class Catenary(Fmi2Slave):
             self._core = make_catenary(self.params())
         self._start_time = saved["start_time"]
         self._core.set_state(saved)
-        self._t_next = None
         self._copy_outputs()
         self._publish()

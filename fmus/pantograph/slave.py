@@ -45,9 +45,6 @@ Behaviour
 
 from __future__ import annotations
 
-import ctypes
-import math
-import sys
 from dataclasses import fields
 from types import SimpleNamespace
 
@@ -55,6 +52,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.enums import Fmi2Status
 
 from fmus.fastio import FastIO
+from fmus.fastio.adapter import SteppedSlave
 from fmus.pantograph.core import DEFAULT_DT
 
 #: Units of the variables every pantograph FMU has besides its core parameters.
@@ -69,30 +67,15 @@ def units_for(params_type) -> dict[str, str]:
                                   for f in fields(params_type)}}
 
 
-class PantographSlave(Fmi2Slave):
+class PantographSlave(SteppedSlave, Fmi2Slave):
     """FMU around a :class:`fmus.pantograph.core.LumpedPantograph`; subclasses name the
     parameter dataclass (``params_type``) and the core class (``core_type``)."""
 
+    model = "pantograph"
     params_type: type
     core_type: type
     author = "pantocat contributors"
     license = "MIT"
-
-    def __init_subclass__(cls, **kwargs):
-        """Work-around for pythonfmu 0.7.0's binary, which on every fmi2Instantiate
-        re-executes the adapter module's source in the module's globals and then calls
-        Py_DECREF on that *borrowed* dict (``findClass``, PyModule_GetDict): one reference
-        lost per instance. Functions defined in the adapter module leak references that
-        cover this; our adapters define none, so their globals were freed by the first
-        instance and the second instance of the same FMU in one process segfaulted. Every
-        creation of a subclass (at import and at each re-execution) gives one reference
-        back with Py_IncRef, owner-less like the one taken (a list holding the dict released
-        it again at shutdown and corrupted the heap). The module's globals are then never
-        freed, which they would not be before shutdown anyway."""
-        super().__init_subclass__(**kwargs)
-        module = sys.modules.get(cls.__module__)
-        if module is not None:
-            ctypes.pythonapi.Py_IncRef(ctypes.py_object(vars(module)))
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -100,14 +83,12 @@ class PantographSlave(Fmi2Slave):
         # [contact_force (input), head_displacement, head_velocity]
         self._io = FastIO(self.resources, 3)
         self._vals = self._io.values
-        self._t_next = None  # the time of the next doStep when the host steps on
         defaults = self.params_type()
         self.contact_force = 0.0
         self.head_displacement = defaults.initial_head_displacement
         self.head_velocity = 0.0
         self.dt = DEFAULT_DT
         self._core = None
-        self._start_time = 0.0
 
         self.register_variable(Real(
             "contact_force", causality=Fmi2Causality.input,
@@ -142,8 +123,6 @@ class PantographSlave(Fmi2Slave):
         io.input(self._vr_force, 0)
         io.output(by_name["head_displacement"], io.value_ptr(1))
         io.output(by_name["head_velocity"], io.value_ptr(2))
-        self._step_size = None  # the last communication step validated, and its dt count
-        self._steps_per_call = 0
 
     # the exchange variables live in the values block
     contact_force = property(lambda self: self._io.values[0],
@@ -180,9 +159,6 @@ class PantographSlave(Fmi2Slave):
         else:
             super().set_real(vrs, values)
 
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._start_time = float(start_time)
-
     def exit_initialization_mode(self):
         try:
             self._core = self.core_type(self._params(), self.dt)
@@ -193,27 +169,13 @@ class PantographSlave(Fmi2Slave):
         self._io.activate()
 
     def do_step(self, current_time, step_size):
+        if step_size == self._step_size and current_time == self._t_next:
+            n = self._steps_per_call  # the host steps on exactly (fmus/fastio/adapter.py)
+        else:
+            n = self._steps_for(current_time, step_size)
+            if not n:
+                return False
         core = self._core
-        if core is None:
-            self.log("do_step before exitInitializationMode", Fmi2Status.discard)
-            return False
-        if step_size != self._step_size:
-            n = round(step_size / core.dt) if math.isfinite(step_size) else 0
-            if n < 1 or abs(n * core.dt - step_size) > 1e-9 * step_size:
-                self.log(f"communication step {step_size!r} s is not a positive whole multiple "
-                         f"of the pantograph's dt = {core.dt!r} s (relative 1e-9); use a "
-                         f"multiple of dt or change the parameter dt", Fmi2Status.discard)
-                return False
-            self._step_size, self._steps_per_call = step_size, n
-        n = self._steps_per_call
-        if current_time != self._t_next:  # else: the time this step ended last, exactly
-            expected = self._start_time + core.t
-            if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
-                self.log(f"doStep at t = {current_time!r} s, but the pantograph is at "
-                         f"t = {expected!r} s (start {self._start_time!r} s + {core.t!r} s): a "
-                         f"step was skipped or repeated without restoring the FMU state",
-                         Fmi2Status.discard)
-                return False
         force = self._vals[0]
         try:
             if n == 1:
@@ -241,6 +203,7 @@ class PantographSlave(Fmi2Slave):
         state = dict(state)  # the host may restore the same state again
         saved = state.pop(_CORE_STATE, None)
         super()._set_fmu_state(state)
+        self._t_next = None
         if saved is None:
             self._io.deactivate()
             self._core = None
@@ -250,6 +213,5 @@ class PantographSlave(Fmi2Slave):
         self._start_time = saved["start_time"]
         self._core.reset(saved["h0"])
         self._core.set_state(saved["x"], saved["t"])
-        self._t_next = None
         self._copy_outputs()
         self._io.activate()
