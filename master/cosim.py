@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from master import cloop
+
 CONNECTIONS = [("pantograph", "head_displacement", "catenary", "head_displacement"),
                ("catenary", "contact_force", "pantograph", "contact_force")]
 CATENARY_MONITORS = ["contact_wire_displacement", "uplift_at_support", "pantograph_x"]
@@ -223,7 +225,6 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
     during the call only). ``timing["loop"]`` says which loop ran ("c" or "python").
     """
     import time
-    from ctypes import c_size_t
 
     cat = Unit.load("catenary", setup.catenary_fmu)
     pan = Unit.load("pantograph", setup.pantograph_fmu)
@@ -259,60 +260,17 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         with_velocity = bool(setup.velocity_name and setup.velocity_name in pan.variables)
         if with_velocity:
             p_out.append(pan.vr(setup.velocity_name))
-        # fmpy's raw FMI calls, arrays allocated once; a status above fmi2Warning (1) fails
-        c_get, _, cc, c_out_vr, c_out = cat.real_io([cat.vr("contact_force"), *mon])
-        _, c_set, _, c_in_vr, c_in = cat.real_io([cat.vr("head_displacement")])
-        p_get, _, pc, p_out_vr, p_out_v = pan.real_io(p_out)
-        _, p_set, _, p_in_vr, p_in = pan.real_io([pan.vr(setup.force_name)])
-        c_do, p_do = cat.raw("fmi2DoStep"), pan.raw("fmi2DoStep")
-        n_rec, n_out = c_size_t(len(c_out_vr)), c_size_t(len(p_out))
-        one = c_size_t(1)
-        gauss_seidel = setup.coupling == "gauss-seidel"
-        every = setup.record_every
-        nan = float("nan")
-        from master import cloop
-
-        run_c = cloop.library()
+        run_c = cloop.library()  # the loop in C, or None
+        vrs = ([cat.vr("contact_force"), *mon], [cat.vr("head_displacement")], p_out,
+               [pan.vr(setup.force_name)])
         t_loop = time.perf_counter()
         if run_c is not None:
-            _c_loop(run_c, cat, pan, (cc, c_out_vr, c_in_vr, c_out), (pc, p_out_vr, p_in_vr,
-                    p_out_v), h, n_steps, every, gauss_seidel, with_velocity, record,
-                    record_block, progress)
-        for k in range(n_steps + 1 if run_c is None else 0):
-            t = k * h
-            if (st := p_get(pc, p_out_vr, n_out, p_out_v)) > 1:
-                pan.fail("fmi2GetReal", st, t)
-            c_in[0] = head = p_out_v[0]
-            if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
-                cat.fail("fmi2SetReal", st, t)
-            recording = k % every == 0
-            # contact force (direct feedthrough) first, then the recorded outputs, one call
-            if (st := c_get(cc, c_out_vr, n_rec if recording else one, c_out)) > 1:
-                cat.fail("fmi2GetReal", st, t)
-            p_in[0] = force = c_out[0]
-            if (st := p_set(pc, p_in_vr, one, p_in)) > 1:
-                pan.fail("fmi2SetReal", st, t)
-            if recording:
-                record([t, force, head, p_out_v[1] if with_velocity else nan, *c_out[1:]])
-                if progress is not None and not k & 255:
-                    progress(k)
-            if k == n_steps:
-                break
-            if gauss_seidel:
-                if (st := p_do(pc, t, h, 1)) > 1:
-                    pan.fail("fmi2DoStep", st, t)
-                if (st := p_get(pc, p_out_vr, one, p_out_v)) > 1:
-                    pan.fail("fmi2GetReal", st, t)
-                c_in[0] = p_out_v[0]
-                if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
-                    cat.fail("fmi2SetReal", st, t)
-                if (st := c_do(cc, t, h, 1)) > 1:
-                    cat.fail("fmi2DoStep", st, t)
-            else:
-                if (st := c_do(cc, t, h, 1)) > 1:
-                    cat.fail("fmi2DoStep", st, t)
-                if (st := p_do(pc, t, h, 1)) > 1:
-                    pan.fail("fmi2DoStep", st, t)
+            _c_loop(run_c, cat, pan, vrs, h, n_steps, setup.record_every,
+                    setup.coupling == "gauss-seidel", with_velocity, record, record_block,
+                    progress)
+        else:
+            _python_loop(cat, pan, vrs, h, n_steps, setup.record_every,
+                         setup.coupling == "gauss-seidel", with_velocity, record, progress)
         t_done = time.perf_counter()
     finally:
         for u in units:
@@ -322,15 +280,66 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
             "steps": n_steps, "loop": "python" if run_c is None else "c"}
 
 
-def _c_loop(run_c, cat: Unit, pan: Unit, cat_io, pan_io, h, n_steps, every, gauss_seidel,
-            with_velocity, record, record_block, progress):
-    """run_fmus's loop in C (master/_loop.c), a block of rows per call."""
+def _python_loop(cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity,
+                 record, progress):
+    """run_fmus's loop: fmpy's raw FMI calls, arrays allocated once; ``vrs`` = (catenary
+    outputs read, the contact force first; catenary input; pantograph outputs; pantograph
+    input). A status above fmi2Warning (1) fails."""
+    from ctypes import c_size_t
+
+    c_get, _, cc, c_out_vr, c_out = cat.real_io(vrs[0])
+    _, c_set, _, c_in_vr, c_in = cat.real_io(vrs[1])
+    p_get, _, pc, p_out_vr, p_out_v = pan.real_io(vrs[2])
+    _, p_set, _, p_in_vr, p_in = pan.real_io(vrs[3])
+    c_do, p_do = cat.raw("fmi2DoStep"), pan.raw("fmi2DoStep")
+    n_rec, n_out, one = c_size_t(len(c_out_vr)), c_size_t(len(p_out_v)), c_size_t(1)
+    nan = float("nan")
+    for k in range(n_steps + 1):
+        t = k * h
+        if (st := p_get(pc, p_out_vr, n_out, p_out_v)) > 1:
+            pan.fail("fmi2GetReal", st, t)
+        c_in[0] = head = p_out_v[0]
+        if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
+            cat.fail("fmi2SetReal", st, t)
+        recording = k % every == 0
+        # contact force (direct feedthrough) first, then the recorded outputs, one call
+        if (st := c_get(cc, c_out_vr, n_rec if recording else one, c_out)) > 1:
+            cat.fail("fmi2GetReal", st, t)
+        p_in[0] = force = c_out[0]
+        if (st := p_set(pc, p_in_vr, one, p_in)) > 1:
+            pan.fail("fmi2SetReal", st, t)
+        if recording:
+            record([t, force, head, p_out_v[1] if with_velocity else nan, *c_out[1:]])
+            if progress is not None and not k & 255:
+                progress(k)
+        if k == n_steps:
+            break
+        if gauss_seidel:
+            if (st := p_do(pc, t, h, 1)) > 1:
+                pan.fail("fmi2DoStep", st, t)
+            if (st := p_get(pc, p_out_vr, one, p_out_v)) > 1:
+                pan.fail("fmi2GetReal", st, t)
+            c_in[0] = p_out_v[0]
+            if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
+                cat.fail("fmi2SetReal", st, t)
+            if (st := c_do(cc, t, h, 1)) > 1:
+                cat.fail("fmi2DoStep", st, t)
+        else:
+            if (st := c_do(cc, t, h, 1)) > 1:
+                cat.fail("fmi2DoStep", st, t)
+            if (st := p_do(pc, t, h, 1)) > 1:
+                pan.fail("fmi2DoStep", st, t)
+
+
+def _c_loop(run_c, cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity,
+            record, record_block, progress):
+    """:func:`_python_loop` in C (master/_loop.c), a block of rows per call."""
     import ctypes
 
-    from master import cloop
-
-    cc, c_out_vr, c_in_vr, c_out = cat_io
-    pc, p_out_vr, p_in_vr, p_out_v = pan_io
+    _, _, cc, c_out_vr, c_out = cat.real_io(vrs[0])
+    c_in_vr = cat.real_io(vrs[1])[3]
+    _, _, pc, p_out_vr, p_out_v = pan.real_io(vrs[2])
+    p_in_vr = pan.real_io(vrs[3])[3]
 
     def fn(unit, name):
         return ctypes.cast(unit.slave._functions[name], ctypes.c_void_p).value

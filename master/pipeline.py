@@ -37,8 +37,6 @@ from pathlib import Path
 
 import numpy as np
 
-#: data a job leaves for the next job of the same worker (in that worker's process)
-STATE: dict = {}
 #: rows per write of the raw file (and per CSV flush): ~25 KB at 16 columns
 BLOCK_ROWS = 200
 #: the most samples of a curve drawn in a plot (a figure is ~1000 pixels wide)
@@ -134,12 +132,10 @@ def read_raw_band(path: Path, ncols: int, column: int, size: int, chunk_rows: in
 
 
 # ------------------------------------------------------------------ stats worker's jobs
-def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
-               should_stop) -> dict:
+def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop) -> dict:
     """Follow the raw file and write its rows to ``csv_path`` as they arrive, until
     ``should_stop()`` (a message waiting, or the parent gone); then read what is left and
-    close the CSV. The columns ``keep`` stay in :data:`STATE` (for a job that needs them).
-    Returns the rows written and the last row's time (column 0)."""
+    close the CSV. Returns the rows written and the last row's time (column 0)."""
     import time
 
     from master.post import _FLOAT_FMT, _check_names
@@ -147,7 +143,6 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
     ncols = len(names)
     row_bytes = 8 * ncols
     fmt = ",".join([_FLOAT_FMT] * ncols) + "\n"
-    kept = [array("d") for _ in keep]
     rows, t_last = 0, None
     pending = b""
     with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
@@ -164,8 +159,6 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                 block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
                 csv.write("".join([fmt % tuple(r) for r in block.tolist()]))
                 csv.flush()
-                for a, j in zip(kept, keep, strict=True):
-                    a.extend(block[:, j])
                 rows += n
                 t_last = float(block[-1, 0])
             pending = data[n * row_bytes:]
@@ -177,7 +170,6 @@ def stream_csv(csv_path: str, names: list[str], keep: list[int], raw_path: str,
                 stopping = True  # one more read: the parent closed the file before saying so
             elif not n:
                 time.sleep(0.01)
-    STATE["columns"] = [np.frombuffer(a, dtype=np.float64) for a in kept]
     return {"rows": rows, "t_last": t_last}
 
 

@@ -225,8 +225,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
     status, error, timing = "ok", None, None
     recorder = pipeline.RawRecorder(raw_path, len(names_ts))
     # the writer worker writes timeseries.csv from the raw stream while the run goes
-    writer_w.submit(pipeline.stream_csv, str(ts_path), names_ts, [], str(raw_path),
-                    with_stop=True)
+    writer_w.submit(pipeline.stream_csv, str(ts_path), names_ts, str(raw_path), with_stop=True)
     pipeline.TRACE("run starts")
     try:
         timing = run_fmus(setup, recorder.record, progress, record_block=recorder.record_block)

@@ -59,7 +59,7 @@ def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
         rows = np.random.default_rng(2).normal(size=(900, 4))
         rec = pipeline.RawRecorder(raw, 4, block=50)
         names = ["time", "a", "b", "c"]
-        stats.submit(pipeline.stream_csv, str(tmp_path / "ts.csv"), names, [0, 2], str(raw),
+        stats.submit(pipeline.stream_csv, str(tmp_path / "ts.csv"), names, str(raw),
                      with_stop=True)
         for i, r in enumerate(rows.tolist()):
             rec.record(r)
