@@ -182,9 +182,9 @@ class Catenary(SteppedSlave, Fmi2Slave):
                 description=f"tension of dropper {i + 1} of the span under the pantograph [N]"))
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._slot = {by_name[name]: k for k, name in enumerate(OUTPUTS)}
-        self._vr_head = by_name["head_displacement"]
+        self._vr_input = by_name["head_displacement"]
         self._out_vrs = [by_name[name] for name in OUTPUTS]
-        self._io.input(self._vr_head, 0)
+        self._io.input(self._vr_input, 0)
 
     @property
     def head_displacement(self) -> float:
@@ -253,18 +253,8 @@ class Catenary(SteppedSlave, Fmi2Slave):
         row = self._output_row()
         return [row[k] for k in ks]
 
-    def set_real(self, vrs, values):
-        if len(vrs) == 1 and vrs[0] == self._vr_head:
-            self.head_displacement = values[0]
-        else:
-            super().set_real(vrs, values)
-
     def exit_initialization_mode(self):
-        try:
-            self._core = make_catenary(self.params())
-        except (TypeError, ValueError) as err:
-            self.log(f"invalid catenary parameters: {err}", Fmi2Status.error)
-            raise
+        self._build_core(lambda: make_catenary(self.params()))
         path = str(self._v["fields_file"])
         if path:
             every = self._v["fields_interval"] / self._core.dt

@@ -1,8 +1,10 @@
 """What the FMU adapters share besides their values block: the pythonfmu 0.7.0 work-around,
-the experiment's start time, and ``do_step``'s checks of the host's step and time.
+the experiment's start time, ``set_real`` of the one input, building the core in
+exitInitializationMode, and ``do_step``'s checks of the host's step and time.
 
 :class:`SteppedSlave` goes before ``Fmi2Slave`` in an adapter's bases; the adapter names its
-``model`` ("catenary", "pantograph") for the messages and keeps its core, which has ``dt`` and
+``model`` ("catenary", "pantograph") for the messages, its input's value reference
+``_vr_input`` (kept in ``self._io.values[0]``), and keeps its core, which has ``dt`` and
 ``t``, in ``self._core``. Its ``do_step`` starts::
 
     if step_size == self._step_size and current_time == self._t_next:
@@ -57,6 +59,24 @@ class SteppedSlave:
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
+
+    def set_real(self, vrs, values):
+        """The one input (``self._vr_input``, kept in ``self._io.values[0]``) directly; the
+        rest through pythonfmu's registered setters. (With the C loader the input's
+        fmi2SetReal does not reach Python at all.)"""
+        if len(vrs) == 1 and vrs[0] == self._vr_input:
+            self._io.values[0] = values[0]
+        else:
+            super().set_real(vrs, values)
+
+    def _build_core(self, make):
+        """``self._core = make()`` in exitInitializationMode; invalid parameters are logged
+        (fmi2Error) and raised."""
+        try:
+            self._core = make()
+        except (TypeError, ValueError) as err:
+            self.log(f"invalid {self.model} parameters: {err}", Fmi2Status.error)
+            raise
 
     def _steps_for(self, current_time: float, step_size: float) -> int:
         """Core steps for this doStep, after checking that the step is a whole multiple of the

@@ -118,9 +118,9 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._fast_get = {by_name[n]: n for n in ("head_displacement", "head_velocity",
                                                   "contact_force")}
-        self._vr_force = by_name["contact_force"]
+        self._vr_input = by_name["contact_force"]
         io = self._io
-        io.input(self._vr_force, 0)
+        io.input(self._vr_input, 0)
         io.output(by_name["head_displacement"], io.value_ptr(1))
         io.output(by_name["head_velocity"], io.value_ptr(2))
 
@@ -153,18 +153,8 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
             return super().get_real(vrs)
         return [float(getattr(self, n)) for n in names]
 
-    def set_real(self, vrs, values):
-        if len(vrs) == 1 and vrs[0] == self._vr_force:
-            self.contact_force = values[0]
-        else:
-            super().set_real(vrs, values)
-
     def exit_initialization_mode(self):
-        try:
-            self._core = self.core_type(self._params(), self.dt)
-        except (TypeError, ValueError) as err:
-            self.log(f"invalid pantograph parameters: {err}", Fmi2Status.error)
-            raise
+        self._build_core(lambda: self.core_type(self._params(), self.dt))
         self._copy_outputs()
         self._io.activate()
 
