@@ -310,6 +310,10 @@ class Pantograph(Protocol):
     @property
     def head_velocity(self) -> float: ...
 
+    def outputs(self) -> tuple[float, float]:
+        """(head_displacement, head_velocity): the FMU adapter reads both after each step."""
+        ...
+
     @property
     def t(self) -> float: ...
 
