@@ -14,7 +14,7 @@ process per case with the built FMUs; best of --repeat runs each):
   worker turns into timeseries.csv in its own process, fields.csv);
 - no fields: the same without the fields.csv snapshots (fields_interval = 0);
 - no recording: the same without recording (record = no-op); also with the master's loop in
-  Python (PANTOCAT_MASTER_LOOP=python) instead of master/_loop.c;
+  Python (CoSimSetup(loop="python")) instead of master/cosim/_loop.c;
 - in process: master.cosim.run_in_process on the same cores (compiled kernels), recording the
   same values into a list;
 - catenary alone: the catenary core's steps with the contact forces of that run;
@@ -61,10 +61,10 @@ def worker(case: str, repeat: int) -> dict:
     """All measurements of one case in this process."""
     from fmus.catenary import make_catenary
     from fmus.pantograph.core import TwoMassPantograph
-    from master import pipeline
-    from master.config import load_case
+    from master.case import load_case
     from master.cosim import CoSimSetup, run_fmus, run_in_process
-    from master.run import catenary_values, ensure_fmus, pantograph_values
+    from master.files import RawRecorder
+    from master.registry import catenary_values, ensure_fmus, pantograph_values
 
     eff = load_case(case)
     sim = eff["simulation"]
@@ -78,19 +78,19 @@ def worker(case: str, repeat: int) -> dict:
              "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
         f"dropper_{i}" for i in range(1, n_drop + 1)]
 
-    def setup(fields: bool) -> CoSimSetup:
+    def setup(fields: bool, loop: str = "auto") -> CoSimSetup:
         values = dict(cat_values)
         if fields and sim["fields_interval"] > 0:
             values["fields_file"] = str(tmp / "fields.csv")
             values["fields_interval"] = sim["fields_interval"]
         return CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], values,
                           pan_values, sim["t_end"], step, coupling=sim["coupling"],
-                          dropper_count=n_drop)
+                          dropper_count=n_drop, loop=loop)
 
-    def fmu_run(fields: bool, recording: bool):
-        recorder = pipeline.RawRecorder(tmp / "ts.raw", len(names))  # as master/run.py records
+    def fmu_run(fields: bool, recording: bool, loop: str = "auto"):
+        recorder = RawRecorder(tmp / "ts.raw", len(names))  # as master/run.py records
         try:
-            timing = run_fmus(setup(fields), recorder.record if recording else
+            timing = run_fmus(setup(fields, loop), recorder.record if recording else
                               (lambda row: None),
                               record_block=recorder.record_block if recording else
                               (lambda rows: None))
@@ -105,9 +105,8 @@ def worker(case: str, repeat: int) -> dict:
     full = best(lambda: fmu_run(True, True))
     no_fields = best(lambda: fmu_run(False, True))
     no_record = best(lambda: fmu_run(False, False))
-    os.environ["PANTOCAT_MASTER_LOOP"] = "python"  # the same loop in Python, for comparison
-    no_record_py = best(lambda: fmu_run(False, False))
-    os.environ.pop("PANTOCAT_MASTER_LOOP")
+    # the same loop in Python, for comparison
+    no_record_py = best(lambda: fmu_run(False, False, loop="python"))
 
     def cores():
         cat = make_catenary(cat_params)
@@ -165,7 +164,7 @@ def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
     from fmus.catenary import CatenaryParams, make_catenary
     from fmus.pantograph.core import TwoMassPantograph, TwoMassParams
     from master.cosim import CoSimSetup, run_fmus, run_in_process
-    from master.run import ensure_fmus
+    from master.registry import ensure_fmus
 
     if shutil.which("gcc") is None:
         return None
@@ -290,7 +289,7 @@ def main(argv=None):
               f"{r['no_record_loop']:.3f} / {r['in_process']:.3f} = "
               f"{r['no_record_loop'] / r['in_process']:.2f} (the master's loop in C); "
               f"{r['no_record_loop_python'] / r['in_process']:.2f} with the loop in Python "
-              "(PANTOCAT_MASTER_LOOP=python)")
+              "(CoSimSetup(loop='python'))")
 
     out = subprocess.run([sys.executable, __file__, "--worker", "c-host", "--repeat",
                           str(args.repeat)], cwd=ROOT, capture_output=True, text=True)

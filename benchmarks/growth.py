@@ -8,7 +8,7 @@ Two kinds of run per simulated time:
 - ``command``: ``python -m master run thesis-tc1[-ls] --t-end T --set
   simulation.fields_interval=0``: the master appends rows to the raw stream, the writer worker
   writes timeseries.csv from it and draws, the stats worker reads four columns of it for the
-  summary (master/pipeline.py); wall_time_s / T from its summary.json,
+  summary (master/post/pipeline.py); wall_time_s / T from its summary.json,
   peak RSS (VmHWM) of each of the three processes from its ``peak_rss_mib`` and their sum (an
   upper bound of the command's footprint: forked pages shared with the master count twice);
 - ``stream``: run_fmus with only the raw stream (no workers, no post-processing): the
@@ -67,10 +67,10 @@ import os; os._exit(code)
 STREAM = """
 import json, resource, sys, tempfile
 from pathlib import Path
-from master import pipeline
-from master.config import load_case
+from master import files
+from master.case import load_case
 from master.cosim import CoSimSetup, run_fmus
-from master.run import catenary_values, ensure_fmus, pantograph_values
+from master.registry import catenary_values, ensure_fmus, pantograph_values
 case, t_end, spans = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 over = [f"simulation.t_end={t_end}", "simulation.fields_interval=0"]
 if spans:
@@ -86,7 +86,7 @@ names = ["time", "contact_force", "head_displacement", "head_velocity",
 out = Path(tempfile.mkdtemp()) / "ts.raw"
 setup = CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], cat_values,
                    pan_values, t_end, cat_params.dt, dropper_count=n)
-rec = pipeline.RawRecorder(out, len(names))
+rec = files.RawRecorder(out, len(names))
 timing = run_fmus(setup, rec.record)
 rec.close()
 out.unlink()

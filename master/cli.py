@@ -7,11 +7,13 @@ Errors in a case, a key, a value or an FMU are reported as one line on stderr wi
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
-from master.config import CaseError, builtin_cases, load_case
-from master.cosim import CoSimError
+from master import __version__
+from master.case import builtin_cases, load_case
+from master.errors import CaseError, CoSimError
 
 
 def _cmd_cases(args) -> int:
@@ -44,7 +46,7 @@ def _cmd_run(args) -> int:
         # only its variable mapping and what --set gives for it
         eff["pantograph"] = {"model": args.pantograph,
                              "variables": eff["pantograph"].get("variables", {})}
-        from master.config import apply_override
+        from master.case import apply_override
 
         for item in overrides:
             if item.startswith("pantograph."):
@@ -78,7 +80,7 @@ def _cmd_export_ssp(args) -> int:
 
 
 def _cmd_reflection(args) -> int:
-    from master.reflection import reflection_study
+    from master.studies.reflection import reflection_study
 
     out = Path(args.out)
     res = reflection_study(out, speed_kmh=args.speed_kmh)
@@ -91,7 +93,7 @@ def _cmd_reflection(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from master.compare import compare_command
+    from master.studies.compare import compare_command
 
     res = compare_command(args.case, Path(args.out) if args.out else None, args.set or [])
     f = res["fit"]
@@ -105,14 +107,14 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from master.validate import format_tables, validate_en50318
+    from master.studies.validate import format_tables, validate_en50318
 
     out = Path(args.out) if args.out else Path("runs") / "validate-en50318"
     speeds = tuple(args.speed) if args.speed else (250.0, 300.0)
     res = validate_en50318(out, speeds=speeds, overrides=args.set or [], spans=args.spans)
     print(format_tables(res))
     if args.sensitivity:
-        from master.validate import sensitivity_study
+        from master.studies.validate import sensitivity_study
 
         sensitivity_study(out, speeds=speeds, spans=args.spans)
         print(f"sensitivity study in {out}/en50318_sensitivity.md")
@@ -122,7 +124,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from master.report import thesis_report
+    from master.studies.report import thesis_report
 
     out = Path(args.out) if args.out else Path("runs") / "report-thesis"
     rep = thesis_report(out, quick=args.quick)
@@ -150,7 +152,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_accuracy(args) -> int:
-    from master.accuracy import accuracy_study
+    from master.studies.accuracy import accuracy_study
 
     out = Path(args.out) if args.out else Path("runs") / "accuracy"
     res = accuracy_study(out, t_end=args.t_end)
@@ -160,8 +162,15 @@ def _cmd_accuracy(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m master",
-                                 description="Pantograph-catenary co-simulation through FMUs")
+    ap = argparse.ArgumentParser(prog="pantocat",
+                                 description="Pantograph-catenary co-simulation through FMUs "
+                                             "(also run as python -m master)")
+    ap.add_argument("--version", action="version", version=f"pantocat {__version__}")
+    ap.add_argument("-v", "--verbose", action="count", default=0,
+                    help="log what happens on stderr (-v: steps of a run, -vv: debug)")
+    ap.add_argument("--fmu-dir", metavar="DIR",
+                    help="folder of the built-in FMUs, built there when missing (default: "
+                         "PANTOCAT_FMU_DIR, else the per-user cache folder)")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a case through the FMUs (default: thesis-tc1)")
     r.add_argument("case", nargs="?", default=None,
@@ -228,8 +237,20 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _setup_logging(verbosity: int) -> None:
+    level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else (
+        logging.DEBUG)
+    logging.basicConfig(level=level, stream=sys.stderr,
+                        format="%(relativeCreated)8.0f ms %(processName)s %(name)s: %(message)s")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _setup_logging(args.verbose)
+    if args.fmu_dir:
+        from master.paths import set_fmu_dir
+
+        set_fmu_dir(args.fmu_dir)
     try:
         return args.func(args)
     except CaseError as err:

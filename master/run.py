@@ -12,7 +12,7 @@ Output folder (default ``runs/<case>``):
 - ``summary.json``: statistics over the analysis window (see README), wall time, real-time
   factor, the processes' peak memory; ``case.toml``: the effective case; PNG plots.
 
-The post-processing runs in two worker processes forked at the start (master/pipeline.py):
+The post-processing runs in two worker processes forked at the start (master/post/pipeline.py):
 the stats worker (scipy.signal: filter, statistics, PSD) and the writer worker (matplotlib:
 the CSV and the plots); ``parallel=False`` or ``PANTOCAT_RUN_WORKERS=0`` does the same in
 this process.
@@ -21,134 +21,28 @@ this process.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
 import sys
-from dataclasses import fields as dc_fields
 from pathlib import Path
 
-import numpy as np
-
-from master.config import CaseError, analysis_window, write_case
-from master.cosim import CoSimError, CoSimSetup, run_fmus
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
-BUILTIN_PANTOGRAPHS = {"2mass": "pantograph_2mass.fmu", "3mass": "pantograph_3mass.fmu",
-                       "pantograph_2mass": "pantograph_2mass.fmu",
-                       "pantograph_3mass": "pantograph_3mass.fmu"}
-RESERVED_PANTOGRAPH_KEYS = {"model", "parameter_set", "variables"}
-
-
-def fmu_dir() -> Path:
-    return Path(os.environ.get("PANTOCAT_FMU_DIR", REPO_ROOT / "build" / "fmus"))
-
-
-def ensure_fmus(names: list[str]) -> dict[str, Path]:
-    """Paths of the built-in FMUs, building the missing ones (python -m fmus.build)."""
-    folder = fmu_dir()
-    sources = [p for p in (REPO_ROOT / "fmus").rglob("*.py")]
-    newest = max((p.stat().st_mtime for p in sources), default=0.0)
-    missing = [n for n in names
-               if not (folder / n).exists() or (folder / n).stat().st_mtime < newest]
-    if missing:
-        # in a subprocess: the builder imports and instantiates the adapters, which must not
-        # happen in the process that then loads the FMUs (pythonfmu keeps module state)
-        print(f"building {', '.join(missing)} into {folder} (missing or older than the "
-              "sources) ...", file=sys.stderr)
-        done = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(folder),
-                               *missing], capture_output=True, text=True)
-        if done.returncode != 0:
-            raise CoSimError(f"building {', '.join(missing)} failed: "
-                             f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}")
-    return {n: folder / n for n in names}
-
-
-def catenary_values(eff: dict) -> dict:
-    """The catenary FMU's parameter values of a case (dropper lists -> indexed names)."""
-    from fmus.catenary.params import params_from_values
-
-    values = dict(eff["catenary"])
-    pos = values.pop("dropper_positions", None)
-    lengths = values.pop("dropper_lengths", None)
-    if (pos is None) != (lengths is None):
-        raise CaseError("give both catenary.dropper_positions and catenary.dropper_lengths")
-    if pos is not None:
-        if len(pos) != len(lengths):
-            raise CaseError(f"catenary.dropper_positions has {len(pos)} entries, "
-                            f"dropper_lengths {len(lengths)}; give one length per dropper")
-        values["droppers.count"] = len(pos)
-        for i, (p, length) in enumerate(zip(pos, lengths, strict=True), start=1):
-            values[f"dropper[{i}].position"] = p
-            values[f"dropper[{i}].length"] = length
-    try:
-        params = params_from_values(values)
-        from fmus.catenary.moving import make_catenary
-
-        make_catenary(params)  # validates the combination (wave speed, dt bound, ...)
-    except (TypeError, ValueError) as err:
-        raise CaseError(f"catenary: {err}") from None
-    return values, params
-
-
-def pantograph_values(eff: dict, step: float) -> tuple[dict, object | None]:
-    """The pantograph FMU's parameter values; for built-in models the parameter set first."""
-    pan = eff["pantograph"]
-    model = str(pan.get("model", "2mass"))
-    overrides = {k: v for k, v in pan.items() if k not in RESERVED_PANTOGRAPH_KEYS}
-    if model not in BUILTIN_PANTOGRAPHS:
-        return overrides, None
-    from fmus.pantograph import core
-
-    three = "3" in model
-    name = pan.get("parameter_set") or ("dsa380" if three else "en50318")
-    if three and name == "en50318":
-        name = "dsa380"
-    try:
-        base = core.parameter_set(name)
-    except ValueError as err:
-        raise CaseError(f"pantograph: {err}") from None
-    by_fmi = {f.metadata["name"]: f.name for f in dc_fields(base)}
-    unknown = sorted(set(overrides) - set(by_fmi) - {"dt"})
-    if unknown:
-        raise CaseError(f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
-                        f"valid: {', '.join(sorted(by_fmi))}, parameter_set")
-    try:
-        params = core.parameter_set(name, **{by_fmi[k]: v for k, v in overrides.items()
-                                             if k in by_fmi})
-    except (TypeError, ValueError) as err:
-        raise CaseError(f"pantograph: {err}") from None
-    values = params.structured()
-    values["dt"] = step
-    return values, params
-
-
-def read_snapshot(path: Path, time_s: float):
-    """(time, pantograph_x, x, w_carrier, w_contact) of the fields.csv row nearest ``time_s``."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-        best, best_dt = None, float("inf")
-        for line in fh:
-            t = float(line.split(",", 1)[0])
-            if abs(t - time_s) < best_dt:
-                best, best_dt = line, abs(t - time_s)
-            elif t > time_s:
-                break
-    if best is None:
-        raise ValueError(f"{path} has no snapshot")
-    vals = np.array([float(v) for v in best.split(",")])
-    n = (len(header) - 2) // 2
-    x = np.array([float(h.split("@")[1]) for h in header[2:2 + n]])
-    return vals[0], vals[1], x, vals[2:2 + n], vals[2 + n:]
+from master.case import analysis_window, write_case
+from master.cosim import CoSimSetup, run_fmus
+from master.errors import CaseError, CoSimError
+from master.files import RawRecorder, read_raw, read_raw_band
+from master.registry import (
+    BUILTIN_PANTOGRAPHS,
+    catenary_values,
+    ensure_fmus,
+    pantograph_values,
+)
 
 
 def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = False,
              catenary_fmu: Path | None = None, parallel: bool = True) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary.
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
-    ``parallel``: post-process in worker processes that overlap the run (master/pipeline.py);
+    ``parallel``: post-process in worker processes that overlap the run (master/post/pipeline.py);
     False does the same in this process (same files)."""
-    from master import pipeline
+    from master.post import pipeline
 
     sim = eff["simulation"]
     if pantograph:
@@ -164,7 +58,7 @@ def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = 
 
 
 def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
-    from master import pipeline
+    from master.post import pipeline
 
     cat_values, cat_params = catenary_values(eff)
     step = sim["step"] or cat_params.dt
@@ -223,7 +117,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
             last[0] = k
 
     status, error, timing = "ok", None, None
-    recorder = pipeline.RawRecorder(raw_path, len(names_ts))
+    recorder = RawRecorder(raw_path, len(names_ts))
     # the writer worker writes timeseries.csv from the raw stream while the run goes
     writer_w.submit(pipeline.stream_csv, str(ts_path), names_ts, str(raw_path), with_stop=True)
     pipeline.TRACE("run starts")
@@ -249,12 +143,12 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
         n_rows = n_steps // record_every + 1
         fields_file = str(fields) if sim["fields_interval"] > 0 else None
         if n_rows <= pipeline.PLOT_SAMPLES:
-            t_head = pipeline.read_raw(raw_path, len(names_ts), [0, 2])
+            t_head = read_raw(raw_path, len(names_ts), [0, 2])
             writer_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
                            fields_file, sim["snapshot_time"], eff["name"])
         else:  # a long record: its range per bin (as summarize does for the force)
             size = n_rows // (pipeline.PLOT_SAMPLES // 10)
-            first, lo, hi = pipeline.read_raw_band(raw_path, len(names_ts), 2, size)
+            first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
             mid = (first + 0.5 * size) * dt_rec
             writer_w.submit(pipeline.plot_head_and_wires, str(out), None, None, fields_file,
                            sim["snapshot_time"], eff["name"], (mid, lo, hi, size * dt_rec))
@@ -293,9 +187,3 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     pipeline.TRACE("summary written")
     return summary
-
-
-def clean_dir(path: Path):
-    if path.exists():
-        shutil.rmtree(path)
-

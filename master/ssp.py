@@ -31,7 +31,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from master.config import SIMULATION_DEFAULTS, CaseError, apply_override, validate_simulation
+from master.case import SIMULATION_DEFAULTS, CaseError, apply_override, validate_simulation
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -104,7 +104,7 @@ def export_ssp(eff: dict, path: Path) -> Path:
     from fmpy import read_model_description
 
     from fmus.catenary.moving import make_catenary
-    from master.run import BUILTIN_PANTOGRAPHS, catenary_values, ensure_fmus, pantograph_values
+    from master.registry import BUILTIN_PANTOGRAPHS, catenary_values, ensure_fmus, pantograph_values
 
     sim = eff["simulation"]
     cat_values, cat_params = catenary_values(eff)

@@ -59,7 +59,7 @@ def test_default_ss_meets_accuracy_targets(tmp_path):
     """TC1 and TC2, 10 s, against the LS of 16 spans: the default SS reaches a head-displacement
     fit >= 0.95 and a filtered contact-force fit >= 0.9 with no contact loss the LS does not
     have (the issue's targets; measured 0.991/0.950 and 0.990/0.927)."""
-    from master.accuracy import _default, accuracy_study
+    from master.studies.accuracy import _default, accuracy_study
 
     res = accuracy_study(tmp_path, spans=(2,), treatments={"damping-layer": _default})
     rows = json.loads((tmp_path / "accuracy.json").read_text())["rows"]

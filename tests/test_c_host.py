@@ -50,7 +50,7 @@ def _libpython():
 def test_c_host_runs_the_fmus_like_the_master(tmp_path):
     from fmpy import read_model_description
 
-    from master.run import ensure_fmus
+    from master.registry import ensure_fmus
 
     host = tmp_path / "fmi2_host"
     done = subprocess.run(["gcc", "-O1", "-Wall", "-o", str(host),

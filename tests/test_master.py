@@ -148,14 +148,13 @@ def test_fmi_reset_keeps_the_fast_path_right(all_fmus):
 
 def _both_loops(monkeypatch, setup):
     """{"c" | "python": (rows, error message or None)} of run_fmus(setup) with each loop."""
-    from master import cloop
-    from master.cosim import CoSimError, run_fmus
+    from master.cosim import CoSimError, cloop, run_fmus
 
     if cloop.library() is None:
         pytest.skip("no C compiler: the Python loop is the only one")
     out = {}
     for mode in ("c", "python"):
-        monkeypatch.setenv("PANTOCAT_MASTER_LOOP", mode)
+        setup.loop = "auto" if mode == "c" else "python"
         rows, error = [], None
         try:
             assert run_fmus(setup, rows.append)["loop"] == mode
@@ -177,7 +176,7 @@ def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
                        {"formulation": "SS"}, {}, 0.7, 7e-4, record_every=3, coupling=coupling)
     out = {mode: rows for mode, (rows, _) in _both_loops(monkeypatch, setup).items()}
     blocks = []
-    monkeypatch.setenv("PANTOCAT_MASTER_LOOP", "c")
+    setup.loop = "auto"
     run_fmus(setup, None, record_block=lambda b: blocks.append(b.copy()))
     assert out["c"].shape == (round(0.7 / 7e-4) // 3 + 1, 16)
     assert np.array_equal(out["c"], out["python"], equal_nan=True)
@@ -253,7 +252,7 @@ def test_run_writes_outputs(all_fmus, tmp_path):
     for key in ("mean", "std", "max", "min", "stat_max", "stat_min", "loss_percent"):
         assert key in s["contact_force"] and key in s["contact_force_raw"]
     assert s["formulation"] == "SS" and s["steps"] == round(2.0 / 7e-4)
-    from master.post import read_timeseries_csv
+    from master.files import read_timeseries_csv
 
     ts = read_timeseries_csv(out / "timeseries.csv")
     t0, t1 = s["analysis_window_s"]

@@ -13,13 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master import pipeline
+from master import files, post
+from master.post import pipeline
 
 REPO = Path(__file__).resolve().parent.parent
 
 
 def _raw_rows(path: Path, rows: np.ndarray):
-    rec = pipeline.RawRecorder(path, rows.shape[1], block=7)
+    rec = files.RawRecorder(path, rows.shape[1], block=7)
     for r in rows.tolist():
         rec.record(r)
     rec.close()
@@ -29,8 +30,8 @@ def test_raw_file_round_trip(tmp_path):
     """Rows recorded in blocks read back exactly, whole or every k-th row in small chunks."""
     rows = np.random.default_rng(1).normal(size=(1001, 5))
     _raw_rows(tmp_path / "x.raw", rows)
-    assert np.array_equal(pipeline.read_raw(tmp_path / "x.raw", 5, [0, 1, 2, 3, 4]), rows)
-    got = pipeline.read_raw(tmp_path / "x.raw", 5, [3, 0], every=7, chunk_rows=10)
+    assert np.array_equal(files.read_raw(tmp_path / "x.raw", 5, [0, 1, 2, 3, 4]), rows)
+    got = files.read_raw(tmp_path / "x.raw", 5, [3, 0], every=7, chunk_rows=10)
     assert np.array_equal(got, rows[::7][:, [3, 0]])
 
 
@@ -39,7 +40,7 @@ def test_raw_band_is_the_range_per_bin(tmp_path):
     multiples of the bin; a last partial bin is left out."""
     rows = np.random.default_rng(5).normal(size=(10_007, 4))
     _raw_rows(tmp_path / "b.raw", rows)
-    first, lo, hi = pipeline.read_raw_band(tmp_path / "b.raw", 4, 2, 30, chunk_rows=1000)
+    first, lo, hi = files.read_raw_band(tmp_path / "b.raw", 4, 2, 30, chunk_rows=1000)
     blocks = rows[:10_007 // 30 * 30, 2].reshape(-1, 30)
     assert np.array_equal(first, np.arange(len(blocks)) * 30)
     assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
@@ -49,7 +50,7 @@ def test_raw_band_is_the_range_per_bin(tmp_path):
 def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
     """The stats worker's stream job writes the CSV while rows arrive and stops when told; the
     CSV equals the rows bit for bit (17 digits) in both modes."""
-    from master.post import read_timeseries_csv
+    from master.files import read_timeseries_csv
 
     if parallel and not pipeline.can_fork():
         pytest.skip("fork not available")
@@ -57,7 +58,7 @@ def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
     try:
         raw = tmp_path / "ts.raw"
         rows = np.random.default_rng(2).normal(size=(900, 4))
-        rec = pipeline.RawRecorder(raw, 4, block=50)
+        rec = files.RawRecorder(raw, 4, block=50)
         names = ["time", "a", "b", "c"]
         stats.submit(pipeline.stream_csv, str(tmp_path / "ts.csv"), names, str(raw),
                      with_stop=True)
@@ -102,7 +103,7 @@ def test_worker_error_comes_back_as_itself():
 def test_parallel_and_inline_give_the_same_files(all_fmus, tmp_path, monkeypatch):
     """A short TC1 run with the workers and in one process: identical timeseries.csv and the
     same summary numbers (timings and memory apart); the raw stream is removed."""
-    from master.config import load_case
+    from master.case import load_case
     from master.run import run_case
 
     monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
@@ -127,7 +128,7 @@ def test_parallel_and_inline_give_the_same_files(all_fmus, tmp_path, monkeypatch
 def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
     """SIGKILL to the master process mid-run: the stats worker sees its pipe close, writes out
     the rows already streamed and exits; the CSV has whole rows only."""
-    from master.post import read_timeseries_csv
+    from master.files import read_timeseries_csv
 
     out = tmp_path / "killed"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
@@ -174,7 +175,6 @@ def test_summarize_long_record(tmp_path):
     """summarize on a record longer than PLOT_SAMPLES: the statistics equal those of the
     in-memory functions, the filtered column lands in the CSV, and the plot data carry the
     min-max bands (every raw sample inside its bin's range) instead of 857,000-point curves."""
-    from master import post
 
     dt = 7e-4
     n = 3 * pipeline.PLOT_SAMPLES + 17
@@ -197,7 +197,7 @@ def test_summarize_long_record(tmp_path):
     assert res["uplift_at_support_max_mm"] == pytest.approx(1e3 * uplift[t >= 2.0].max())
     pipeline.add_filtered_column_from(str(csv), str(filtered_path))
     assert not filtered_path.exists()
-    ts = post.read_timeseries_csv(csv)
+    ts = files.read_timeseries_csv(csv)
     assert list(ts) == ["time", "contact_force", "contact_force_filtered"]
     assert np.allclose(ts["contact_force_filtered"], post.lowpass(force, dt, 20.0), atol=1e-9)
     mid, lo, hi, width = res["plot"]["band"]

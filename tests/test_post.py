@@ -1,4 +1,5 @@
-"""Tests of master/post.py against facts that do not come from the code under test.
+"""Tests of master.post (statistics, spectra, fits, plots) and the CSV format against facts
+that do not come from the code under test.
 
 Each test's docstring names the fact: analytic means/variances of sines over whole periods,
 the Butterworth magnitude response, least-squares amplitude and phase estimates, Parseval's
@@ -15,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.signal import butter, sosfilt
 
+from master.files import read_timeseries_csv
 from master.post import (
     EN50318_RANGES,
-    TimeseriesWriter,
     contact_statistics,
     en50318_assess,
     fit,
@@ -31,8 +32,6 @@ from master.post import (
     plot_wires,
     psd,
     psd_peaks,
-    read_timeseries_csv,
-    write_timeseries_csv,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -320,66 +319,28 @@ def _awkward_doubles(n: int) -> np.ndarray:
 
 
 def test_csv_round_trip_is_bit_exact(tmp_path):
-    """17 significant digits identify every IEEE double: writing and reading back reproduces
-    each value bit for bit (subnormals, extremes, -0.0, inf, nan included). The file starts
-    with a plain header line of the column names."""
+    """17 significant digits identify every IEEE double: the run's CSV writer (the raw stream
+    formatted by the output pipeline) and the reader reproduce each value bit for bit
+    (subnormals, extremes, -0.0, inf, nan included). The file starts with a plain header line
+    of the column names."""
+    from master.files import RawRecorder
+    from master.post.pipeline import stream_csv
+
     n = 500
     cols = {"t": np.arange(n) * DT, "F_contact": _awkward_doubles(n), "w": np.ones(n) / 3}
-    path = write_timeseries_csv(tmp_path / "run.csv", cols)
+    rec = RawRecorder(tmp_path / "run.raw", len(cols), block=7)
+    for row in np.column_stack(list(cols.values())).tolist():
+        rec.record(row)
+    rec.close()
+    path = tmp_path / "run.csv"
+    done = stream_csv(str(path), list(cols), str(tmp_path / "run.raw"), should_stop=lambda: True)
+    assert done["rows"] == n
     assert path.read_text().splitlines()[0] == "t,F_contact,w"
     back = read_timeseries_csv(path)
     assert list(back) == list(cols)
     for name, a in cols.items():
         assert back[name].dtype == np.float64
         np.testing.assert_array_equal(back[name].view(np.uint64), a.view(np.uint64))
-
-
-def test_timeseries_writer_matches_csv_and_keeps_rows_on_error(tmp_path):
-    """The streaming writer produces the same file as write_timeseries_csv, every row is on
-    disk as soon as it is written, and an exception in the middle of a run leaves the rows
-    written before it readable."""
-    n = 50
-    cols = {"t": np.arange(n) * DT, "F": _awkward_doubles(n)}
-    write_timeseries_csv(tmp_path / "ref.csv", cols)
-    with TimeseriesWriter(tmp_path / "stream.csv", list(cols)) as w:
-        for k in range(n):
-            w.write_row([cols["t"][k], cols["F"][k]])
-    assert (tmp_path / "stream.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
-
-    path = tmp_path / "failed.csv"
-    with pytest.raises(RuntimeError, match="step 3 diverged"):
-        with TimeseriesWriter(path, ["t", "F"]) as w:
-            for k in range(10):
-                if k == 3:
-                    raise RuntimeError("step 3 diverged")
-                w.write_row([k * DT, 100.0 + k])
-                assert len(path.read_text().splitlines()) == k + 2  # on disk while open
-    back = read_timeseries_csv(path)
-    np.testing.assert_array_equal(back["F"], [100.0, 101.0, 102.0])
-    assert w.closed
-    with pytest.raises(ValueError, match="closed"):
-        w.write_row([0.0, 0.0])
-    with pytest.raises(ValueError, match="2 columns"):
-        TimeseriesWriter(tmp_path / "x.csv", ["a", "b"]).write_row([1.0])
-
-
-def test_timeseries_writer_survives_a_killed_process(tmp_path):
-    """A process that dies without closing its writer (os._exit, no clean-up, like a crash)
-    still leaves every row it wrote in the file."""
-    path = tmp_path / "killed.csv"
-    code = (
-        "import os\n"
-        "from master.post import TimeseriesWriter\n"
-        f"w = TimeseriesWriter({str(path)!r}, ['t', 'F'])\n"
-        "for k in range(5):\n"
-        "    w.write_row([k * 7e-4, 100.0 + k])\n"
-        "os._exit(3)\n"
-    )
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=REPO, timeout=60)
-    assert proc.returncode == 3
-    back = read_timeseries_csv(path)
-    np.testing.assert_array_equal(back["F"], 100.0 + np.arange(5))
 
 
 def test_import_touches_no_fmu_core_or_matplotlib():

@@ -24,9 +24,9 @@ points directly, with value-reference and value arrays allocated once (fmpy's
 ``getReal``/``setReal`` build both per call and wrap the call in two more Python layers), and
 without releasing the GIL. One ``fmi2GetReal`` reads the contact force and all recorded
 catenary outputs together. Every status is checked as fmpy checks it (worse than fmi2Warning
-is an error). Where a C compiler is available the loop runs compiled (master/_loop.c via
-master/cloop.py: the same calls in the same order, rows equal bit for bit; a ctypes call from
-Python costs more than the FMU's answer to it); ``PANTOCAT_MASTER_LOOP=python`` keeps it in
+is an error). Where a C compiler is available the loop runs compiled (``_loop.c`` via
+:mod:`.cloop`: the same calls in the same order, rows equal bit for bit; a ctypes call from
+Python costs more than the FMU's answer to it); ``CoSimSetup(loop="python")`` keeps it in
 Python.
 """
 
@@ -38,16 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from master import cloop
+from master.cosim import cloop
+from master.errors import CoSimError
 
 CONNECTIONS = [("pantograph", "head_displacement", "catenary", "head_displacement"),
                ("catenary", "contact_force", "pantograph", "contact_force")]
 CATENARY_MONITORS = ["contact_wire_displacement", "uplift_at_support", "pantograph_x"]
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
-
-
-class CoSimError(RuntimeError):
-    """A failed FMU call: names the FMU, the call, the simulated time and the FMU's reason."""
 
 
 @dataclass
@@ -212,6 +209,9 @@ class CoSimSetup:
     set_initial_head: bool = True  # put the head on the wire at t = 0 (parameter below)
     initial_head_parameter: str = "initial_head_displacement"
     dropper_count: int = 9
+    #: "auto": the compiled loop where a C compiler is there, else Python; "python": always
+    #: the Python loop (the reference the compiled one is checked against)
+    loop: str = "auto"
 
 
 def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
@@ -221,7 +221,7 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
 
     Row layout: time, contact_force, head_displacement, head_velocity, the catenary monitors,
     then dropper[1..dropper_count].force. ``record_block(rows)``, when given, takes the rows
-    of the compiled loop (master/cloop.py) a block at a time instead (a 2-D array, valid
+    of the compiled loop (:mod:`.cloop`) a block at a time instead (a 2-D array, valid
     during the call only). ``timing["loop"]`` says which loop ran ("c" or "python").
     """
     import time
@@ -260,7 +260,9 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         with_velocity = bool(setup.velocity_name and setup.velocity_name in pan.variables)
         if with_velocity:
             p_out.append(pan.vr(setup.velocity_name))
-        run_c = cloop.library()  # the loop in C, or None
+        if setup.loop not in ("auto", "python"):
+            raise ValueError(f"CoSimSetup.loop = {setup.loop!r}; valid: auto, python")
+        run_c = cloop.library() if setup.loop == "auto" else None  # the loop in C, or None
         vrs = ([cat.vr("contact_force"), *mon], [cat.vr("head_displacement")], p_out,
                [pan.vr(setup.force_name)])
         t_loop = time.perf_counter()
@@ -333,7 +335,7 @@ def _python_loop(cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, wit
 
 def _c_loop(run_c, cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity,
             record, record_block, progress):
-    """:func:`_python_loop` in C (master/_loop.c), a block of rows per call."""
+    """:func:`_python_loop` in C (``_loop.c``), a block of rows per call."""
     import ctypes
 
     _, _, cc, c_out_vr, c_out = cat.real_io(vrs[0])

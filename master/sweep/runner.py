@@ -58,9 +58,9 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.config import CaseError, load_case
+from master.case import CaseError, load_case
 
-SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
+SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 SWEEP_KEYS = ("name", "description", "base", "mode", "parameters", "overrides", "outputs",
               "plots", "plot_against")
 MODES = ("grid", "zip")
@@ -290,7 +290,7 @@ def check_keys(sweep: Sweep, effs: list[dict], fmu_paths: dict) -> None:
     misspelt key stops the sweep at once instead of failing every run."""
     from fmpy import read_model_description
 
-    from master.run import BUILTIN_PANTOGRAPHS
+    from master.registry import BUILTIN_PANTOGRAPHS
 
     def names(fmu):
         return {v.name for v in read_model_description(str(fmu)).modelVariables}
@@ -335,7 +335,7 @@ _CHILD = ("import ctypes, runpy, signal, sys\n"
 def run_one(task: dict) -> dict:
     """Run one co-simulation in a subprocess (``python -m master run case.toml``) into
     ``task["run_dir"]`` and return its record. Executed by a Dask worker."""
-    from master.config import write_case
+    from master.case import write_case
 
     run_dir = Path(task["run_dir"])
     if run_dir.exists():  # a run that did not finish: start it afresh
@@ -414,7 +414,7 @@ def run_sweep(sweep: Sweep, out: Path, scheduler: str | None = None,
 
     Returns ``{"out", "rows", "ran", "skipped", "ok", "failed", "pending", "workers",
     "wall_time_s"}`` (``ran`` counts the runs done by this call)."""
-    from master.run import BUILTIN_PANTOGRAPHS, ensure_fmus
+    from master.registry import BUILTIN_PANTOGRAPHS, ensure_fmus
 
     t0 = time.perf_counter()
     out = Path(out).resolve()

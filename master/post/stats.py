@@ -1,4 +1,4 @@
-"""Post-processing of co-simulation results: filters, statistics, fits, spectra, plots, files.
+"""Post-processing of co-simulation results: filters, statistics, fits, spectra, EN 50318.
 
 Everything here takes plain numpy arrays (time ``t`` in s, forces in N, displacements in m)
 and never touches an FMU or a simulation core, so it can be applied to any record, including
@@ -24,7 +24,7 @@ Definitions used throughout
   is slack), so ``loss_percent`` is always counted on the raw force, also in the statistics of
   the filtered force: the 0-20 Hz filter smooths short losses away and can dip below zero
   where the raw force never did.
-* Fit (thesis eq. 4.1, with its denominator corrected, see VALIDATION.md section 1)::
+* Fit (thesis eq. 4.1, with its denominator corrected, see docs/model.md)::
 
       fit = 1 - ||x - x_ref||^2 / ||x_ref - mean(x_ref)||^2      (1 = perfect, -inf = bad)
 
@@ -32,44 +32,30 @@ Definitions used throughout
   "zero phase distortion low-pass filter" of thesis section 4.1 at the 0-20 Hz range of
   interest.
 * EN 50318:2002 acceptance ranges of the reference model at 250 and 300 km/h are in
-  ``EN50318_RANGES`` (VALIDATION.md section 2).
+  ``EN50318_RANGES`` (docs/validation.md).
 
-Plots are drawn with matplotlib's object-oriented API on an Agg canvas (``Figure`` +
-``FigureCanvasAgg``): no pyplot state, no global backend switch, nothing left open. Files are
-plain CSV with a header line of column names and full-precision floats (``%.17g``, which
-reads back to the same double bit for bit).
+:func:`window_mask` is the one definition of the analysis window: every statistic of a run
+(contact force, head displacement, uplift) and its PSD take the same samples.
 """
 
 import math
-import os
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from typing import IO, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "EN50318_RANGES",
-    "TimeseriesWriter",
     "contact_statistics",
     "en50318_assess",
     "fit",
     "force_statistics",
     "format_assessment_table",
     "lowpass",
-    "plot_contact_force",
-    "plot_fit_over_time",
-    "plot_overlay",
-    "plot_psd",
-    "plot_wires",
     "psd",
     "psd_peaks",
-    "read_timeseries_csv",
-    "write_timeseries_csv",
+    "window_mask",
 ]
-
-PathLike = str | os.PathLike[str]
 
 # Relative tolerance (in units of dt) for time comparisons: uniformity check, window edges.
 _TIME_RTOL = 1e-6
@@ -117,7 +103,7 @@ def _uniform_dt(t: NDArray[np.float64]) -> float:
     return dt
 
 
-def _window_mask(
+def window_mask(
     t: NDArray[np.float64], dt: float, window: tuple[float, float] | None
 ) -> NDArray[np.bool_]:
     """Samples with t0 <= t < t1 (half-open, tolerance 1e-6 dt); ValueError if outside/empty."""
@@ -238,7 +224,7 @@ def force_statistics(
         if loss.shape != f.shape:
             raise ValueError(f"loss_force has shape {loss.shape} but force has shape {f.shape}")
     dt = _uniform_dt(tt)
-    mask = _window_mask(tt, dt, window)
+    mask = window_mask(tt, dt, window)
     fw = f[mask]
     mean = float(np.mean(fw))
     std = float(np.std(fw))
@@ -286,7 +272,7 @@ def contact_statistics(
     dt_t = _uniform_dt(tt)
     if abs(dt_t - dt) > _TIME_RTOL * dt:
         raise ValueError(f"dt={dt} s does not match the step of t ({dt_t} s)")
-    _window_mask(tt, dt, window)  # fail on a bad window before filtering
+    window_mask(tt, dt, window)  # fail on a bad window before filtering
     if filtered is None:
         filtered = lowpass(raw, dt, cutoff_hz)
     return {
@@ -537,313 +523,3 @@ def format_assessment_table(assessment: Mapping[str, Mapping[str, object]]) -> s
     return "\n".join(lines) + "\n"
 
 
-# --------------------------------------------------------------------------------------------
-# 6. Plots
-# --------------------------------------------------------------------------------------------
-def _new_axes(figsize: tuple[float, float] = (8.0, 4.5)):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig, fig.add_subplot(1, 1, 1)
-
-
-def _save(fig, ax, path: PathLike, legend: str = "best") -> Path:
-    ax.grid(True, alpha=0.4)
-    if ax.get_legend_handles_labels()[0]:
-        # "best" tests every vertex of every curve against the legend box: for long time
-        # series a fixed corner (``legend``) saves ~0.1 s a figure
-        ax.legend(loc=legend, fontsize="small")
-    # fixed margins for the fixed figure sizes of _new_axes: tight_layout draws the whole
-    # figure once more to measure it (~45 % of a figure's time)
-    width = fig.get_figwidth()
-    fig.subplots_adjust(left=0.9 / width, right=1.0 - 0.25 / width, bottom=0.13, top=0.92)
-    out = Path(path)
-    # fast zlib level: the default (6) costs ~0.25 s per figure here for ~10% smaller files
-    fig.savefig(out, dpi=120, format="png", pil_kwargs={"compress_level": 1})
-    return out
-
-
-def plot_contact_force(
-    path: PathLike,
-    t: ArrayLike,
-    raw: ArrayLike,
-    filtered: ArrayLike,
-    window: tuple[float, float] | None = None,
-    label: str = "",
-    title: str = "Contact force",
-    raw_band: tuple | None = None,
-    filtered_band: tuple | None = None,
-) -> Path:
-    """Raw (thin) and filtered (thick) contact force over time; the analysis window shaded.
-
-    ``label`` prefixes the legend entries (e.g. ``"LS"``). ``raw_band = (t_mid, lo, hi,
-    width)``: draw the raw force as its range (min to max) in bins of ``width`` seconds
-    instead of the ``raw`` curve (long records: every peak and every contact loss stays
-    visible, and drawing costs the same for any length); ``filtered_band`` alike for the
-    filtered force. Returns the PNG path.
-    """
-    fig, ax = _new_axes()
-    prefix = f"{label} " if label else ""
-    if raw_band is None:
-        ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
-    else:
-        tb, lo, hi, width = raw_band
-        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.5, color="tab:gray",
-                        label=f"{prefix}raw, range per {width:.3g} s")
-    if filtered_band is None:
-        ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
-    else:
-        tb, lo, hi, width = filtered_band
-        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.6, color="tab:blue",
-                        label=f"{prefix}filtered, range per {width:.3g} s")
-    ax.axhline(0.0, color="k", lw=0.8)
-    if window is not None:
-        ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("contact force F [N]")
-    ax.set_title(title)
-    return _save(fig, ax, path, legend="upper right")
-
-
-def plot_overlay(
-    path: PathLike,
-    series: Sequence[tuple[str, ArrayLike, ArrayLike]],
-    ylabel: str,
-    title: str,
-    xlabel: str = "time t [s]",
-    bands: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]] = (),
-) -> Path:
-    """Overlay of several curves ``series = [(label, x, y), ...]`` (e.g. LS vs SS head
-    displacement) and ranges ``bands = [(label, x_mid, lo, hi), ...]`` (a long record as its
-    min to max per bin). ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
-    fig, ax = _new_axes()
-    for label, x, y in series:
-        ax.plot(x, y, lw=1.2, label=label)
-    for label, x, lo, hi in bands:
-        ax.fill_between(x, lo, hi, step="mid", lw=0.0, alpha=0.6, label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    return _save(fig, ax, path)
-
-
-def plot_psd(
-    path: PathLike,
-    curves: Sequence[tuple[str, ArrayLike, ArrayLike]],
-    fmax: float = 30.0,
-    ylabel: str = "PSD [N²/Hz]",
-    title: str = "Power spectral density",
-    marks: Sequence[tuple[str, float]] = (),
-) -> Path:
-    """Spectra ``curves = [(label, f, Pxx), ...]`` on a log scale for ``0 < f <= fmax``.
-
-    ``marks = [(label, frequency), ...]`` draws dashed vertical lines, e.g. the expected
-    span-passing (1.16 Hz) and dropper (10.4 Hz) frequencies. Returns the PNG path.
-    """
-    fig, ax = _new_axes()
-    for label, f, p in curves:
-        ff = np.asarray(f, dtype=float)
-        pp = np.asarray(p, dtype=float)
-        keep = (ff > 0.0) & (ff <= fmax) & (pp > 0.0)  # log scale: no DC bin, no zeros
-        ax.semilogy(ff[keep], pp[keep], lw=1.2, label=label)
-    for label, fm in marks:
-        ax.axvline(fm, ls="--", lw=0.9, color="k", alpha=0.6)
-        ax.annotate(
-            label,
-            (fm, 1.0),
-            xycoords=("data", "axes fraction"),
-            xytext=(3, -12),
-            textcoords="offset points",
-            fontsize="small",
-        )
-    from matplotlib.ticker import LogFormatter, NullFormatter
-
-    # plain "1e-05" tick labels: the default 10^x labels go through mathtext (~0.1 s a figure)
-    ax.yaxis.set_major_formatter(LogFormatter())
-    ax.yaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlim(0.0, fmax)
-    ax.set_xlabel("frequency f [Hz]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    return _save(fig, ax, path)
-
-
-def plot_wires(
-    path: PathLike,
-    snapshots: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]],
-    title: str = "Catenary",
-    ylabel: str = "vertical position w [m]",
-) -> Path:
-    """Carrier wire (solid) and contact wire (dashed) in one axes, in metres.
-
-    ``snapshots = [(label, x, w_carrier, w_contact), ...]``: one colour per snapshot (e.g. one
-    time, or LS vs SS at the same time); x and w in metres. Returns the PNG path.
-    """
-    fig, ax = _new_axes((9.0, 4.5))
-    for i, (label, x, w_carrier, w_contact) in enumerate(snapshots):
-        color = f"C{i % 10}"
-        ax.plot(x, w_carrier, color=color, lw=1.2, label=f"{label} carrier wire")
-        ax.plot(x, w_contact, color=color, lw=1.2, ls="--", label=f"{label} contact wire")
-    ax.set_xlabel("position x [m]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    return _save(fig, ax, path)
-
-
-def plot_fit_over_time(
-    path: PathLike,
-    t: ArrayLike,
-    fits: Mapping[str, ArrayLike] | Sequence[tuple[str, ArrayLike]],
-    title: str = "Fit over time",
-) -> Path:
-    """Fit values over time (e.g. the contact-wire fit of SS vs LS at each step, thesis
-    Fig. 4.8); ``fits`` maps a label to an array aligned with ``t`` (a dict or a list of
-    pairs). The view is clipped below at -1 so that bad stretches do not hide the rest.
-    Returns the PNG path."""
-    items = list(fits.items()) if isinstance(fits, Mapping) else list(fits)
-    fig, ax = _new_axes()
-    lowest = 0.0
-    for label, values in items:
-        v = np.asarray(values, dtype=float)
-        ax.plot(t, v, lw=1.2, label=label)
-        if np.isfinite(v).any():
-            lowest = min(lowest, float(np.nanmin(v[np.isfinite(v)])))
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_ylim(max(lowest, -1.0) - 0.05, 1.05)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("fit [-]")
-    ax.set_title(title)
-    return _save(fig, ax, path)
-
-
-# --------------------------------------------------------------------------------------------
-# 7. CSV files
-# --------------------------------------------------------------------------------------------
-_FLOAT_FMT = "%.17g"  # 17 significant digits: every double reads back bit for bit
-
-
-def _check_names(names: Sequence[str]) -> list[str]:
-    names = [str(n) for n in names]
-    if not names:
-        raise ValueError("need at least one column name")
-    for n in names:
-        if not n or n != n.strip() or any(c in n for c in ",\n\r\"'"):
-            raise ValueError(
-                f"column name {n!r} is not allowed: names must be non-empty, without "
-                "surrounding spaces, commas, quotes or line breaks"
-            )
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ValueError(f"duplicate column names: {', '.join(dup)}")
-    return names
-
-
-def write_timeseries_csv(path: PathLike, columns: Mapping[str, ArrayLike]) -> Path:
-    """Write equal-length 1-D columns to a CSV file with full precision.
-
-    Format: first line the column names separated by commas (no ``#``), then one line per
-    sample, values as ``%.17g`` (17 significant digits, so each float64 reads back exactly;
-    ``nan``/``inf`` are written as such). All values are stored as float64 (integers exactly up
-    to 2**53). Returns the path.
-    """
-    names = _check_names(list(columns))
-    arrays = [np.asarray(columns[n], dtype=float) for n in names]
-    for n, a in zip(names, arrays, strict=True):
-        if a.ndim != 1:
-            raise ValueError(f"column {n!r} must be 1-D, got shape {a.shape}")
-    lengths = {n: a.size for n, a in zip(names, arrays, strict=True)}
-    if len(set(lengths.values())) > 1:
-        raise ValueError(f"columns differ in length: {lengths}")
-    out = Path(path)
-    data = np.column_stack(arrays) if arrays[0].size else np.empty((0, len(names)))
-    np.savetxt(out, data, fmt=_FLOAT_FMT, delimiter=",", header=",".join(names), comments="")
-    return out
-
-
-def read_timeseries_csv(path: PathLike) -> dict[str, NDArray[np.float64]]:
-    """Read a CSV written by ``write_timeseries_csv`` or ``TimeseriesWriter``.
-
-    Returns ``{name: float64 array}`` in the file's column order. A file with a header and no
-    rows gives empty arrays. Raises ValueError for a missing header or a row of the wrong
-    length.
-    """
-    with open(path, encoding="utf-8") as fh:
-        header = fh.readline().rstrip("\r\n")
-        lines = [ln for ln in fh if ln.strip()]
-    if not header:
-        raise ValueError(f"{path}: no header line of column names")
-    names = header.split(",")
-    if not lines:
-        return {n: np.empty(0) for n in names}
-    data = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2)
-    if data.shape[1] != len(names):
-        raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} values per row")
-    return {n: data[:, i].copy() for i, n in enumerate(names)}
-
-
-class TimeseriesWriter:
-    """Streaming CSV writer in the format of ``write_timeseries_csv``, one row per step.
-
-    Each row is handed to the operating system at once (``flush_every=1``, or every
-    ``flush_every`` rows), so a run that fails or is killed keeps the rows it computed so far
-    on disk. Usable as a context manager; leaving the block, also by an exception, closes the
-    file.
-
-    >>> with TimeseriesWriter("out.csv", ["t", "F"]) as w:   # doctest: +SKIP
-    ...     w.write_row([0.0, 120.0])
-    """
-
-    def __init__(self, path: PathLike, names: Sequence[str], flush_every: int = 1) -> None:
-        self.names = _check_names(names)
-        if int(flush_every) != flush_every or flush_every < 1:
-            raise ValueError(f"flush_every must be an integer >= 1, got {flush_every}")
-        self.path = Path(path)
-        self.flush_every = int(flush_every)
-        self.rows_written = 0
-        self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8", newline="\n")
-        self._fh.write(",".join(self.names) + "\n")
-        self._row_fmt = ",".join([_FLOAT_FMT] * len(self.names)) + "\n"
-        self._fh.flush()
-
-    def write_row(self, values: Sequence[float] | ArrayLike) -> None:
-        """Append one row (one value per column name, converted to float)."""
-        if self._fh is None:
-            raise ValueError(f"TimeseriesWriter for {self.path} is closed")
-        # one formatting call per row: the rows of a co-simulation are written every step
-        row = tuple(values) if isinstance(values, list | tuple) else tuple(
-            np.asarray(values, dtype=float).ravel())
-        if len(row) != len(self.names):
-            raise ValueError(
-                f"row has {len(row)} values but the file has {len(self.names)} columns "
-                f"({', '.join(self.names)})"
-            )
-        try:
-            self._fh.write(self._row_fmt % row)
-        except TypeError:  # a value that is not a number
-            self._fh.write(self._row_fmt % tuple(float(v) for v in row))
-        self.rows_written += 1
-        if self.rows_written % self.flush_every == 0:
-            self._fh.flush()
-
-    def flush(self) -> None:
-        """Hand buffered rows to the operating system."""
-        if self._fh is not None:
-            self._fh.flush()
-
-    def close(self) -> None:
-        """Flush and close the file; closing twice is harmless."""
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-
-    @property
-    def closed(self) -> bool:
-        return self._fh is None
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self.close()

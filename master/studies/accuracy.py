@@ -19,13 +19,13 @@ the reflection coefficient against wavenumber of each boundary treatment (``refl
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from master import post
+from master.files import write_json
 
 CASES = {"TC1": 260.0, "TC2": 340.0}
 THESIS_FITS = {"TC1": 0.86, "TC2": 0.6}
@@ -90,7 +90,7 @@ def accuracy_study(out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPA
         ref = _run(CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0),
                    uplift, t_end)
         t = ref[:, 0]
-        sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+        sel = post.window_mask(t, t[1] - t[0], window)
         f_ref = post.lowpass(ref[:, 1], DT)
         loss_ref = 100.0 * np.mean(ref[sel, 1] <= 0.0)
         for boundary, make in treatments.items():
@@ -118,7 +118,7 @@ def accuracy_study(out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPA
     out.mkdir(parents=True, exist_ok=True)
     result = {"t_end_s": t_end, "analysis_window_s": list(window),
               "reference": "LS, 16 spans, slackening droppers", "rows": rows}
-    (out / "accuracy.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "accuracy.json", result)
     (out / "accuracy.md").write_text(_table(rows))
     _plot_frontier(out / "frontier.png", rows)
     _plot_reflection(out / "reflection.png", treatments)

@@ -24,26 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from master import post
-from master.config import analysis_window, load_case
+from master.case import analysis_window, load_case
+from master.files import read_fields, read_snapshot, read_timeseries_csv, write_json
 from master.run import run_case
 
 LS_SPANS = 16
 
 
-def _fields(path: Path):
-    """All rows of fields.csv: times, pantograph_x, x, carrier (n_t x n), contact (n_t x n)."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    n = (len(header) - 2) // 2
-    x = np.array([float(h.split("@")[1]) for h in header[2:2 + n]])
-    return data[:, 0], data[:, 1], x, data[:, 2:2 + n], data[:, 2 + n:]
-
-
 def contact_wire_fit_over_time(ss_fields: Path, ls_fields: Path, xp_domain: float):
     """Fit of the SS contact wire against the LS one, in the moving frame, at each snapshot."""
-    t_s, xp_s, x_s, _, w_s = _fields(ss_fields)
-    t_l, xp_l, x_l, _, w_l = _fields(ls_fields)
+    ss, ls = read_fields(ss_fields), read_fields(ls_fields)
+    t_s, x_s, w_s = ss.time, ss.x, ss.contact
+    t_l, xp_l, x_l, w_l = ls.time, ls.pantograph_x, ls.x, ls.contact
     n = min(len(t_s), len(t_l))
     if not np.allclose(t_s[:n], t_l[:n], atol=1e-9):
         raise ValueError("SS and LS snapshots are not at the same times")
@@ -73,7 +65,7 @@ def ls_case(eff: dict) -> dict:
 
 
 def _params(eff):
-    from master.run import catenary_values
+    from master.registry import catenary_values
 
     return catenary_values(eff)[1]
 
@@ -93,12 +85,12 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
         ls_sum = run_case(ls_case(eff), reference, quiet=quiet)
     else:
         ls_sum = json.loads((reference / "summary.json").read_text())
-    ss = post.read_timeseries_csv(out / "SS" / "timeseries.csv")
-    ls = post.read_timeseries_csv(reference / "timeseries.csv")
+    ss = read_timeseries_csv(out / "SS" / "timeseries.csv")
+    ls = read_timeseries_csv(reference / "timeseries.csv")
     n = min(len(ss["time"]), len(ls["time"]))
     t = ss["time"][:n]
     win = analysis_window(eff)
-    sel = (t >= win[0] - 1e-9) & (t <= win[1] + 1e-9)
+    sel = post.window_mask(t, t[1] - t[0], win)
     fits = {}
     for key, col in (("head_displacement", "head_displacement"),
                      ("contact_force", "contact_force_filtered")):
@@ -126,7 +118,7 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
         "psd_peaks_hz": peaks,
         "summary": {"SS": ss_sum, "LS": ls_sum},
     }
-    (out / "compare.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "compare.json", result)
     name = eff["name"]
     post.plot_overlay(out / "head_displacement.png",
                       [("LS", t, ls["head_displacement"][:n]),
@@ -147,8 +139,6 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
 
 
 def _snapshot(out: Path, reference: Path, xp_domain: float, when: float, name: str):
-    from master.run import read_snapshot
-
     ts, _, x_s, c_s, w_s = read_snapshot(out / "SS" / "fields.csv", when)
     tl, xp_l, x_l, c_l, w_l = read_snapshot(reference / "fields.csv", when)
     x_cut = x_s - xp_domain + xp_l

@@ -15,11 +15,12 @@ in the analysis section.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from master import post
-from master.config import CaseError, load_case
+from master.case import load_case
+from master.errors import CaseError
+from master.files import write_json
 from master.run import run_case
 
 SPEEDS = (250.0, 300.0)
@@ -90,7 +91,7 @@ def validate_en50318(out: Path, speeds=SPEEDS, formulations=("LS", "SS"),
         for name, quantities in result[k].items() if name == "LS"
         for qn, q in quantities.items() if not qn.startswith("_"))
     out.mkdir(parents=True, exist_ok=True)
-    (out / "en50318.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "en50318.json", result)
     return result
 
 
@@ -144,7 +145,7 @@ def sensitivity_study(out: Path, speeds=SPEEDS, spans: int = 10, quiet: bool = T
             result[key][name] = {q: {"value": v["value"], "pass": v["pass"]}
                                  for q, v in a.items()}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "en50318_sensitivity.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "en50318_sensitivity.json", result)
     (out / "en50318_sensitivity.md").write_text(_sensitivity_markdown(result))
     return result
 

@@ -9,14 +9,14 @@ with the reason where they differ.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from master import post
-from master.compare import compare
-from master.config import load_case
+from master.case import load_case
+from master.files import read_timeseries_csv, write_json
+from master.studies.compare import compare
 
 THESIS = {
     "tc1_mean": 42.0, "tc1_fit_head": 0.86, "tc1_fit_force": 0.66, "tc1_psd": (1.2, 10.4),
@@ -30,7 +30,7 @@ def step_cost_study(spans=range(1, 17), steps: int = 1500, repeat: int = 3) -> d
     SS core (one span), in-process, constant 120 N force; best of ``repeat`` runs of ``steps``
     steps (``master.accuracy.step_cost``)."""
     from fmus.catenary import CatenaryParams
-    from master.accuracy import step_cost
+    from master.studies.accuracy import step_cost
 
     ss = step_cost(CatenaryParams.thesis_ss(), steps, repeat)
     ls = {}
@@ -48,9 +48,9 @@ def _peak_near(f, pxx, lo, hi):
 
 
 def _psd_peaks(folder: Path, window):
-    ts = post.read_timeseries_csv(folder / "timeseries.csv")
+    ts = read_timeseries_csv(folder / "timeseries.csv")
     t = ts["time"]
-    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    sel = post.window_mask(t, t[1] - t[0], window)
     f, pxx = post.psd(ts["contact_force_filtered"][sel], t[1] - t[0], pad=16)
     return _peak_near(f, pxx, 0.5, 3.0), _peak_near(f, pxx, 8.0, 13.0)
 
@@ -82,7 +82,7 @@ def thesis_report(out: Path, quick: bool = False) -> dict:
     report = {"cases": {k: {kk: v[kk] for kk in ("fit", "contact_wire_fit", "wall_time_s",
                                                  "psd_peaks_hz")} for k, v in res.items()},
               "fits_thesis_table_pantograph": alt, "runtime_study": study, "table": rows}
-    (out / "report.json").write_text(json.dumps(report, indent=2))
+    write_json(out / "report.json", report)
     (out / "report.md").write_text(_markdown(rows, res, study, quick, notes(res, alt, study,
                                                                              peaks)))
     return report

@@ -25,6 +25,8 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
+from master.errors import CaseError
+
 CASES_PACKAGE = "master.cases"
 
 SIMULATION_DEFAULTS = {
@@ -39,10 +41,6 @@ SIMULATION_DEFAULTS = {
 }
 COUPLINGS = ("jacobi", "gauss-seidel")
 TOP_KEYS = {"name", "description", "simulation", "catenary", "pantograph"}
-
-
-class CaseError(ValueError):
-    """A case that cannot run: the message says what is wrong and what is valid."""
 
 
 def builtin_cases() -> dict[str, str]:

@@ -1,17 +1,17 @@
-"""The master's co-simulation loop compiled (master/_loop.c), used by :func:`master.cosim.
-run_fmus` where a C compiler is available.
+"""The master's co-simulation loop compiled (``_loop.c`` beside this file), used by
+:func:`master.cosim.engine.run_fmus` where a C compiler is available.
 
-From Python, each FMI call costs a ctypes call (about 0.7 us with prepared arguments, six per
-step) before the FMU does anything; the loop in C makes the same calls, in the same order, with
+From Python, each FMI call costs a ctypes call (six per step) before the FMU does anything;
+the loop in C makes the same calls, in the same order, with
 the same arithmetic, for a block of communication points per Python call, so the rows are
 equal bit for bit (``tests/test_master.py``). The FMUs are loaded, instantiated and initialised
 by fmpy as before; only the stepping loop moves.
 
-The library is compiled once with ``gcc -O2`` into ``build/native/`` (or the temporary folder
-where the checkout is read-only), named by a hash of the source, and loaded with ctypes'
+The library is compiled once with ``gcc -O2`` into the per-user cache folder
+(:func:`master.paths.native_dirs`), named by a hash of the source, and loaded with ctypes'
 ``PyDLL`` (the GIL stays held: pythonfmu's FMUs run in this interpreter and take it again at
-once, which nests). Without gcc, or with ``PANTOCAT_MASTER_LOOP=python``, :func:`library`
-returns None and the Python loop runs.
+once, which nests). Without gcc :func:`library` returns None and the Python loop runs (as it
+does with ``CoSimSetup(loop="python")``).
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
+
+from master.paths import native_dirs
 
 SOURCE = Path(__file__).with_name("_loop.c")
 #: fail_call codes of _loop.c -> (which unit, which FMI function)
@@ -50,22 +51,15 @@ class Loop(ctypes.Structure):
 _LIB: list = []  # [library or None], once per process
 
 
-def _folders():
-    yield Path(__file__).resolve().parent.parent / "build" / "native"
-    yield Path(tempfile.gettempdir()) / "pantocat-native"
-
-
 def library():
     """The compiled loop's ``pantocat_loop_run`` (a ctypes function), or None."""
-    if os.environ.get("PANTOCAT_MASTER_LOOP", "c").strip().lower() == "python":
-        return None
     if _LIB:
         return _LIB[0]
     fn = None
     source = SOURCE.read_bytes()
     name = f"libpantocat_loop-{hashlib.sha1(source).hexdigest()[:12]}.so"
     gcc = shutil.which("gcc")
-    for folder in _folders():
+    for folder in native_dirs():
         path = folder / name
         if not path.exists() and gcc:
             try:

@@ -32,13 +32,19 @@ import multiprocessing
 import os
 import sys
 import traceback
-from array import array
 from pathlib import Path
 
 import numpy as np
 
-#: rows per write of the raw file (and per CSV flush): ~25 KB at 16 columns
-BLOCK_ROWS = 200
+from master.files import (
+    BLOCK_ROWS,
+    FLOAT_FMT,
+    add_filtered_column,
+    check_names,
+    read_raw,
+    read_snapshot,
+)
+
 #: the most samples of a curve drawn in a plot (a figure is ~1000 pixels wide)
 PLOT_SAMPLES = 20000
 
@@ -55,82 +61,6 @@ def peak_rss_mib() -> float:
     return 0.0
 
 
-class RawRecorder:
-    """Appends recorded rows (``ncols`` floats each) to a raw float64 file, one ``write``
-    every ``block`` rows; the file is the stream the stats worker follows."""
-
-    def __init__(self, path: Path, ncols: int, block: int = BLOCK_ROWS):
-        self.path = Path(path)
-        self.ncols = int(ncols)
-        self._limit = self.ncols * int(block)
-        self._buf = array("d")
-        self._fh = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
-
-    def record(self, row) -> None:
-        buf = self._buf
-        buf.extend(row)
-        if len(buf) >= self._limit:
-            self._fh.write(buf)
-            del buf[:]
-
-    def record_block(self, rows: np.ndarray) -> None:
-        """Append a block of rows (a C-contiguous 2-D float64 array of ``ncols`` columns)."""
-        if self._buf:
-            self._fh.write(self._buf)
-            del self._buf[:]
-        self._fh.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
-
-    def close(self) -> None:
-        if self._fh is not None:
-            if self._buf:
-                self._fh.write(self._buf)
-                del self._buf[:]
-            self._fh.close()
-            self._fh = None
-
-
-def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
-             chunk_rows: int = 4096) -> np.ndarray:
-    """Columns ``columns`` of every ``every``-th row of a raw file, read in chunks (the whole
-    file is never in memory)."""
-    out = []
-    row_bytes = 8 * ncols
-    start = 0  # index of the next row to read
-    with open(path, "rb") as fh:
-        while True:
-            data = fh.read(row_bytes * chunk_rows)
-            n = len(data) // row_bytes
-            if n == 0:
-                break
-            block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
-            first = (-start) % every
-            out.append(block[first::every][:, columns].copy())
-            start += n
-    return np.concatenate(out) if out else np.empty((0, len(columns)))
-
-
-def read_raw_band(path: Path, ncols: int, column: int, size: int, chunk_rows: int = 4096):
-    """(first row index of each bin, min, max) of one column of a raw file in bins of ``size``
-    rows (a last partial bin is left out), read in chunks."""
-    chunk_rows = max(size, chunk_rows // size * size)  # whole bins per chunk
-    lo, hi = [], []
-    row_bytes = 8 * ncols
-    with open(path, "rb") as fh:
-        while True:
-            data = fh.read(row_bytes * chunk_rows)
-            n = len(data) // row_bytes // size * size
-            if n == 0:
-                break
-            y = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)[:, column]
-            blocks = y.reshape(-1, size)
-            lo.append(blocks.min(axis=1))
-            hi.append(blocks.max(axis=1))
-            if len(data) < row_bytes * chunk_rows:
-                break
-    lo = np.concatenate(lo) if lo else np.empty(0)
-    return np.arange(lo.size) * size, lo, np.concatenate(hi) if hi else np.empty(0)
-
-
 # ------------------------------------------------------------------ stats worker's jobs
 def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop) -> dict:
     """Follow the raw file and write its rows to ``csv_path`` as they arrive, until
@@ -138,16 +68,14 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop) -> d
     close the CSV. Returns the rows written and the last row's time (column 0)."""
     import time
 
-    from master.post import _FLOAT_FMT, _check_names
-
     ncols = len(names)
     row_bytes = 8 * ncols
-    fmt = ",".join([_FLOAT_FMT] * ncols) + "\n"
+    fmt = ",".join([FLOAT_FMT] * ncols) + "\n"
     rows, t_last = 0, None
     pending = b""
     with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
                                            newline="\n") as csv:
-        csv.write(",".join(_check_names(names)) + "\n")
+        csv.write(",".join(check_names(names)) + "\n")
         csv.flush()
         stopping = False
         while True:
@@ -188,7 +116,7 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
     filtered.tofile(filtered_path)
     stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz,
                                     filtered=filtered)
-    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    sel = post.window_mask(t, dt_rec, window)
     w = head[sel]
     result = {
         "contact_force": stats["contact_force"],
@@ -197,8 +125,7 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
                               "max": float(np.max(w)), "min": float(np.min(w))},
         "uplift_at_support_max_mm": float(np.max(uplift[sel]) * 1e3),
     }
-    sel_psd = (t >= window[0]) & (t <= window[1])
-    f, pxx = post.psd(filtered[sel_psd], dt_rec)
+    f, pxx = post.psd(filtered[sel], dt_rec)
     k = max(1, len(t) // PLOT_SAMPLES)
     result["plot"] = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
                       "filtered": filtered[::k].copy(), "psd_f": f, "psd": pxx,
@@ -223,40 +150,25 @@ def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
     Path(filtered_path).unlink(missing_ok=True)
 
 
-def add_filtered_column(path: Path, filtered: np.ndarray):
-    """Insert ``contact_force_filtered`` as the third column of the CSV at ``path``."""
-    tmp = path.with_suffix(".tmp")
-    with open(path) as src, open(tmp, "w") as dst:
-        head = src.readline().rstrip("\n").split(",")
-        head.insert(2, "contact_force_filtered")
-        dst.write(",".join(head) + "\n")
-        for value, line in zip(filtered, src, strict=True):
-            cells = line.rstrip("\n").split(",")
-            cells.insert(2, f"{value:.17g}")
-            dst.write(",".join(cells) + "\n")
-    os.replace(tmp, path)
-
-
 # ------------------------------------------------------------------ writer worker's plots
 def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
                         name: str, band=None) -> None:
     """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
     width)``: its range per bin), and wires.png from the fields.csv snapshot nearest
     ``snapshot_time`` (when there is a fields file)."""
-    from master import post
-    from master.run import read_snapshot
+    from master.post import plots
 
     if band is None:
-        post.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
+        plots.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
                           "head displacement [m]", f"{name}: pantograph-head displacement")
     else:
         mid, lo, hi, width = band
-        post.plot_overlay(Path(out) / "head_displacement.png", [], "head displacement [m]",
+        plots.plot_overlay(Path(out) / "head_displacement.png", [], "head displacement [m]",
                           f"{name}: pantograph-head displacement",
                           bands=[(f"{name}, range per {width:.3g} s", mid, lo, hi)])
     if fields and Path(fields).exists():
         ts, xp, x, wc, ww = read_snapshot(Path(fields), snapshot_time)
-        post.plot_wires(Path(out) / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],
+        plots.plot_wires(Path(out) / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],
                         title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)")
 
 
@@ -436,7 +348,7 @@ def start_workers(parallel: bool = True) -> tuple:
     if os.environ.get("PANTOCAT_RUN_WORKERS", "1").strip() == "0":
         parallel = False
     if parallel and can_fork():
-        return (Prewarmed("stats", ["scipy.signal", "master.post"]),
-                Prewarmed("writer", ["master.post", "matplotlib.figure",
+        return (Prewarmed("stats", ["scipy.signal", "master.post.stats"]),
+                Prewarmed("writer", ["master.post.plots", "matplotlib.figure",
                                      "matplotlib.backends.backend_agg"]))
     return Inline("stats"), Inline("writer")

@@ -9,10 +9,11 @@ for comparison, reflect everything. Writes reflection.json and reflection.png.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
+
+from master.files import write_json
 
 
 def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: float = 7e-4,
@@ -27,7 +28,7 @@ def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: f
         undamped = WireParams(w.mass_per_length, w.tension, w.bending_stiffness, 0.0, w.name)
         result["wires"][w.name] = reflection_table(undamped, v, dx, dt, thetas)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "reflection.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "reflection.json", result)
     _plot(out / "reflection.png", result)
     return result
 

@@ -1,0 +1,241 @@
+"""Files in and out: TOML input, the run's raw stream, CSV records, ``fields.csv``, JSON.
+
+Formats
+-------
+- CSV (``timeseries.csv``): a header line of column names (no ``#``), then one line per
+  sample, every value as ``%.17g`` (17 significant digits: each float64 reads back bit for
+  bit).
+- Raw stream (``timeseries.raw``, while a run goes): the rows as float64, native byte order,
+  ``ncols`` values a row, no header; appended a block of rows at a time, so a reader sees
+  whole rows or none.
+- ``fields.csv`` (written by the catenary FMU): ``time, pantograph_x``, then the carrier wire
+  ``carrier@<x>`` and the contact wire ``contact@<x>`` at each node position ``x`` [m].
+- JSON results are written whole or not at all (a temporary file renamed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from array import array
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from master.errors import CaseError
+
+#: 17 significant digits: every double reads back bit for bit
+FLOAT_FMT = "%.17g"
+#: rows per write of the raw stream (~25 KB at 16 columns)
+BLOCK_ROWS = 200
+
+
+# ------------------------------------------------------------------ TOML in
+def read_toml(path: Path, what: str = "file", error: type[Exception] = CaseError) -> dict:
+    """The TOML table of ``path``; ``error`` (a :class:`CaseError` by default) with one line
+    naming the file and the problem where it is missing, unreadable or not valid TOML."""
+    return parse_toml(_read_text(path, what, error), f"{what} {str(path)!r}", error)
+
+
+def parse_toml(text: str, where: str, error: type[Exception] = CaseError) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{where} is not valid TOML: {err}") from None
+
+
+def _read_text(path: Path, what: str, error: type[Exception]) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{what} {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise error(f"{what} {str(path)!r} cannot be read: {err}") from None
+
+
+# ------------------------------------------------------------------ JSON out
+def write_json(path: Path, data: dict) -> None:
+    """``data`` as indented JSON at ``path``, there whole or not at all."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------ raw stream
+class RawRecorder:
+    """Appends recorded rows (``ncols`` floats each) to a raw float64 file, one ``write``
+    every ``block`` rows; the file is the stream the output pipeline follows."""
+
+    def __init__(self, path: Path, ncols: int, block: int = BLOCK_ROWS):
+        self.path = Path(path)
+        self.ncols = int(ncols)
+        self._limit = self.ncols * int(block)
+        self._buf = array("d")
+        self._fh = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+
+    def record(self, row) -> None:
+        buf = self._buf
+        buf.extend(row)
+        if len(buf) >= self._limit:
+            self._fh.write(buf)
+            del buf[:]
+
+    def record_block(self, rows: np.ndarray) -> None:
+        """Append a block of rows (a C-contiguous 2-D float64 array of ``ncols`` columns)."""
+        if self._buf:
+            self._fh.write(self._buf)
+            del self._buf[:]
+        self._fh.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+
+    def close(self) -> None:
+        if self._fh is not None:
+            if self._buf:
+                self._fh.write(self._buf)
+                del self._buf[:]
+            self._fh.close()
+            self._fh = None
+
+
+def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
+             chunk_rows: int = 4096) -> np.ndarray:
+    """Columns ``columns`` of every ``every``-th row of a raw file, read in chunks (the whole
+    file is never in memory)."""
+    out = []
+    row_bytes = 8 * ncols
+    start = 0  # index of the next row to read
+    with open(path, "rb") as fh:
+        while True:
+            data = fh.read(row_bytes * chunk_rows)
+            n = len(data) // row_bytes
+            if n == 0:
+                break
+            block = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)
+            first = (-start) % every
+            out.append(block[first::every][:, columns].copy())
+            start += n
+    return np.concatenate(out) if out else np.empty((0, len(columns)))
+
+
+def read_raw_band(path: Path, ncols: int, column: int, size: int, chunk_rows: int = 4096):
+    """(first row index of each bin, min, max) of one column of a raw file in bins of ``size``
+    rows (a last partial bin is left out), read in chunks."""
+    chunk_rows = max(size, chunk_rows // size * size)  # whole bins per chunk
+    lo, hi = [], []
+    row_bytes = 8 * ncols
+    with open(path, "rb") as fh:
+        while True:
+            data = fh.read(row_bytes * chunk_rows)
+            n = len(data) // row_bytes // size * size
+            if n == 0:
+                break
+            y = np.frombuffer(data, dtype=np.float64, count=n * ncols).reshape(n, ncols)[:, column]
+            blocks = y.reshape(-1, size)
+            lo.append(blocks.min(axis=1))
+            hi.append(blocks.max(axis=1))
+            if len(data) < row_bytes * chunk_rows:
+                break
+    lo_all = np.concatenate(lo) if lo else np.empty(0)
+    return np.arange(lo_all.size) * size, lo_all, np.concatenate(hi) if hi else np.empty(0)
+
+
+# ------------------------------------------------------------------ CSV records
+def check_names(names: Sequence[str]) -> list[str]:
+    """Column names that round-trip through the CSV header; ValueError otherwise."""
+    names = [str(n) for n in names]
+    if not names:
+        raise ValueError("need at least one column name")
+    for n in names:
+        if not n or n != n.strip() or any(c in n for c in ",\n\r\"'"):
+            raise ValueError(
+                f"column name {n!r} is not allowed: names must be non-empty, without "
+                "surrounding spaces, commas, quotes or line breaks"
+            )
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"duplicate column names: {', '.join(dup)}")
+    return names
+
+
+def read_timeseries_csv(path: Path | str) -> dict[str, NDArray[np.float64]]:
+    """``{name: float64 array}`` of a CSV record, in the file's column order. A file with a
+    header and no rows gives empty arrays. ValueError for a missing header or a row of the
+    wrong length."""
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().rstrip("\r\n")
+        lines = [ln for ln in fh if ln.strip()]
+    if not header:
+        raise ValueError(f"{path}: no header line of column names")
+    names = header.split(",")
+    if not lines:
+        return {n: np.empty(0) for n in names}
+    data = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2)
+    if data.shape[1] != len(names):
+        raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} values per row")
+    return {n: data[:, i].copy() for i, n in enumerate(names)}
+
+
+def add_filtered_column(path: Path, filtered: np.ndarray) -> None:
+    """Insert ``contact_force_filtered`` as the third column of the CSV at ``path`` (a new
+    file renamed over the old one: the CSV is whole before and after)."""
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    with open(path) as src, open(tmp, "w") as dst:
+        head = src.readline().rstrip("\n").split(",")
+        head.insert(2, "contact_force_filtered")
+        dst.write(",".join(head) + "\n")
+        for value, line in zip(filtered, src, strict=True):
+            cells = line.rstrip("\n").split(",")
+            cells.insert(2, f"{value:.17g}")
+            dst.write(",".join(cells) + "\n")
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------ fields.csv
+@dataclass(frozen=True)
+class Fields:
+    """Snapshots of both wires: ``time`` and ``pantograph_x`` (n_t), node positions ``x`` (n)
+    [m], ``carrier`` and ``contact`` (n_t x n) vertical positions [m]."""
+
+    time: np.ndarray
+    pantograph_x: np.ndarray
+    x: np.ndarray
+    carrier: np.ndarray
+    contact: np.ndarray
+
+
+def _fields_x(header: list[str]) -> tuple[int, np.ndarray]:
+    n = (len(header) - 2) // 2
+    return n, np.array([float(h.split("@")[1]) for h in header[2:2 + n]])
+
+
+def read_fields(path: Path) -> Fields:
+    """Every snapshot of a ``fields.csv``."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    n, x = _fields_x(header)
+    return Fields(data[:, 0], data[:, 1], x, data[:, 2:2 + n], data[:, 2 + n:])
+
+
+def read_snapshot(path: Path, time_s: float):
+    """(time, pantograph_x, x, w_carrier, w_contact) of the ``fields.csv`` row nearest
+    ``time_s``, read line by line up to it (a long file is not read whole)."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+        best, best_dt = None, float("inf")
+        for line in fh:
+            t = float(line.split(",", 1)[0])
+            if abs(t - time_s) < best_dt:
+                best, best_dt = line, abs(t - time_s)
+            elif t > time_s:
+                break
+    if best is None:
+        raise ValueError(f"{path} has no snapshot")
+    vals = np.array([float(v) for v in best.split(",")])
+    n, x = _fields_x(header)
+    return vals[0], vals[1], x, vals[2:2 + n], vals[2 + n:]

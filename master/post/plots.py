@@ -1,0 +1,210 @@
+"""Every figure of the project: matplotlib's object-oriented API on an Agg canvas (``Figure`` +
+``FigureCanvasAgg``): no pyplot state, no global backend switch, nothing left open.
+
+:func:`new_axes` and :func:`save` are the one way a figure is made and written here; the
+studies and the sweep draw their own curves on axes from :func:`new_axes`. Every axis carries
+its unit.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+PathLike = str | os.PathLike[str]
+
+
+def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int = 1):
+    """A figure with ``rows x cols`` axes on an Agg canvas: ``(fig, ax)`` for one axes,
+    ``(fig, [ax, ...])`` for several."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    if rows == cols == 1:
+        return fig, fig.add_subplot(1, 1, 1)
+    return fig, [fig.add_subplot(rows, cols, i + 1) for i in range(rows * cols)]
+
+
+def save(fig, ax, path: PathLike, legend: str = "best", tight: bool = False) -> Path:
+    """Grid, legend (where there are labels) and the PNG at ``path`` (120 dpi).
+
+    ``ax`` may be one axes or a list. ``tight``: lay out with ``tight_layout`` (figures of
+    several axes) instead of the fixed margins that suit :func:`new_axes`'s single axes."""
+    axes = ax if isinstance(ax, list | tuple) else [ax]
+    for a in axes:
+        a.grid(True, alpha=0.4)
+        if a.get_legend_handles_labels()[0]:
+            # "best" tests every vertex of every curve against the legend box: for long time
+            # series a fixed corner (``legend``) is much cheaper
+            a.legend(loc=legend, fontsize="small")
+    if tight:
+        fig.tight_layout()
+    else:
+        # fixed margins for the fixed figure sizes of new_axes: tight_layout draws the whole
+        # figure once more to measure it
+        width = fig.get_figwidth()
+        fig.subplots_adjust(left=0.9 / width, right=1.0 - 0.25 / width, bottom=0.13, top=0.92)
+    out = Path(path)
+    # fast zlib level: the default (6) costs noticeably more per figure for ~10 % smaller files
+    fig.savefig(out, dpi=120, format="png", pil_kwargs={"compress_level": 1})
+    return out
+
+def plot_contact_force(
+    path: PathLike,
+    t: ArrayLike,
+    raw: ArrayLike,
+    filtered: ArrayLike,
+    window: tuple[float, float] | None = None,
+    label: str = "",
+    title: str = "Contact force",
+    raw_band: tuple | None = None,
+    filtered_band: tuple | None = None,
+) -> Path:
+    """Raw (thin) and filtered (thick) contact force over time; the analysis window shaded.
+
+    ``label`` prefixes the legend entries (e.g. ``"LS"``). ``raw_band = (t_mid, lo, hi,
+    width)``: draw the raw force as its range (min to max) in bins of ``width`` seconds
+    instead of the ``raw`` curve (long records: every peak and every contact loss stays
+    visible, and drawing costs the same for any length); ``filtered_band`` alike for the
+    filtered force. Returns the PNG path.
+    """
+    fig, ax = new_axes()
+    prefix = f"{label} " if label else ""
+    if raw_band is None:
+        ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
+    else:
+        tb, lo, hi, width = raw_band
+        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.5, color="tab:gray",
+                        label=f"{prefix}raw, range per {width:.3g} s")
+    if filtered_band is None:
+        ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
+    else:
+        tb, lo, hi, width = filtered_band
+        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.6, color="tab:blue",
+                        label=f"{prefix}filtered, range per {width:.3g} s")
+    ax.axhline(0.0, color="k", lw=0.8)
+    if window is not None:
+        ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("contact force F [N]")
+    ax.set_title(title)
+    return save(fig, ax, path, legend="upper right")
+
+
+def plot_overlay(
+    path: PathLike,
+    series: Sequence[tuple[str, ArrayLike, ArrayLike]],
+    ylabel: str,
+    title: str,
+    xlabel: str = "time t [s]",
+    bands: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]] = (),
+) -> Path:
+    """Overlay of several curves ``series = [(label, x, y), ...]`` (e.g. LS vs SS head
+    displacement) and ranges ``bands = [(label, x_mid, lo, hi), ...]`` (a long record as its
+    min to max per bin). ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
+    fig, ax = new_axes()
+    for label, x, y in series:
+        ax.plot(x, y, lw=1.2, label=label)
+    for label, x, lo, hi in bands:
+        ax.fill_between(x, lo, hi, step="mid", lw=0.0, alpha=0.6, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    return save(fig, ax, path)
+
+
+def plot_psd(
+    path: PathLike,
+    curves: Sequence[tuple[str, ArrayLike, ArrayLike]],
+    fmax: float = 30.0,
+    ylabel: str = "PSD [N²/Hz]",
+    title: str = "Power spectral density",
+    marks: Sequence[tuple[str, float]] = (),
+) -> Path:
+    """Spectra ``curves = [(label, f, Pxx), ...]`` on a log scale for ``0 < f <= fmax``.
+
+    ``marks = [(label, frequency), ...]`` draws dashed vertical lines, e.g. the expected
+    span-passing (1.16 Hz) and dropper (10.4 Hz) frequencies. Returns the PNG path.
+    """
+    fig, ax = new_axes()
+    for label, f, p in curves:
+        ff = np.asarray(f, dtype=float)
+        pp = np.asarray(p, dtype=float)
+        keep = (ff > 0.0) & (ff <= fmax) & (pp > 0.0)  # log scale: no DC bin, no zeros
+        ax.semilogy(ff[keep], pp[keep], lw=1.2, label=label)
+    for label, fm in marks:
+        ax.axvline(fm, ls="--", lw=0.9, color="k", alpha=0.6)
+        ax.annotate(
+            label,
+            (fm, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, -12),
+            textcoords="offset points",
+            fontsize="small",
+        )
+    from matplotlib.ticker import LogFormatter, NullFormatter
+
+    # plain "1e-05" tick labels: the default 10^x labels go through mathtext (~0.1 s a figure)
+    ax.yaxis.set_major_formatter(LogFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlim(0.0, fmax)
+    ax.set_xlabel("frequency f [Hz]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    return save(fig, ax, path)
+
+
+def plot_wires(
+    path: PathLike,
+    snapshots: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]],
+    title: str = "Catenary",
+    ylabel: str = "vertical position w [m]",
+) -> Path:
+    """Carrier wire (solid) and contact wire (dashed) in one axes, in metres.
+
+    ``snapshots = [(label, x, w_carrier, w_contact), ...]``: one colour per snapshot (e.g. one
+    time, or LS vs SS at the same time); x and w in metres. Returns the PNG path.
+    """
+    fig, ax = new_axes((9.0, 4.5))
+    for i, (label, x, w_carrier, w_contact) in enumerate(snapshots):
+        color = f"C{i % 10}"
+        ax.plot(x, w_carrier, color=color, lw=1.2, label=f"{label} carrier wire")
+        ax.plot(x, w_contact, color=color, lw=1.2, ls="--", label=f"{label} contact wire")
+    ax.set_xlabel("position x [m]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    return save(fig, ax, path)
+
+
+def plot_fit_over_time(
+    path: PathLike,
+    t: ArrayLike,
+    fits: Mapping[str, ArrayLike] | Sequence[tuple[str, ArrayLike]],
+    title: str = "Fit over time",
+) -> Path:
+    """Fit values over time (e.g. the contact-wire fit of SS vs LS at each step, thesis
+    Fig. 4.8); ``fits`` maps a label to an array aligned with ``t`` (a dict or a list of
+    pairs). The view is clipped below at -1 so that bad stretches do not hide the rest.
+    Returns the PNG path."""
+    items = list(fits.items()) if isinstance(fits, Mapping) else list(fits)
+    fig, ax = new_axes()
+    lowest = 0.0
+    for label, values in items:
+        v = np.asarray(values, dtype=float)
+        ax.plot(t, v, lw=1.2, label=label)
+        if np.isfinite(v).any():
+            lowest = min(lowest, float(np.nanmin(v[np.isfinite(v)])))
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_ylim(max(lowest, -1.0) - 0.05, 1.05)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("fit [-]")
+    ax.set_title(title)
+    return save(fig, ax, path)
+
+

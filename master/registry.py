@@ -1,0 +1,108 @@
+"""The FMUs the master knows: the built-in ones (built on demand into :func:`master.paths.
+fmu_dir`), and the parameter values a case gives the catenary and the pantograph FMU.
+
+A pantograph ``model`` is a built-in name (``2mass``, ``3mass``) or the path of any FMU with
+the pantograph interface (docs/fmi.md).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from dataclasses import fields as dc_fields
+from pathlib import Path
+
+from master.errors import CaseError, CoSimError
+from master.paths import fmu_dir
+
+BUILTIN_PANTOGRAPHS = {"2mass": "pantograph_2mass.fmu", "3mass": "pantograph_3mass.fmu",
+                       "pantograph_2mass": "pantograph_2mass.fmu",
+                       "pantograph_3mass": "pantograph_3mass.fmu"}
+RESERVED_PANTOGRAPH_KEYS = {"model", "parameter_set", "variables"}
+
+
+def _fmus_source() -> Path:
+    """The folder of the ``fmus`` package (a checkout's or an installed one)."""
+    spec = importlib.util.find_spec("fmus.build")
+    return Path(spec.origin).resolve().parent
+
+
+def ensure_fmus(names: list[str]) -> dict[str, Path]:
+    """Paths of the built-in FMUs, building the missing ones and those older than the sources
+    (``python -m fmus.build``)."""
+    folder = fmu_dir()
+    sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
+    newest = max((p.stat().st_mtime for p in sources), default=0.0)
+    missing = [n for n in names
+               if not (folder / n).exists() or (folder / n).stat().st_mtime < newest]
+    if missing:
+        # in a subprocess: the builder imports and instantiates the adapters, which must not
+        # happen in the process that then loads the FMUs (pythonfmu keeps module state)
+        print(f"building {', '.join(missing)} into {folder} (missing or older than the "
+              "sources) ...", file=sys.stderr)
+        done = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(folder),
+                               *missing], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise CoSimError(f"building {', '.join(missing)} failed: "
+                             f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}")
+    return {n: folder / n for n in names}
+
+
+def catenary_values(eff: dict) -> dict:
+    """The catenary FMU's parameter values of a case (dropper lists -> indexed names)."""
+    from fmus.catenary.params import params_from_values
+
+    values = dict(eff["catenary"])
+    pos = values.pop("dropper_positions", None)
+    lengths = values.pop("dropper_lengths", None)
+    if (pos is None) != (lengths is None):
+        raise CaseError("give both catenary.dropper_positions and catenary.dropper_lengths")
+    if pos is not None:
+        if len(pos) != len(lengths):
+            raise CaseError(f"catenary.dropper_positions has {len(pos)} entries, "
+                            f"dropper_lengths {len(lengths)}; give one length per dropper")
+        values["droppers.count"] = len(pos)
+        for i, (p, length) in enumerate(zip(pos, lengths, strict=True), start=1):
+            values[f"dropper[{i}].position"] = p
+            values[f"dropper[{i}].length"] = length
+    try:
+        params = params_from_values(values)
+        from fmus.catenary.moving import make_catenary
+
+        make_catenary(params)  # validates the combination (wave speed, dt bound, ...)
+    except (TypeError, ValueError) as err:
+        raise CaseError(f"catenary: {err}") from None
+    return values, params
+
+
+def pantograph_values(eff: dict, step: float) -> tuple[dict, object | None]:
+    """The pantograph FMU's parameter values; for built-in models the parameter set first."""
+    pan = eff["pantograph"]
+    model = str(pan.get("model", "2mass"))
+    overrides = {k: v for k, v in pan.items() if k not in RESERVED_PANTOGRAPH_KEYS}
+    if model not in BUILTIN_PANTOGRAPHS:
+        return overrides, None
+    from fmus.pantograph import core
+
+    three = "3" in model
+    name = pan.get("parameter_set") or ("dsa380" if three else "en50318")
+    if three and name == "en50318":
+        name = "dsa380"
+    try:
+        base = core.parameter_set(name)
+    except ValueError as err:
+        raise CaseError(f"pantograph: {err}") from None
+    by_fmi = {f.metadata["name"]: f.name for f in dc_fields(base)}
+    unknown = sorted(set(overrides) - set(by_fmi) - {"dt"})
+    if unknown:
+        raise CaseError(f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
+                        f"valid: {', '.join(sorted(by_fmi))}, parameter_set")
+    try:
+        params = core.parameter_set(name, **{by_fmi[k]: v for k, v in overrides.items()
+                                             if k in by_fmi})
+    except (TypeError, ValueError) as err:
+        raise CaseError(f"pantograph: {err}") from None
+    values = params.structured()
+    values["dt"] = step
+    return values, params
