@@ -86,7 +86,7 @@ def test_two_mass_frequencies_closed_form(name):
 
 
 def test_en50318_head_mode_near_standalone_head():
-    """VALIDATION.md: the head alone on its spring is about 3.8 Hz (sqrt(4200/7.2) / 2 pi).
+    """The head alone on its spring is about 3.8 Hz (sqrt(4200/7.2) / 2 pi).
     On the 15 kg frame, which its soft 50 N/m spring barely holds, the upper undamped mode is
     close to the free two-body value sqrt(c1 (1/m1 + 1/m2)) / 2 pi = 4.68 Hz (within 1 %)."""
     w = discrete_frequencies(make(undamped(TwoMassParams())))

@@ -15,7 +15,7 @@ every interior node n, eq. (2.11)
           4EI/dx^4 + T*/dx^2 + beta v/(2dx),  -EI/dx^4 )          T* = T - rho A v^2     (2.13)
     c = ( v rhoA/(2dx dt),  -rhoA/dt^2 + beta/(2dt),  -v rhoA/(2dx dt) )                   (2.14)
 
-Two corrections to the printed thesis (VALIDATION.md section 4, derived again here): (2.13) lacks
+Two corrections to the printed thesis (docs/model.md, derived again here): (2.13) lacks
 the beta v w' term, and the middle entry of c has the opposite sign (moving the w^{j-1} terms of
 (2.10) to the right-hand side gives -rhoA/dt^2 + beta/(2dt)).
 

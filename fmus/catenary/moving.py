@@ -1,6 +1,6 @@
 """Small-scale (SS) catenary: both wires in the frame moving with the pantograph (chapter 3).
 
-Coordinates: x^ = x - v t (VALIDATION.md section 4: the printed x^ = x + v t is a slip). The
+Coordinates: x^ = x - v t (docs/model.md: the printed x^ = x + v t is a slip). The
 domain is [0, L], L = spans * span, the pantograph rests at x^ = x_p; the catenary travels
 through it towards -x^: droppers and masts enter at the front (right) end x^ = L and leave at
 the rear (left) end x^ = 0. ``s(t) = start_offset + v t`` is the distance travelled, so the

@@ -23,7 +23,7 @@ Deviation coordinates
 In absolute coordinates w, eq. (3.20) reads M w'' + D w' + K w = f0 - e1 F_cont, where f0
 collects gravity (-m_i g on every body) and F0 (on the lowest body). Its static solution depends
 on where the springs are unstretched, which the thesis does not give. Here, as in the thesis's
-results (VALIDATION.md), the springs are taken to carry the static loads at the initial
+results (docs/model.md), the springs are taken to carry the static loads at the initial
 equilibrium: all bodies rest at ``w_eq = initial_head_displacement`` (the frame's absolute
 position does not enter any output) with the contact force equal to the static contact force
 
@@ -69,7 +69,7 @@ Parameter sets (``PARAMETER_SETS``, :func:`parameter_set`)
 ``thesis-table``
     The literal reading of the thesis's Table 4.3 with eq. (3.20)'s numbering (m1 = 15 kg on
     c1 = 50 N/m, d1 = 90 N s/m to m2 = 7.2 kg on c2 = 4200 N/m, d2 = 10 N s/m). The table most
-    likely numbers the bodies from the roof up (VALIDATION.md section 3); kept for comparison.
+    likely numbers the bodies from the roof up (docs/model.md); kept for comparison.
 ``dsa380`` (three-mass default)
     See :class:`ThreeMassParams`.
 """

@@ -116,8 +116,8 @@ class Unit:
         FMUs run in this interpreter (pythonfmu takes the GIL back at once, PyGILState_Ensure
         nests) or are native code, so releasing it only costs a hand-over per call.
         ``typed=False``: without argument types, for calls whose arguments are all ctypes
-        objects already (checking an array against ``POINTER(c_uint)`` costs ~0.9 us a call,
-        more than the call itself)."""
+        objects already (checking an array against ``POINTER(c_uint)`` costs more than the
+        call itself)."""
         import ctypes
 
         fn = self.slave._functions[name]

@@ -293,7 +293,7 @@ def fit(x: ArrayLike, x_ref: ArrayLike) -> float:
 
     1 is a perfect fit, 0 is no better than the constant ``mean(x_ref)``, and the fit goes to
     -inf as the error grows. This is thesis eq. (4.1) with its denominator corrected: the
-    thesis prints ``x - mean(x_ref)`` there (VALIDATION.md section 1). Works for any shape
+    thesis prints ``x - mean(x_ref)`` there (docs/model.md). Works for any shape
     (time series, wire profiles); the norms are over all elements.
 
     Raises ValueError for different shapes, empty or non-finite input, and a constant
@@ -408,7 +408,7 @@ def psd_peaks(
 # --------------------------------------------------------------------------------------------
 # 5. EN 50318:2002 acceptance
 # --------------------------------------------------------------------------------------------
-#: EN 50318:2002 reference-model ranges (inclusive), VALIDATION.md section 2. Force statistics
+#: EN 50318:2002 reference-model ranges (inclusive), docs/validation.md. Force statistics
 #: are of the contact force low-pass filtered at 20 Hz over the analysis section; stat_max and
 #: stat_min are mean +- 3 std; uplift_mm is the maximum uplift at a support; loss_percent is
 #: contact loss (raw force), which must be zero.

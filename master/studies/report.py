@@ -3,8 +3,8 @@
 Runs TC1, TC2 and TC3 through the FMUs in SS and LS (``master.compare``; TC3 is compared with
 TC2's LS run, as in the thesis), measures the mean time per step of the LS for 1 to 16 spans
 against the SS (Fig. 5.1, in-process cores), and writes ``report.md`` with the figures and a
-table of every number of ``../shared/VALIDATION.md`` section 1: the thesis's value and ours,
-with the reason where they differ.
+table of every number of the thesis's chapter 4 (docs/validation.md): the thesis's value
+and ours, with the reason where they differ.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def thesis_report(out: Path, quick: bool = False) -> dict:
         res[case] = compare(load_case(case, over), out / case.split("-")[1], quiet=True)
     res["thesis-tc3"] = compare(load_case("thesis-tc3", over), out / "tc3",
                                 reference=out / "tc2" / "LS", quiet=True)
-    # the same with the literal reading of Table 4.3 (VALIDATION.md section 3)
+    # the same with the literal reading of Table 4.3 (docs/model.md)
     literal = over + ['pantograph.parameter_set="thesis-table"']
     alt = {case: compare(load_case(case, literal), out / f"{case.split('-')[1]}-thesis-table",
                          quiet=True)["fit"] for case in ("thesis-tc1", "thesis-tc2")}
@@ -207,7 +207,7 @@ def notes(res, alt, study, peaks) -> list[str]:
         f"{alt['thesis-tc1']['contact_force']:.2f}. Both readings give fits of the thesis's "
         "size; the remaining few hundredths depend on choices the thesis leaves open (the "
         "blending width b, 5 m here; where the LS pantograph starts relative to the masts, the "
-        "same phase as the SS here; the fit formula, the normalised one of VALIDATION.md).",
+        "same phase as the SS here; the fit formula, the normalised one of docs/model.md).",
         f"- **Fit, TC2.** Ours is {f2['head_displacement']:.2f} (literal reading "
         f"{alt['thesis-tc2']['head_displacement']:.2f}), not the thesis's 0.6. Our SS does show "
         "the thesis's mechanism: the entering mast pulls the carrier wire down and the SS loses "

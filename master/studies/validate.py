@@ -1,7 +1,7 @@
 """``python -m master validate en50318``: the EN 50318:2002 reference model at 250 and 300 km/h,
 in LS and SS, against the standard's acceptance ranges (``master.post.EN50318_RANGES``).
 
-The reference model, as chosen here (``../shared/VALIDATION.md`` section 2; the standard's
+The reference model, as chosen here (docs/validation.md; the standard's
 Annex A input data were not available): the thesis's catenary (Tables 4.1-4.2), the EN 50318
 two-mass pantograph reading (``parameter_set = "en50318"``) with F0 = 120 N + (m1 + m2) g, i.e.
 a static contact force of exactly 120 N; LS: a line of 10 spans, the pantograph from the middle
