@@ -260,8 +260,8 @@ def _stats(mean, std, mx, mn, loss=0.0):
 
 
 def test_en50318_ranges_are_the_2002_table():
-    """The constant holds the EN 50318:2002 reference-model table (EN 50318:2002, table of the reference model's ranges),
-    typed in again here independently."""
+    """The constant holds the EN 50318:2002 table of the reference model's ranges, typed in
+    again here independently."""
     assert EN50318_RANGES == {
         "250": {"mean": (110, 120), "std": (26, 31), "stat_max": (190, 210),
                 "stat_min": (20, 40), "max": (175, 210), "min": (50, 75),

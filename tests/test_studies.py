@@ -86,8 +86,8 @@ def test_validate_bad_spans(tmp_path):
 @pytest.mark.fmu
 @pytest.mark.slow
 def test_report_thesis_quick(fmus, tmp_path):
-    """`report thesis --quick` (3 s runs) writes report.md with every row of the thesis's chapter-4 table
-    section 1 (thesis value and ours), the reasons section, the figures it links, and
+    """`report thesis --quick` (3 s runs) writes report.md with every row of the thesis's
+    chapter-4 table (thesis value and ours), the reasons section, the figures it links, and
     report.json with the runtime-per-step study for 1..16 spans."""
     out = tmp_path / "rep"
     r = _cli(["report", "thesis", "--quick", "--out", str(out)], fmus, tmp_path)
