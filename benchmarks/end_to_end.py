@@ -67,9 +67,9 @@ def worker(case: str, repeat: int) -> dict:
     from master.registry import catenary_values, ensure_fmus, pantograph_values
 
     eff = load_case(case)
-    sim = eff["simulation"]
+    sim = eff.simulation
     cat_values, cat_params = catenary_values(eff)
-    step = sim["step"] or cat_params.dt
+    step = sim.step or cat_params.dt
     pan_values, pan_params = pantograph_values(eff, step)
     paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
     n_drop = len(cat_params.dropper_positions)
@@ -80,11 +80,11 @@ def worker(case: str, repeat: int) -> dict:
 
     def setup(fields: bool, loop: str = "auto") -> CoSimSetup:
         values = dict(cat_values)
-        if fields and sim["fields_interval"] > 0:
+        if fields and sim.fields_interval > 0:
             values["fields_file"] = str(tmp / "fields.csv")
-            values["fields_interval"] = sim["fields_interval"]
+            values["fields_interval"] = sim.fields_interval
         return CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], values,
-                          pan_values, sim["t_end"], step, coupling=sim["coupling"],
+                          pan_values, sim.t_end, step, coupling=sim.coupling,
                           dropper_count=n_drop, loop=loop)
 
     def fmu_run(fields: bool, recording: bool, loop: str = "auto"):
@@ -120,7 +120,7 @@ def worker(case: str, repeat: int) -> dict:
         nonlocal rows
         cat, pan = cores()
         t0 = time.perf_counter()
-        rows = run_in_process(cat, pan, sim["t_end"], step, sim["coupling"], droppers=n_drop)
+        rows = run_in_process(cat, pan, sim.t_end, step, sim.coupling, droppers=n_drop)
         return time.perf_counter() - t0
 
     t_inproc = best(in_process)
@@ -142,7 +142,7 @@ def worker(case: str, repeat: int) -> dict:
 
     t_cat, t_pan = best(catenary_alone), best(pantograph_alone)
     return {"case": case, "formulation": cat_params.formulation, "spans": cat_params.spans,
-            "steps": len(forces), "t_end": sim["t_end"],
+            "steps": len(forces), "t_end": sim.t_end,
             "full_wall": full[0], "full_loop": full[1], "no_fields_loop": no_fields[1],
             "no_record_loop": no_record[1], "no_record_loop_python": no_record_py[1],
             "in_process": t_inproc, "catenary": t_cat,

@@ -1,12 +1,13 @@
-"""Cases: TOML files in layers (built-in defaults, the case file, ``--set key=value``).
+"""Cases: TOML files in layers (built-in defaults, the case file, ``--set key=value``), read
+into a typed :class:`Case`.
 
-A case has three tables::
+A case file has three tables::
 
     name = "thesis-tc1"
     description = "..."
     [simulation]   t_end, step (communication step = catenary dt by default), output_interval,
                    coupling ("jacobi" | "gauss-seidel"), analysis_window = [t0, t1],
-                   fields_interval, snapshot_time
+                   fields_interval, snapshot_time, cutoff_hz
     [catenary]     catenary FMU parameters by name (formulation, speed_kmh, spans,
                    contact_wire.tension, ...), plus dropper_positions / dropper_lengths lists
     [pantograph]   model ("2mass", "3mass" or the path of any FMU with the interface),
@@ -14,33 +15,194 @@ A case has three tables::
                    head.mass, ...), and [pantograph.variables] to map a foreign FMU's names
 
 Unknown tables or simulation keys are errors naming the key and the valid ones; catenary and
-pantograph keys are checked against the FMU's own variables when the run starts.
+pantograph keys are checked against the FMU's own variables when the run starts
+(``master.registry``).
+
+The analysis window (:attr:`Case.window`) is ``simulation.analysis_window`` or, where that is
+empty, ``[min(2 s, t_end / 5), t_end]``; which samples it holds is defined once, in
+:func:`master.post.stats.window_mask` (half-open: ``t0 <= t < t1``).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
-import tomllib
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from master.errors import CaseError
+from master.files import parse_toml
 
 CASES_PACKAGE = "master.cases"
-
-SIMULATION_DEFAULTS = {
-    "t_end": 10.0,
-    "step": 0.0,  # 0: the catenary's dt
-    "output_interval": 0.0,  # 0: every communication step
-    "coupling": "jacobi",
-    "analysis_window": [],  # empty: [min(2 s, t_end / 5), t_end]
-    "fields_interval": 0.1,
-    "snapshot_time": 0.7,  # the thesis's Fig. 4.1/4.2 instant
-    "cutoff_hz": 20.0,
-}
 COUPLINGS = ("jacobi", "gauss-seidel")
 TOP_KEYS = {"name", "description", "simulation", "catenary", "pantograph"}
+#: pantograph keys that are not FMU parameters
+PANTOGRAPH_KEYS = ("model", "parameter_set", "variables")
+
+
+@dataclass
+class Simulation:
+    """The ``[simulation]`` table: times in s, frequencies in Hz."""
+
+    t_end: float = 10.0
+    step: float = 0.0  # 0: the catenary's dt
+    output_interval: float = 0.0  # 0: every communication step
+    coupling: str = "jacobi"
+    analysis_window: list[float] = field(default_factory=list)  # empty: see Case.window
+    fields_interval: float = 0.1
+    snapshot_time: float = 0.7  # the thesis's Fig. 4.1/4.2 instant
+    cutoff_hz: float = 20.0
+
+    def validate(self) -> None:
+        """Each value in its range, as one line naming the key, the value and the limit."""
+        self.t_end = _number("t_end", self.t_end)
+        for k in ("step", "output_interval", "fields_interval", "snapshot_time"):
+            value = _number(k, getattr(self, k), positive=False)
+            if value < 0:
+                raise CaseError(f"simulation.{k} = {value!r} must be >= 0 (0 = default)")
+            setattr(self, k, value)
+        self.cutoff_hz = _number("cutoff_hz", self.cutoff_hz)
+        if self.coupling not in COUPLINGS:
+            raise CaseError(f"simulation.coupling = {self.coupling!r}; valid: "
+                            f"{', '.join(COUPLINGS)}")
+        win = self.analysis_window
+        if win:
+            if (not isinstance(win, list | tuple) or len(win) != 2
+                    or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                               for x in win)):
+                raise CaseError(f"simulation.analysis_window = {win!r} must be [t0, t1] in "
+                                "seconds")
+            if not 0 <= win[0] < win[1] <= self.t_end + 1e-9:
+                raise CaseError(f"simulation.analysis_window = {list(win)!r} must satisfy "
+                                f"0 <= t0 < t1 <= t_end = {self.t_end:g} s")
+            self.analysis_window = [float(win[0]), float(win[1])]
+
+
+SIMULATION_KEYS = tuple(f.name for f in dataclasses.fields(Simulation))
+
+
+@dataclass
+class Pantograph:
+    """The ``[pantograph]`` table: which model, its parameter set (built-in models), FMU
+    parameter values by name, and the names of a foreign FMU's exchange variables."""
+
+    model: str = "2mass"
+    parameter_set: str | None = "en50318"
+    values: dict[str, Any] = field(default_factory=dict)
+    variables: dict[str, str] = field(default_factory=dict)
+
+    def variable(self, name: str) -> str:
+        """The FMU's name of the interface variable ``name`` (``head_displacement``, ...)."""
+        return str(self.variables.get(name, name))
+
+
+@dataclass
+class Case:
+    """An effective case: everything a run needs, after the layers were applied."""
+
+    name: str
+    description: str = ""
+    simulation: Simulation = field(default_factory=Simulation)
+    #: catenary FMU parameter values by name (``speed_kmh``, ``contact_wire.tension``, ...)
+    catenary: dict[str, Any] = field(default_factory=dict)
+    pantograph: Pantograph = field(default_factory=Pantograph)
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """The analysis window (t0, t1) [s]."""
+        sim = self.simulation
+        if sim.analysis_window:
+            return float(sim.analysis_window[0]), float(sim.analysis_window[1])
+        return min(2.0, sim.t_end / 5), sim.t_end
+
+    def copy(self, **changes) -> Case:
+        """A deep copy, with ``changes`` to the top-level fields."""
+        return dataclasses.replace(copy.deepcopy(self), **changes)
+
+    def apply(self, item: str) -> None:
+        """Apply one ``table.key=value`` (``simulation.t_end=5``, ``catenary.speed_kmh=300``,
+        ``pantograph.static_uplift=260``, ``pantograph.variables.contact_force="F"``)."""
+        if "=" not in item:
+            raise CaseError(f"--set {item!r} needs the form table.key=value, e.g. "
+                            "catenary.speed_kmh=300")
+        key, _, text = item.partition("=")
+        key = key.strip()
+        table, _, sub = key.partition(".")
+        if table not in ("simulation", "catenary", "pantograph") or not sub:
+            raise CaseError(f"--set key {key!r} must start with simulation., catenary. or "
+                            "pantograph. (e.g. catenary.speed_kmh=300)")
+        value = parse_value(text.strip())
+        if table == "simulation":
+            if sub not in SIMULATION_KEYS:
+                raise CaseError(f"unknown simulation key {sub!r}; valid: "
+                                f"{', '.join(SIMULATION_KEYS)}")
+            setattr(self.simulation, sub, value)
+        elif table == "catenary":
+            self.catenary[sub] = value
+        else:
+            self.pantograph_set(sub, value)
+
+    def pantograph_set(self, key: str, value) -> None:
+        pan = self.pantograph
+        if key.startswith("variables."):
+            pan.variables[key.split(".", 1)[1]] = value
+        elif key == "variables":
+            if not isinstance(value, dict):
+                raise CaseError(f"pantograph.variables = {value!r} must be a table of names")
+            pan.variables = {str(k): str(v) for k, v in value.items()}
+        elif key == "model":
+            pan.model = str(value)
+        elif key == "parameter_set":
+            pan.parameter_set = None if value in ("", None) else str(value)
+        else:
+            pan.values[key] = value
+
+    def tables(self) -> dict:
+        """The case as TOML tables (what ``case.toml`` holds; it loads back to this case)."""
+        pan: dict[str, Any] = {"model": self.pantograph.model}
+        if self.pantograph.parameter_set is not None:
+            pan["parameter_set"] = self.pantograph.parameter_set
+        pan.update(self.pantograph.values)
+        if self.pantograph.variables:
+            pan["variables"] = dict(self.pantograph.variables)
+        return {"name": self.name, "description": self.description,
+                "simulation": dataclasses.asdict(self.simulation),
+                "catenary": dict(self.catenary), "pantograph": pan}
+
+    @classmethod
+    def from_tables(cls, data: dict, name: str, where: str | None = None) -> Case:
+        """A case from TOML tables (unknown tables and simulation keys are errors)."""
+        where = where or f"case {name!r}"
+        unknown = set(data) - TOP_KEYS
+        if unknown:
+            raise CaseError(f"unknown key(s) {', '.join(sorted(unknown))} in {where}; valid "
+                            f"top-level keys: {', '.join(sorted(TOP_KEYS))}")
+        for key in ("simulation", "catenary", "pantograph"):
+            if not isinstance(data.get(key, {}), dict):
+                raise CaseError(f"{key} in {where} must be a table, got {data[key]!r}")
+        sim = data.get("simulation", {})
+        for k in sim:
+            if k not in SIMULATION_KEYS:
+                raise CaseError(f"unknown simulation key {k!r} in {where}; valid: "
+                                f"{', '.join(SIMULATION_KEYS)}")
+        case = cls(name=str(data.get("name", name)),
+                   description=str(data.get("description", "")),
+                   simulation=Simulation(**copy.deepcopy(sim)),
+                   catenary=_flatten(data.get("catenary", {})))
+        for k, v in _flatten(data.get("pantograph", {})).items():
+            case.pantograph_set(k, v)
+        return case
+
+
+def _number(key, value, positive=True) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise CaseError(f"simulation.{key} = {value!r} must be a finite number")
+    if positive and value <= 0:
+        raise CaseError(f"simulation.{key} = {value!r} must be > 0")
+    return float(value)
 
 
 def builtin_cases() -> dict[str, str]:
@@ -48,7 +210,7 @@ def builtin_cases() -> dict[str, str]:
     out = {}
     for entry in sorted(resources.files(CASES_PACKAGE).iterdir(), key=lambda e: e.name):
         if entry.name.endswith(".toml"):
-            data = tomllib.loads(entry.read_text())
+            data = parse_toml(entry.read_text(), f"built-in case {entry.name!r}")
             out[entry.name[:-5]] = data.get("description", "")
     return out
 
@@ -67,121 +229,41 @@ def _flatten(table: dict, prefix: str = "") -> dict:
 
 def parse_value(text: str):
     """A --set value: TOML syntax (numbers, true/false, "strings", [lists]), else a string."""
+    import tomllib
+
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
 
 
-def load_case(case: str | Path | None, overrides: list[str] | None = None) -> dict:
+def load_case(case: str | Path | None, overrides: list[str] | None = None) -> Case:
     """The effective case: defaults, then the case (built-in name or TOML path), then
-    ``overrides`` ("table.key=value")."""
-    name = case or "thesis-tc1"
+    ``overrides`` ("table.key=value"), validated."""
+    name = str(case or "thesis-tc1")
     path = Path(name)
-    if path.suffix == ".toml" and path.exists():
-        text = path.read_text()
-    elif path.suffix == ".toml":
-        raise CaseError(f"case file {str(path)!r} does not exist")
+    if path.suffix == ".toml":
+        from master.files import read_toml
+
+        data = read_toml(path, "case file")
+        default_name = path.stem
     else:
         cases = builtin_cases()
         if name not in cases:
             raise CaseError(f"unknown case {name!r}; built-in cases: {', '.join(cases)} "
                             "(or give the path of a .toml case file)")
         text = resources.files(CASES_PACKAGE).joinpath(f"{name}.toml").read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CaseError(f"case {name!r} is not valid TOML: {err}") from None
-    unknown = set(data) - TOP_KEYS
-    if unknown:
-        raise CaseError(f"unknown key(s) {', '.join(sorted(unknown))} in case {name!r}; valid "
-                        f"top-level keys: {', '.join(sorted(TOP_KEYS))}")
-    eff = {
-        "name": data.get("name", path.stem if path.suffix == ".toml" else name),
-        "description": data.get("description", ""),
-        "simulation": copy.deepcopy(SIMULATION_DEFAULTS),
-        "catenary": {},
-        "pantograph": {"model": "2mass", "parameter_set": "en50318", "variables": {}},
-    }
-    sim = data.get("simulation", {})
-    for k in sim:
-        if k not in SIMULATION_DEFAULTS:
-            raise CaseError(f"unknown simulation key {k!r}; valid: "
-                            f"{', '.join(SIMULATION_DEFAULTS)}")
-    eff["simulation"].update(sim)
-    eff["catenary"].update(_flatten(data.get("catenary", {})))
-    eff["pantograph"].update(_flatten(data.get("pantograph", {})))
+        data = parse_toml(text, f"case {name!r}")
+        default_name = name
+    eff = Case.from_tables(data, default_name)
     for item in overrides or []:
-        apply_override(eff, item)
-    validate_simulation(eff)
+        eff.apply(item)
+    eff.simulation.validate()
     return eff
 
 
-def apply_override(eff: dict, item: str) -> None:
-    """Apply one ``table.key=value`` (``simulation.t_end=5``, ``catenary.speed_kmh=300``,
-    ``pantograph.static_uplift=260``)."""
-    if "=" not in item:
-        raise CaseError(f"--set {item!r} needs the form table.key=value, e.g. "
-                        "catenary.speed_kmh=300")
-    key, _, text = item.partition("=")
-    key = key.strip()
-    table, _, sub = key.partition(".")
-    if table not in ("simulation", "catenary", "pantograph") or not sub:
-        raise CaseError(f"--set key {key!r} must start with simulation., catenary. or "
-                        "pantograph. (e.g. catenary.speed_kmh=300)")
-    if table == "simulation" and sub not in SIMULATION_DEFAULTS:
-        raise CaseError(f"unknown simulation key {sub!r}; valid: {', '.join(SIMULATION_DEFAULTS)}")
-    value = parse_value(text.strip())
-    if table == "pantograph" and sub.startswith("variables."):
-        eff["pantograph"].setdefault("variables", {})[sub.split(".", 1)[1]] = value
-    else:
-        eff[table][sub] = value
-
-
-def _number(key, value, positive=True):
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise CaseError(f"simulation.{key} = {value!r} must be a finite number")
-    if positive and value <= 0:
-        raise CaseError(f"simulation.{key} = {value!r} must be > 0")
-    return float(value)
-
-
-def validate_simulation(eff: dict) -> None:
-    sim = eff["simulation"]
-    sim["t_end"] = _number("t_end", sim["t_end"])
-    for k in ("step", "output_interval"):
-        sim[k] = _number(k, sim[k], positive=False)
-        if sim[k] < 0:
-            raise CaseError(f"simulation.{k} = {sim[k]!r} must be >= 0 (0 = default)")
-    sim["fields_interval"] = _number("fields_interval", sim["fields_interval"], positive=False)
-    sim["cutoff_hz"] = _number("cutoff_hz", sim["cutoff_hz"])
-    sim["snapshot_time"] = _number("snapshot_time", sim["snapshot_time"], positive=False)
-    if sim["coupling"] not in COUPLINGS:
-        raise CaseError(f"simulation.coupling = {sim['coupling']!r}; valid: "
-                        f"{', '.join(COUPLINGS)}")
-    win = sim["analysis_window"]
-    if win:
-        if (not isinstance(win, list) or len(win) != 2
-                or not all(isinstance(x, int | float) for x in win)):
-            raise CaseError(f"simulation.analysis_window = {win!r} must be [t0, t1] in seconds")
-        if not 0 <= win[0] < win[1] <= sim["t_end"] + 1e-9:
-            raise CaseError(f"simulation.analysis_window = {win!r} must satisfy 0 <= t0 < t1 <= "
-                            f"t_end = {sim['t_end']:g} s")
-
-
-def analysis_window(eff: dict) -> tuple[float, float]:
-    sim = eff["simulation"]
-    if sim["analysis_window"]:
-        return float(sim["analysis_window"][0]), float(sim["analysis_window"][1])
-    return min(2.0, sim["t_end"] / 5), sim["t_end"]
-
-
-def write_case(eff: dict, path: Path) -> None:
+def write_case(case: Case, path: Path) -> None:
     """Write the effective case as TOML next to the results."""
     import tomli_w
 
-    data = copy.deepcopy(eff)
-    data["pantograph"] = {k: v for k, v in data["pantograph"].items() if k != "variables"}
-    if eff["pantograph"].get("variables"):
-        data["pantograph"]["variables"] = dict(eff["pantograph"]["variables"])
-    path.write_text(tomli_w.dumps(data))
+    Path(path).write_text(tomli_w.dumps(case.tables()))

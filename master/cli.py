@@ -44,14 +44,14 @@ def _cmd_run(args) -> int:
     if args.pantograph and args.pantograph.endswith(".fmu"):
         # another pantograph: the case's values for the built-in model do not apply to it,
         # only its variable mapping and what --set gives for it
-        eff["pantograph"] = {"model": args.pantograph,
-                             "variables": eff["pantograph"].get("variables", {})}
-        from master.case import apply_override
+        from master.case import Pantograph
 
+        eff.pantograph = Pantograph(model=args.pantograph, parameter_set=None,
+                                    variables=eff.pantograph.variables)
         for item in overrides:
             if item.startswith("pantograph."):
-                apply_override(eff, item)
-    out = Path(args.out) if args.out else Path("runs") / eff["name"]
+                eff.apply(item)
+    out = Path(args.out) if args.out else Path("runs") / eff.name
     summary = run_case(eff, out, pantograph=args.pantograph, catenary_fmu=cat_fmu)
     cf = summary["contact_force"]
     print(f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "
@@ -73,9 +73,9 @@ def _cmd_export_ssp(args) -> int:
     if args.t_end is not None:
         overrides.append(f"simulation.t_end={args.t_end}")
     eff = load_case(args.case, overrides)
-    out = Path(args.out) if args.out else Path("runs") / f"{eff['name']}.ssp"
+    out = Path(args.out) if args.out else Path("runs") / f"{eff.name}.ssp"
     export_ssp(eff, out)
-    print(f"{eff['name']}: SSP package in {out}")
+    print(f"{eff.name}: SSP package in {out}")
     return 0
 
 

@@ -12,14 +12,15 @@ import subprocess
 import sys
 from dataclasses import fields as dc_fields
 from pathlib import Path
+from typing import Any
 
+from master.case import Case
 from master.errors import CaseError, CoSimError
 from master.paths import fmu_dir
 
 BUILTIN_PANTOGRAPHS = {"2mass": "pantograph_2mass.fmu", "3mass": "pantograph_3mass.fmu",
                        "pantograph_2mass": "pantograph_2mass.fmu",
                        "pantograph_3mass": "pantograph_3mass.fmu"}
-RESERVED_PANTOGRAPH_KEYS = {"model", "parameter_set", "variables"}
 
 
 def _fmus_source() -> Path:
@@ -49,11 +50,12 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
     return {n: folder / n for n in names}
 
 
-def catenary_values(eff: dict) -> dict:
-    """The catenary FMU's parameter values of a case (dropper lists -> indexed names)."""
+def catenary_values(case: Case) -> tuple[dict, Any]:
+    """(the catenary FMU's parameter values of a case, its CatenaryParams): dropper lists
+    become indexed names; the combination is validated (wave speed, dt bound, ...)."""
     from fmus.catenary.params import params_from_values
 
-    values = dict(eff["catenary"])
+    values = dict(case.catenary)
     pos = values.pop("dropper_positions", None)
     lengths = values.pop("dropper_lengths", None)
     if (pos is None) != (lengths is None):
@@ -76,17 +78,18 @@ def catenary_values(eff: dict) -> dict:
     return values, params
 
 
-def pantograph_values(eff: dict, step: float) -> tuple[dict, object | None]:
-    """The pantograph FMU's parameter values; for built-in models the parameter set first."""
-    pan = eff["pantograph"]
-    model = str(pan.get("model", "2mass"))
-    overrides = {k: v for k, v in pan.items() if k not in RESERVED_PANTOGRAPH_KEYS}
+def pantograph_values(case: Case, step: float) -> tuple[dict, Any]:
+    """(the pantograph FMU's parameter values, its parameter dataclass or None for a foreign
+    FMU); for built-in models the parameter set first, then the case's values."""
+    pan = case.pantograph
+    model = pan.model
+    overrides = dict(pan.values)
     if model not in BUILTIN_PANTOGRAPHS:
         return overrides, None
     from fmus.pantograph import core
 
     three = "3" in model
-    name = pan.get("parameter_set") or ("dsa380" if three else "en50318")
+    name = pan.parameter_set or ("dsa380" if three else "en50318")
     if three and name == "en50318":
         name = "dsa380"
     try:

@@ -24,14 +24,15 @@ DefaultExperiment's stopTime, the step the annotation's.
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import json
 import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from master.case import SIMULATION_DEFAULTS, CaseError, apply_override, validate_simulation
+from master.case import SIMULATION_KEYS, Case, Pantograph, Simulation
+from master.errors import CaseError
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -99,18 +100,18 @@ def _component(system, name: str, fmu_name: str, md, values: dict):
     return comp
 
 
-def export_ssp(eff: dict, path: Path) -> Path:
+def export_ssp(eff: Case, path: Path) -> Path:
     """Write the effective case ``eff`` as an SSP package at ``path``."""
     from fmpy import read_model_description
 
     from fmus.catenary.moving import make_catenary
     from master.registry import BUILTIN_PANTOGRAPHS, catenary_values, ensure_fmus, pantograph_values
 
-    sim = eff["simulation"]
+    sim = eff.simulation
     cat_values, cat_params = catenary_values(eff)
-    step = sim["step"] or cat_params.dt
+    step = sim.step or cat_params.dt
     pan_values, _ = pantograph_values(eff, step)
-    model = str(eff["pantograph"].get("model", "2mass"))
+    model = eff.pantograph.model
     if model in BUILTIN_PANTOGRAPHS:
         pan_path = ensure_fmus(["catenary.fmu", BUILTIN_PANTOGRAPHS[model]])[
             BUILTIN_PANTOGRAPHS[model]]
@@ -128,9 +129,9 @@ def export_ssp(eff: dict, path: Path) -> Path:
     pan_name = pan_path.name if pan_path.name != "catenary.fmu" else "pantograph.fmu"
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"),
-                      {"version": "1.0", "name": eff["name"]})
+                      {"version": "1.0", "name": eff.name})
     system = ET.SubElement(root, _q("ssd", "System"), {
-        "name": eff["name"], "description": eff.get("description", "")})
+        "name": eff.name, "description": eff.description})
     elements = ET.SubElement(system, _q("ssd", "Elements"))
     _component(elements, "catenary", "catenary.fmu", cat_md, cat_values)
     _component(elements, "pantograph", pan_name, pan_md, pan_values)
@@ -142,13 +143,13 @@ def export_ssp(eff: dict, path: Path) -> Path:
             "startElement": sel, "startConnector": sco, "endElement": eel,
             "endConnector": eco})
     exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
-                        {"startTime": "0.0", "stopTime": repr(float(sim["t_end"]))})
+                        {"startTime": "0.0", "stopTime": repr(float(sim.t_end))})
     ann = ET.SubElement(exp, _q("ssd", "Annotations"))
     a1 = ET.SubElement(ann, _q("ssc", "Annotation"), {"type": OSP_TYPE})
     alg = ET.SubElement(a1, _q("osp", "Algorithm"))
     ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(float(step))})
     a2 = ET.SubElement(ann, _q("ssc", "Annotation"), {"type": PANTOCAT_TYPE})
-    simulation = dict(sim, step=float(step))
+    simulation = dict(dataclasses.asdict(sim), step=float(step))
     ET.SubElement(a2, _q("pantocat", "Simulation")).text = json.dumps(simulation)
     ET.indent(root)
     xml = ET.tostring(root, encoding="utf-8", xml_declaration=True)
@@ -173,7 +174,7 @@ def _values(comp) -> dict:
 
 
 def load_ssp(path: Path, overrides: list[str] | None = None,
-             extract_to: Path | None = None) -> tuple[dict, Path]:
+             extract_to: Path | None = None) -> tuple[Case, Path]:
     """(effective case, catenary FMU path) of an SSP package; the FMUs are extracted to
     ``extract_to`` (default: a new temporary folder)."""
     path = Path(path)
@@ -203,24 +204,25 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
                         "(the catenary)")
     cat = cats[0]
     pan = next(c for c in comps if c is not cat)
-    sim = copy.deepcopy(SIMULATION_DEFAULTS)
+    sim: dict = {}
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
         node = exp.find(f".//ssc:Annotation[@type='{PANTOCAT_TYPE}']/pantocat:Simulation", NS)
         if node is not None and node.text:
             sim.update({k: v for k, v in json.loads(node.text).items()
-                        if k in SIMULATION_DEFAULTS})
+                        if k in SIMULATION_KEYS})
         node = exp.find(".//osp:FixedStepAlgorithm", NS)
         if node is not None and node.get("baseStepSize"):
             sim["step"] = float(node.get("baseStepSize"))
         if exp.get("stopTime"):
             sim["t_end"] = float(exp.get("stopTime")) - float(exp.get("startTime", "0"))
     pan_fmu = dest / pan.get("source")
-    eff = {"name": system.get("name") or path.stem,
-           "description": system.get("description", ""),
-           "simulation": sim, "catenary": _values(cat),
-           "pantograph": {"model": str(pan_fmu), "variables": {}, **_values(pan)}}
+    eff = Case(name=system.get("name") or path.stem,
+               description=system.get("description", ""),
+               simulation=Simulation(**sim), catenary=_values(cat),
+               pantograph=Pantograph(model=str(pan_fmu), parameter_set=None,
+                                     values=_values(pan)))
     for item in overrides or []:
-        apply_override(eff, item)
-    validate_simulation(eff)
+        eff.apply(item)
+    eff.simulation.validate()
     return eff, dest / cat.get("source")

@@ -43,12 +43,12 @@ def delayed(ssp: str, out: Path) -> list:
     from master.ssp import load_ssp
 
     eff, cat_path = load_ssp(Path(ssp), extract_to=out.parent / (out.stem + "_ssp"))
-    h = eff["simulation"]["step"]
-    n = int(round(eff["simulation"]["t_end"] / h))
-    pan_values = {k: v for k, v in eff["pantograph"].items() if k not in ("model", "variables")}
+    h = eff.simulation.step
+    n = int(round(eff.simulation.t_end / h))
+    pan_values = dict(eff.pantograph.values)
     units = {}
-    for role, path, values in (("catenary", cat_path, eff["catenary"]),
-                               ("pantograph", Path(eff["pantograph"]["model"]), pan_values)):
+    for role, path, values in (("catenary", cat_path, eff.catenary),
+                               ("pantograph", Path(eff.pantograph.model), pan_values)):
         md = read_model_description(str(path))
         s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=role)

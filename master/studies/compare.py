@@ -17,14 +17,13 @@ Writes ``compare.json`` and the figures of the thesis's kind with LS and SS over
 
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
 
 import numpy as np
 
 from master import post
-from master.case import analysis_window, load_case
+from master.case import Case, load_case
 from master.files import read_fields, read_snapshot, read_timeseries_csv, write_json
 from master.run import run_case
 
@@ -46,11 +45,10 @@ def contact_wire_fit_over_time(ss_fields: Path, ls_fields: Path, xp_domain: floa
     return t_s[:n], fits
 
 
-def ls_case(eff: dict) -> dict:
+def ls_case(eff: Case) -> Case:
     """The LS reference of an SS case: same everything, fixed line of 16 spans."""
-    ls = copy.deepcopy(eff)
-    ls["name"] = f"{eff['name']}-ls"
-    cat = ls["catenary"]
+    ls = eff.copy(name=f"{eff.name}-ls")
+    cat = ls.catenary
     cat["formulation"] = "LS"
     cat["spans"] = LS_SPANS
     # the LS reference is the thesis's: held line ends, slackening droppers
@@ -70,16 +68,16 @@ def _params(eff):
     return catenary_values(eff)[1]
 
 
-def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = False) -> dict:
+def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = False) -> dict:
     """Run the SS case ``eff`` and its LS reference (or reuse the LS run folder ``reference``),
     compare them, write compare.json and figures into ``out``."""
-    eff = copy.deepcopy(eff)
-    eff["catenary"]["formulation"] = "SS"
-    sim = eff["simulation"]
-    if not sim["fields_interval"]:
-        sim["fields_interval"] = 0.05
+    eff = eff.copy()
+    eff.catenary["formulation"] = "SS"
+    sim = eff.simulation
+    if not sim.fields_interval:
+        sim.fields_interval = 0.05
     out.mkdir(parents=True, exist_ok=True)
-    ss_sum = run_case(copy.deepcopy(eff), out / "SS", quiet=quiet)
+    ss_sum = run_case(eff.copy(), out / "SS", quiet=quiet)
     if reference is None:
         reference = out / "LS"
         ls_sum = run_case(ls_case(eff), reference, quiet=quiet)
@@ -89,7 +87,7 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
     ls = read_timeseries_csv(reference / "timeseries.csv")
     n = min(len(ss["time"]), len(ls["time"]))
     t = ss["time"][:n]
-    win = analysis_window(eff)
+    win = eff.window
     sel = post.window_mask(t, t[1] - t[0], win)
     fits = {}
     for key, col in (("head_displacement", "head_displacement"),
@@ -107,7 +105,7 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
         peaks[name] = [float(v) for v in post.psd_peaks(f, pxx, 0.5, 20.0, 4)]
         curves.append((name, f, pxx))
     result = {
-        "case": eff["name"],
+        "case": eff.name,
         "ls_spans": LS_SPANS,
         "fit": fits,
         "fit_definition": "1 - ||x - x_ref||^2 / ||x_ref - mean(x_ref)||^2, x = SS, x_ref = LS",
@@ -119,7 +117,7 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
         "summary": {"SS": ss_sum, "LS": ls_sum},
     }
     write_json(out / "compare.json", result)
-    name = eff["name"]
+    name = eff.name
     post.plot_overlay(out / "head_displacement.png",
                       [("LS", t, ls["head_displacement"][:n]),
                        ("SS", t, ss["head_displacement"][:n])],
@@ -134,7 +132,7 @@ def compare(eff: dict, out: Path, reference: Path | None = None, quiet: bool = F
     post.plot_fit_over_time(out / "contact_wire_fit.png", tf, [("contact wire, SS vs LS",
                                                                 cw_fit)],
                             title=f"{name}: fit of the contact wire over time")
-    _snapshot(out, reference, xp_domain, sim["snapshot_time"], name)
+    _snapshot(out, reference, xp_domain, sim.snapshot_time, name)
     return result
 
 
@@ -150,5 +148,5 @@ def _snapshot(out: Path, reference: Path, xp_domain: float, when: float, name: s
 
 def compare_command(case: str, out: Path | None, overrides: list[str]) -> dict:
     eff = load_case(case, overrides)
-    out = out or Path("runs") / f"compare-{eff['name']}"
+    out = out or Path("runs") / f"compare-{eff.name}"
     return compare(eff, out)

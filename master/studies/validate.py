@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from master import post
-from master.case import load_case
+from master.case import Case, load_case
 from master.errors import CaseError
 from master.files import write_json
 from master.run import run_case
@@ -34,18 +34,18 @@ QUANTITY_LABELS = {
 
 
 def reference_case(speed_kmh: float, formulation: str, spans: int = 10,
-                   analysis_spans=(5, 6), overrides: list[str] | None = None) -> dict:
+                   analysis_spans=(5, 6), overrides: list[str] | None = None) -> Case:
     """The effective case of the reference model at one speed and formulation."""
     eff = load_case("en50318", overrides)
-    span = float(eff["catenary"].get("span", 60.0))
+    span = float(eff.catenary.get("span", 60.0))
     v = speed_kmh / 3.6
     start = 0.5 * span
     t_end = ((spans - 0.5) * span - start) / v
     t0 = ((analysis_spans[0] - 1) * span - start) / v
     t1 = (analysis_spans[1] * span - start) / v
-    eff["simulation"]["t_end"] = round(t_end, 6)
-    eff["simulation"]["analysis_window"] = [round(t0, 6), round(t1, 6)]
-    cat = eff["catenary"]
+    eff.simulation.t_end = round(t_end, 6)
+    eff.simulation.analysis_window = [round(t0, 6), round(t1, 6)]
+    cat = eff.catenary
     cat["speed_kmh"] = speed_kmh
     cat["formulation"] = formulation
     if formulation == "LS":
@@ -54,7 +54,7 @@ def reference_case(speed_kmh: float, formulation: str, spans: int = 10,
     else:
         cat.pop("spans", None)
         cat.pop("pantograph_position", None)  # middle of the one-span domain: same phase
-    eff["name"] = f"en50318-{formulation}-{speed_kmh:g}"
+    eff.name = f"en50318-{formulation}-{speed_kmh:g}"
     return eff
 
 

@@ -53,12 +53,13 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.case import CaseError, load_case
+from master.case import load_case
+from master.errors import CaseError
+from master.files import parse_toml, read_toml, write_json
 
 SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 SWEEP_KEYS = ("name", "description", "base", "mode", "parameters", "overrides", "outputs",
@@ -139,7 +140,7 @@ def toml_value(value) -> str:
 
 def builtin_sweeps() -> dict[str, str]:
     """Built-in sweep name -> its one-line description."""
-    return {p.stem: tomllib.loads(p.read_text()).get("description", "")
+    return {p.stem: read_toml(p, "built-in sweep", SweepError).get("description", "")
             for p in sorted(SWEEPS_DIR.glob("*.toml"))}
 
 
@@ -152,10 +153,7 @@ def load_sweep(sweep: str | Path) -> Sweep:
         raise SweepError(f"sweep file {str(sweep)!r} does not exist (built-in sweeps: "
                          f"{', '.join(builtin_sweeps()) or 'none'})")
     text = path.read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(f"sweep file {str(path)!r} is not valid TOML: {err}") from None
+    data = parse_toml(text, f"sweep file {str(path)!r}", SweepError)
     return parse_sweep(data, name=path.stem, base_dir=path.parent, text=text)
 
 
@@ -297,7 +295,7 @@ def check_keys(sweep: Sweep, effs: list[dict], fmu_paths: dict) -> None:
 
     keys = list(sweep.parameters) + list(sweep.overrides)
     catenary = names(fmu_paths["catenary.fmu"]) | {"dropper_positions", "dropper_lengths"}
-    models = {str(e["pantograph"].get("model", "2mass")) for e in effs}
+    models = {e.pantograph.model for e in effs}
     pantograph = None
     if models <= set(BUILTIN_PANTOGRAPHS):
         pantograph = set.intersection(*(names(fmu_paths[BUILTIN_PANTOGRAPHS[m]])
@@ -394,12 +392,6 @@ def finished_record(out: Path, sweep: Sweep, run: Run) -> dict | None:
     return None
 
 
-def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)  # a record is there whole or not at all
-
-
 def default_workers() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -428,9 +420,9 @@ def run_sweep(sweep: Sweep, out: Path, scheduler: str | None = None,
             eff = load_case(sweep.base, list(run.sets))
         except CaseError as err:
             raise SweepError(f"sweep {sweep.name!r}, {run.run_id}: {err}") from None
-        eff["name"] = f"{sweep.name}-{run.run_id}"
+        eff.name = f"{sweep.name}-{run.run_id}"
         effs.append(eff)
-    models = {str(e["pantograph"].get("model", "2mass")) for e in effs}
+    models = {e.pantograph.model for e in effs}
     # the FMUs before any worker starts (built in a subprocess if missing or stale)
     paths = ensure_fmus(["catenary.fmu"] + sorted({BUILTIN_PANTOGRAPHS[m] for m in models
                                                    if m in BUILTIN_PANTOGRAPHS}))
@@ -505,7 +497,7 @@ def _execute(sweep, out, todo, total, scheduler, workers, progress) -> tuple[int
                        "exit_code": None, "process_wall_time_s": None, "summary": None}
             if rec["status"] in ("ok", "failed"):
                 (out / run.run_id).mkdir(parents=True, exist_ok=True)
-                _write_json(_record_path(out, run), rec)
+                write_json(_record_path(out, run), rec)  # whole or not at all
                 ran += 1
             bar.update(1)
             bar.set_postfix_str(f"{run.run_id} {rec['status']}", refresh=False)
