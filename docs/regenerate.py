@@ -1,0 +1,436 @@
+"""Regenerate the generated blocks of README.md and docs/*.md from the project's own commands.
+
+A generated block is delimited by two HTML comments::
+
+    <!-- BEGIN generated: NAME -->
+    ... (replaced) ...
+    <!-- END generated: NAME -->
+
+For each known NAME this script runs the command that produces the numbers (``python -m master
+report thesis``, ``python -m master validate en50318 ...``, ``python benchmarks/step_cost.py``,
+...) in a temporary folder, reads what the command writes (report.json, en50318.json,
+accuracy.json) or prints (the benchmarks' tables), and writes a markdown table into the block,
+followed by the exact command, how long it took and the machine (platform, CPU model, cores,
+Python, date). A command shared by several blocks runs once per invocation.
+
+    python docs/regenerate.py               # every block in README.md and docs/*.md
+    python docs/regenerate.py --only NAME   # one block (repeatable)
+    python docs/regenerate.py --list        # the known blocks and their commands
+    python docs/regenerate.py --check       # exit 1 if a block would change (runs the commands)
+
+Run it from any folder; it uses the interpreter it is run with (``.venv/bin/python``) and needs
+the FMUs built (``./build_fmus.sh``). ``--check`` reruns the commands, and timings differ from
+run to run: do not use it in CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BLOCK = re.compile(
+    r"(?P<begin><!-- BEGIN generated: (?P<name>[A-Za-z0-9_.-]+) -->\n)"
+    r"(?P<body>.*?)"
+    r"(?P<end><!-- END generated: (?P=name) -->)",
+    re.DOTALL,
+)
+
+
+# ---------------------------------------------------------------------------- block replacement
+def find_blocks(text: str) -> list[str]:
+    """Names of the generated blocks in ``text``, in order."""
+    return [m.group("name") for m in BLOCK.finditer(text)]
+
+
+def replace_blocks(
+    text: str, generators: dict[str, Callable[[], str]], only: set[str] | None = None
+) -> tuple[str, list[str]]:
+    """``text`` with the body of every block whose name is in ``generators`` (and in ``only``,
+    when given) replaced by what its generator returns; returns (new text, names replaced).
+    Blocks of unknown names are left as they are."""
+    done: list[str] = []
+
+    def sub(m: re.Match) -> str:
+        name = m.group("name")
+        if name not in generators or (only is not None and name not in only):
+            return m.group(0)
+        body = generators[name]().rstrip("\n") + "\n"
+        done.append(name)
+        return m.group("begin") + body + m.group("end")
+
+    return BLOCK.sub(sub, text), done
+
+
+def doc_files(root: Path = ROOT) -> list[Path]:
+    return [root / "README.md"] + sorted((root / "docs").glob("*.md"))
+
+
+# ---------------------------------------------------------------------------- running commands
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def machine_line() -> str:
+    date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
+    return (
+        f"{platform.platform()}, {cpu_model()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, {date}"
+    )
+
+
+class Runner:
+    """Runs each command once (in a temporary output folder) and remembers the result."""
+
+    def __init__(self) -> None:
+        self._done: dict[tuple[str, ...], dict] = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="pantocat-docs-")
+
+    def run(self, args: list[str], ok_codes=(0,)) -> dict:
+        """``args`` with ``<tmp>`` for the output folder; ``python`` is this interpreter."""
+        key = tuple(args)
+        if key in self._done:
+            return self._done[key]
+        out = Path(self._tmp.name) / f"run{len(self._done)}"
+        argv = [sys.executable if a == "python" else a.replace("<tmp>", str(out)) for a in args]
+        print(f"regenerate: running {' '.join(args)}", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
+        elapsed = time.perf_counter() - t0
+        if proc.returncode not in ok_codes:
+            raise RuntimeError(
+                f"{' '.join(args)} exited with {proc.returncode}:\n"
+                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+            )
+        print(f"regenerate: {elapsed:.1f} s", file=sys.stderr, flush=True)
+        res = {
+            "out": out,
+            "stdout": proc.stdout,
+            "seconds": elapsed,
+            "command": " ".join(args),
+            "machine": machine_line(),
+        }
+        self._done[key] = res
+        return res
+
+
+def note(res: dict) -> str:
+    return (
+        f"\n*Generated by `python docs/regenerate.py` from `{res['command']}` "
+        f"({res['seconds']:.0f} s) on {res['machine']}.*"
+    )
+
+
+def table(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, int):
+        return str(v)
+    return f"{v:.{digits}g}" if abs(v) < 10 else f"{v:.1f}"
+
+
+# ---------------------------------------------------------------------------- the generators
+REPORT = ["python", "-m", "master", "report", "thesis", "--out", "<tmp>"]
+VALIDATE = ["python", "-m", "master", "validate", "en50318", "--sensitivity", "--out", "<tmp>"]
+ACCURACY = ["python", "-m", "master", "accuracy", "--out", "<tmp>"]
+STEP_COST = ["python", "benchmarks/step_cost.py"]
+END_TO_END = ["python", "benchmarks/end_to_end.py", "--repeat", "3"]
+GROWTH = ["python", "benchmarks/growth.py"]
+
+
+def gen_headline(r: Runner) -> str:
+    """README: the thesis's chapter 4 against ours (a few rows of report.json's table)."""
+    res = r.run(REPORT)
+    rows = json.loads((res["out"] / "report.json").read_text())["table"]
+    keep = ("mean contact force", "fit SS vs LS", "crossover")
+    out = [
+        [c, w, fmt(t), fmt(s), fmt(ls)]
+        for c, w, t, s, ls in rows
+        if any(w.startswith(k) for k in keep)
+    ]
+    return table(["case", "quantity", "thesis", "ours, SS", "ours, LS"], out) + "\n" + note(res)
+
+
+def gen_thesis(r: Runner) -> str:
+    res = r.run(REPORT)
+    rep = json.loads((res["out"] / "report.json").read_text())
+    out = [[c, w, fmt(t), fmt(s), fmt(ls)] for c, w, t, s, ls in rep["table"]]
+    lit = rep["fits_thesis_table_pantograph"]
+    study = rep["runtime_study"]
+    extra = [
+        "",
+        'Fits with the literal reading of Table 4.3 (`parameter_set = "thesis-table"`): '
+        f"TC1 head {lit['thesis-tc1']['head_displacement']:.3f}, force "
+        f"{lit['thesis-tc1']['contact_force']:.3f}; TC2 head "
+        f"{lit['thesis-tc2']['head_displacement']:.3f}. TC2 with the masts held at the nearest "
+        f"node: head {lit['thesis-tc2-nearest-node']['head_displacement']:.3f}.",
+        "",
+        f"Step cost (Fig. 5.1, in-process cores, us per step): thesis SS {study['ss_us']:.1f}; "
+        "LS "
+        + ", ".join(
+            f"{s} spans {c:.1f}" for s, c in study["ls_us"].items() if int(s) in (1, 2, 4, 8, 16)
+        )
+        + ".",
+    ]
+    return (
+        table(["case", "quantity", "thesis", "ours, SS", "ours, LS"], out)
+        + "\n"
+        + "\n".join(extra)
+        + "\n"
+        + note(res)
+    )
+
+
+EN_ROWS = [
+    ("mean", "mean [N]"),
+    ("std", "std [N]"),
+    ("stat_max", "stat. max [N]"),
+    ("stat_min", "stat. min [N]"),
+    ("max", "actual max [N]"),
+    ("min", "actual min [N]"),
+    ("uplift_mm", "uplift at support [mm]"),
+    ("loss_percent", "contact loss [%]"),
+]
+
+
+def gen_en50318(r: Runner) -> str:
+    res = r.run(VALIDATE, ok_codes=(0, 1))  # exit 1: some LS quantity fails
+    data = json.loads((res["out"] / "en50318.json").read_text())
+    speeds = [k for k in ("250", "300") if k in data]
+    head = ["quantity"]
+    for s in speeds:
+        head += [f"{s} km/h range", "LS", "SS (default)"]
+    rows = []
+    for q, label in EN_ROWS:
+        row = [label]
+        for s in speeds:
+            lo, hi = data[s]["LS"][q]["range"]
+            row.append(f"{lo:g} to {hi:g}")
+            for form in ("LS", "SS"):
+                v = data[s][form][q]
+                cell = f"{v['value']:.2f}"
+                row.append(cell if v["pass"] else f"**{cell}**")
+        rows.append(row)
+    passed = {
+        s: sum(v["pass"] for k, v in data[s]["LS"].items() if not k.startswith("_")) for s in speeds
+    }
+    text = (
+        table(head, rows)
+        + "\n\nBold: outside the range. LS passes "
+        + ", ".join(f"{passed[s]}/8 at {s} km/h" for s in speeds)
+        + f"; `all_ls_pass` = {str(data['all_ls_pass']).lower()}. Analysis section: "
+        + f"{data['analysis_section']}."
+    )
+    return text + "\n" + note(res)
+
+
+def gen_en50318_sensitivity(r: Runner) -> str:
+    res = r.run(VALIDATE, ok_codes=(0, 1))
+    data = json.loads((res["out"] / "en50318_sensitivity.json").read_text())
+    parts = []
+    for s, variants in data.items():
+        rows = []
+        for name, vals in variants.items():
+            rows.append(
+                [name]
+                + [
+                    f"{vals[q]['value']:.2f}" + ("" if vals[q]["pass"] else " x")
+                    for q, _ in EN_ROWS
+                ]
+            )
+        parts.append(
+            f"**{s} km/h** (x: outside the range)\n\n"
+            + table(["LS variant"] + [q for q, _ in EN_ROWS], rows)
+        )
+    return "\n\n".join(parts) + "\n" + note(res)
+
+
+def gen_accuracy(r: Runner) -> str:
+    res = r.run(ACCURACY)
+    data = json.loads((res["out"] / "accuracy.json").read_text())
+    rows = [
+        [
+            x["case"],
+            x["boundary"],
+            x["spans"],
+            "yes" if x["slack_droppers"] else "no",
+            f"{x['fit_head_displacement']:.3f}",
+            f"{x['fit_contact_force']:.3f}",
+            f"{x['contact_wire_max_error_mm']:.1f}",
+            f"{x['spurious_contact_loss_percent']:.2f}",
+            f"{x['us_per_step']:.1f}",
+            f"{x['cost_ratio_to_thesis_ss']:.2f}",
+        ]
+        for x in data["rows"]
+    ]
+    head = [
+        "case",
+        "boundary",
+        "spans",
+        "slack droppers",
+        "fit head",
+        "fit force",
+        "max contact-wire error [mm]",
+        "spurious loss [%]",
+        "us/step",
+        "cost / thesis SS",
+    ]
+    return (
+        table(head, rows) + f"\n\nReference: {data['reference']}; fits over the whole "
+        f"{data['t_end_s']:g} s, errors and loss over {data['analysis_window_s'][0]:g}-"
+        f"{data['analysis_window_s'][1]:g} s.\n" + note(res)
+    )
+
+
+def _split(line: str) -> list[str]:
+    return re.split(r"\s{2,}", line.strip())
+
+
+def gen_step_cost(r: Runner) -> str:
+    res = r.run(STEP_COST)
+    lines = res["stdout"].splitlines()
+    rows, extra = [], []
+    for line in lines:
+        if line.startswith(("SS ", "LS ")) and not line.startswith("SS us/step"):
+            name, rest = line[:14].strip(), line[14:].split()
+            us = rest[1:-1]
+            rows.append([name.replace("(dflt)", "spans (default)"), rest[0], *us, rest[-1]])
+        elif line.startswith(("LS cost", "SS us/step", "machine:")):
+            extra.append(line.strip())
+    ncol = max(len(x) for x in rows)
+    head = ["model", "unknowns", "compiled [us]", "numpy [us]", "compiled / LS 1 span"][:ncol]
+    if ncol == 4:
+        head = ["model", "unknowns", "numpy [us]", "/ LS 1 span"]
+    return table(head, rows) + "\n\n" + "  \n".join(extra) + "\n" + note(res)
+
+
+def gen_end_to_end(r: Runner) -> str:
+    res = r.run(END_TO_END)
+    blocks = res["stdout"].split("\n\n")
+    parts = []
+    for blk in blocks:
+        lines = [x for x in blk.splitlines() if x.strip()]
+        if not lines or lines[0][:2] not in ("1.", "2.", "3."):
+            continue
+        title, head, body = lines[0], _split(lines[1]), lines[2:]
+        rows = [_split(x) for x in body if not x.startswith("FMI overhead")]
+        tail = [x for x in body if x.startswith("FMI overhead")]
+        parts.append(f"**{title}**\n\n" + table(head, rows) + ("\n\n" + tail[0] if tail else ""))
+    return "\n\n".join(parts) + "\n" + note(res)
+
+
+def gen_growth(r: Runner) -> str:
+    res = r.run(GROWTH)
+    rows, head = (
+        [],
+        [
+            "run",
+            "steps",
+            "wall_time_s",
+            "s per simulated s",
+            "peak RSS [MiB]: master",
+            "stats",
+            "writer",
+            "sum",
+        ],
+    )
+    for line in res["stdout"].splitlines():
+        m = re.match(r"^((?:SS|LS)[^\d]*?[\d. ]*?s (?:command|stream))\s+(.*)$", line)
+        if m:
+            vals = m.group(2).split()
+            rows.append([m.group(1)] + vals + [""] * (len(head) - 1 - len(vals)))
+    return table(head, rows) + "\n" + note(res)
+
+
+GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
+    "headline": (REPORT, gen_headline),
+    "thesis": (REPORT, gen_thesis),
+    "en50318": (VALIDATE, gen_en50318),
+    "en50318-sensitivity": (VALIDATE, gen_en50318_sensitivity),
+    "accuracy": (ACCURACY, gen_accuracy),
+    "step-cost": (STEP_COST, gen_step_cost),
+    "end-to-end": (END_TO_END, gen_end_to_end),
+    "growth": (GROWTH, gen_growth),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", action="append", metavar="NAME", help="only this block")
+    ap.add_argument("--list", action="store_true", help="list the known blocks")
+    ap.add_argument(
+        "--check", action="store_true", help="exit 1 if a block would change (writes nothing)"
+    )
+    args = ap.parse_args(argv)
+    if args.list:
+        for name, (cmd, _) in GENERATORS.items():
+            where = [
+                p.relative_to(ROOT).as_posix()
+                for p in doc_files()
+                if name in find_blocks(p.read_text())
+            ]
+            print(f"{name:<20} {' '.join(cmd):<60} {', '.join(where) or '(in no file)'}")
+        return 0
+    only = set(args.only) if args.only else None
+    unknown = (only or set()) - set(GENERATORS)
+    if unknown:
+        print(
+            f"unknown block(s) {', '.join(sorted(unknown))}; known: {', '.join(GENERATORS)}",
+            file=sys.stderr,
+        )
+        return 2
+    runner = Runner()
+    cache: dict[str, str] = {}
+
+    def bound(name):
+        def make():
+            if name not in cache:
+                cache[name] = GENERATORS[name][1](runner)
+            return cache[name]
+
+        return make
+
+    gens = {name: bound(name) for name in GENERATORS}
+    changed = []
+    for path in doc_files():
+        text = path.read_text()
+        for name in find_blocks(text):
+            if name not in GENERATORS:
+                print(f"{path.name}: unknown block {name!r} left as it is", file=sys.stderr)
+        new, done = replace_blocks(text, gens, only)
+        if new != text:
+            changed.append(path.relative_to(ROOT).as_posix())
+            if not args.check:
+                path.write_text(new)
+        if done:
+            print(f"{path.relative_to(ROOT)}: {', '.join(done)}")
+    if args.check and changed:
+        print(f"would change: {', '.join(changed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
