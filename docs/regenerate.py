@@ -313,7 +313,7 @@ def gen_step_cost(r: Runner) -> str:
     lines = res["stdout"].splitlines()
     rows, extra = [], []
     for line in lines:
-        if line.startswith(("SS ", "LS ")) and not line.startswith("SS us/step"):
+        if line.startswith(("SS ", "LS ")) and not line.startswith(("SS us/step", "LS cost")):
             name, rest = line[:14].strip(), line[14:].split()
             us = rest[1:-1]
             rows.append([name.replace("(dflt)", "spans (default)"), rest[0], *us, rest[-1]])
@@ -357,7 +357,7 @@ def gen_growth(r: Runner) -> str:
         ],
     )
     for line in res["stdout"].splitlines():
-        m = re.match(r"^((?:SS|LS)[^\d]*?[\d. ]*?s (?:command|stream))\s+(.*)$", line)
+        m = re.match(r"^((?:SS|LS) .*? (?:command|stream))\s+(\d.*)$", line)
         if m:
             vals = m.group(2).split()
             rows.append([m.group(1)] + vals + [""] * (len(head) - 1 - len(vals)))
