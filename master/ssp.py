@@ -32,6 +32,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from master.case import SIMULATION_KEYS, Case, Pantograph, Simulation
+from master.cosim.engine import CONNECTIONS
 from master.errors import CaseError
 
 NS = {
@@ -136,9 +137,11 @@ def export_ssp(eff: Case, path: Path) -> Path:
     _component(elements, "catenary", "catenary.fmu", cat_md, cat_values)
     _component(elements, "pantograph", pan_name, pan_md, pan_values)
     connections = ET.SubElement(system, _q("ssd", "Connections"))
-    for sel, sco, eel, eco in (("pantograph", "head_displacement", "catenary",
-                                "head_displacement"),
-                               ("catenary", "contact_force", "pantograph", "contact_force")):
+    def connector(unit: str, name: str) -> str:
+        return eff.pantograph.variable(name) if unit == "pantograph" else name
+
+    for sel, sco, eel, eco in CONNECTIONS:
+        sco, eco = connector(sel, sco), connector(eel, eco)
         ET.SubElement(connections, _q("ssd", "Connection"), {
             "startElement": sel, "startConnector": sco, "endElement": eel,
             "endConnector": eco})

@@ -41,8 +41,14 @@ import numpy as np
 from master.cosim import cloop
 from master.errors import CoSimError
 
-CONNECTIONS = [("pantograph", "head_displacement", "catenary", "head_displacement"),
-               ("catenary", "contact_force", "pantograph", "contact_force")]
+#: the coupling (thesis section 3.2), in the interface's names: (from unit, its output, to
+#: unit, its input). A foreign pantograph's own names replace the pantograph's side
+#: (``CoSimSetup.head_name`` / ``force_name``; a case's ``[pantograph.variables]``).
+CONNECTIONS = (("pantograph", "head_displacement", "catenary", "head_displacement"),
+               ("catenary", "contact_force", "pantograph", "contact_force"))
+#: the catenary's side of the coupling: its input (head) and its output (force)
+CATENARY_HEAD_INPUT = CONNECTIONS[0][3]
+CATENARY_FORCE_OUTPUT = CONNECTIONS[1][1]
 CATENARY_MONITORS = ["contact_wire_displacement", "uplift_at_support", "pantograph_x"]
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
@@ -230,8 +236,8 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
     pan = Unit.load("pantograph", setup.pantograph_fmu)
     pan.require([setup.force_name], "input")
     pan.require([setup.head_name], "output")
-    cat.require(["head_displacement"], "input")
-    cat.require(["contact_force", *CATENARY_MONITORS], "output")
+    cat.require([CATENARY_HEAD_INPUT], "input")
+    cat.require([CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS], "output")
     units = [cat, pan]
     h = setup.step
     n_steps = int(round(setup.t_end / h))
@@ -263,7 +269,7 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         if setup.loop not in ("auto", "python"):
             raise ValueError(f"CoSimSetup.loop = {setup.loop!r}; valid: auto, python")
         run_c = cloop.library() if setup.loop == "auto" else None  # the loop in C, or None
-        vrs = ([cat.vr("contact_force"), *mon], [cat.vr("head_displacement")], p_out,
+        vrs = ([cat.vr(CATENARY_FORCE_OUTPUT), *mon], [cat.vr(CATENARY_HEAD_INPUT)], p_out,
                [pan.vr(setup.force_name)])
         t_loop = time.perf_counter()
         if run_c is not None:
