@@ -6,7 +6,9 @@ after changing any file under ``fmus/``: an FMU carries a copy of the code, not 
 A pythonfmu FMU contains Python sources only and runs in the host's interpreter, so the host
 (fmpy, libcosimpy, ...) needs numpy and scipy installed. Layout of each FMU::
 
-    modelDescription.xml            with units, <UnitDefinitions> and <InitialUnknowns> added
+    modelDescription.xml            with units, <UnitDefinitions> and <InitialUnknowns> added,
+                                     and version = the package's version (master.__version__)
+    documentation/LICENSE            the repository's LICENSE (MIT)
     binaries/linux64/<Id>.so         a C loader (fmus/c_loader.py) forwarding to pythonfmu's
                                      generic export library <Id>.pythonfmu.so beside it (also
                                      win64/<Id>.dll, pythonfmu's)
@@ -24,8 +26,9 @@ A pythonfmu FMU contains Python sources only and runs in the host's interpreter,
 
 Steps per FMU: stage the package folders in a temporary ``stage/fmus/<pkg>/`` (without
 ``__pycache__`` and without the FMU scripts of the table), build with
-``pythonfmu.builder.FmuBuilder.build_FMU(script, dest=<out>/<name>, project_files=[stage/fmus])``,
-then rewrite ``modelDescription.xml``: every Real variable gets the ``unit`` from the adapter
+``pythonfmu.builder.FmuBuilder.build_FMU(script, dest=<out>/<name>, project_files=[stage/fmus],
+documentation_folder=<a folder holding LICENSE>)``, then rewrite ``modelDescription.xml``: its
+``version`` attribute is :data:`VERSION`, every Real variable gets the ``unit`` from the adapter
 module's ``UNITS`` dict (FMI name -> unit name in :data:`UNIT_DEFINITIONS`, ``""`` for none;
 a Real variable missing from it, an unknown name or an unknown unit is a build error), the
 used units are declared in ``<UnitDefinitions>`` in SI base units, and outputs that are not
@@ -52,6 +55,8 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
+#: Copied into every FMU's documentation/ folder.
+LICENSE = REPO_ROOT / "LICENSE"
 
 #: Co-simulation capability flags for FMUs whose adapter saves its full state.
 HANDLES_STATE = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
@@ -157,9 +162,33 @@ def _units_of(spec: FmuSpec) -> Mapping[str, str]:
     return units
 
 
+def _version() -> str:
+    """The package's version, ``master.__version__`` (pyproject.toml reads it there too)."""
+    from master import __version__
+
+    return __version__
+
+
+def _license(name: str) -> bytes:
+    """The LICENSE text: the repository's, or an installed pantocat's (its dist-info)."""
+    if LICENSE.is_file():
+        return LICENSE.read_bytes()
+    from importlib import metadata
+
+    try:
+        text = metadata.distribution("pantocat").read_text("licenses/LICENSE")
+    except metadata.PackageNotFoundError:
+        text = None
+    if text is None:
+        raise BuildError(name, [f"{LICENSE} is missing (and no installed pantocat has one)"])
+    return text.encode()
+
+
 def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[bytes, list[str]]:
-    """Add units, <UnitDefinitions> and <InitialUnknowns>; return the XML and any problems."""
+    """Set the version, add units, <UnitDefinitions> and <InitialUnknowns>; return the XML and
+    any problems."""
     root = ET.fromstring(xml)
+    root.set("version", _version())
     problems = []
     variables = root.find("ModelVariables")
     used = []
@@ -240,8 +269,11 @@ def build_fmu(name: str, out: Path | str = DEFAULT_OUT) -> Path:
     try:
         with tempfile.TemporaryDirectory(prefix="fmus_stage_") as tmp:
             project = _stage(spec, Path(tmp) / "stage")
+            docs = Path(tmp) / "documentation"
+            docs.mkdir()
+            (docs / "LICENSE").write_bytes(_license(name))
             built = FmuBuilder.build_FMU(script, dest=dest, project_files=[project],
-                                         **dict(spec.options))
+                                         documentation_folder=docs, **dict(spec.options))
     finally:  # the builder leaves the script's folder on sys.path and the module imported
         sys.path[:] = saved_path
         if not had_module:
