@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.sparse import _sparsetools
 
 from . import kernels
 from .beam import stability_bound
@@ -46,7 +45,7 @@ class CatenaryModel:
         self.N = params.nodes
         self.j = 0
         self.last_contact_force = 0.0
-        self._matvec_args = None
+        self._M = None
         if compiled is None:
             compiled = kernels.AVAILABLE
         if compiled and not kernels.AVAILABLE:
@@ -75,19 +74,14 @@ class CatenaryModel:
                              f"{p.speed_kmh:g} km/h; choose dt <= {bound:.4g} s")
 
     def _prepare_matvec(self, M):
-        """r = M @ [u^j | u^{j-1}] through scipy's CSR kernel into a preallocated vector."""
+        """r = M @ [u^j | u^{j-1}] with M in CSR form (duplicates summed once, here)."""
         M = M.tocsr()
         M.sum_duplicates()
         self._M = M
-        self._rhs = np.zeros(M.shape[0])
-        self._matvec_args = (M.shape[0], M.shape[1], M.indptr, M.indices, M.data)
 
     def _matvec(self, U: np.ndarray) -> np.ndarray:
-        r = self._rhs
-        r.fill(0.0)
-        n_row, n_col, indptr, indices, data = self._matvec_args
-        _sparsetools.csr_matvec(n_row, n_col, indptr, indices, data, U, r)
-        return r
+        """A new vector M @ U (scipy's public product; the caller may change it)."""
+        return self._M @ U
 
     def _fail_nonfinite(self):
         raise FloatingPointError(
