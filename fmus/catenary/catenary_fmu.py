@@ -277,12 +277,9 @@ class Catenary(SteppedSlave, Fmi2Slave):
                                                *wc.tolist(), *ww.tolist()))
 
     def do_step(self, current_time, step_size):
-        if step_size == self._step_size and current_time == self._t_next:
-            n = self._steps_per_call  # the host steps on exactly (fmus/fastio/adapter.py)
-        else:
-            n = self._steps_for(current_time, step_size)
-            if not n:
-                return False
+        n = self._steps_for(current_time, step_size)
+        if not n:
+            return False
         core = self._core
         w_head = self._io.values[0]
         fields = self._fields

@@ -7,16 +7,13 @@ exitInitializationMode, and ``do_step``'s checks of the host's step and time.
 ``_vr_input`` (kept in ``self._io.values[0]``), and keeps its core, which has ``dt`` and
 ``t``, in ``self._core``. Its ``do_step`` starts::
 
-    if step_size == self._step_size and current_time == self._t_next:
-        n = self._steps_per_call          # the host steps on exactly: nothing to check
-    else:
-        n = self._steps_for(current_time, step_size)
-        if not n:
-            return False                  # logged (fmi2Discard)
+    n = self._steps_for(current_time, step_size)
+    if not n:
+        return False                      # logged (fmi2Discard)
     ...
     self._t_next = current_time + step_size
 
-(the fast test inline: ``do_step`` runs once per communication step, ~15,000 times per 10 s).
+(``_steps_for`` answers at once when the host steps on exactly as at the last call).
 """
 
 from __future__ import annotations
@@ -81,7 +78,10 @@ class SteppedSlave:
     def _steps_for(self, current_time: float, step_size: float) -> int:
         """Core steps for this doStep, after checking that the step is a whole multiple of the
         core's dt (relative 1e-9) and that the host's time is the core's; 0 when not (the
-        reason logged as fmi2Discard)."""
+        reason logged as fmi2Discard). A host stepping on exactly (the same step, from where the
+        last one ended) needs no checks."""
+        if step_size == self._step_size and current_time == self._t_next:
+            return self._steps_per_call
         core = self._core
         if core is None:
             self.log("do_step before exitInitializationMode", Fmi2Status.discard)

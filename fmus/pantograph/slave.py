@@ -159,12 +159,9 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         self._io.activate()
 
     def do_step(self, current_time, step_size):
-        if step_size == self._step_size and current_time == self._t_next:
-            n = self._steps_per_call  # the host steps on exactly (fmus/fastio/adapter.py)
-        else:
-            n = self._steps_for(current_time, step_size)
-            if not n:
-                return False
+        n = self._steps_for(current_time, step_size)
+        if not n:
+            return False
         core = self._core
         force = self._vals[0]
         try:
