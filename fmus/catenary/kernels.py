@@ -17,8 +17,8 @@ LS, total displacement (fixed.py)::
     f = -rho A g + droppers max(., 0) (slack) + contact force
     u^{j+1} = (B u^j + C u^{j-1} + f) / diag(A);   Dirichlet rows set
 
-Calling convention: numba unboxes every array argument (about 0.1-0.15 us each on the
-reference machine), so a model hands its arrays over packed in two contiguous buffers
+Calling convention: numba unboxes every array argument (a fixed cost per argument and
+call), so a model hands its arrays over packed in two contiguous buffers
 (:class:`Packed`: float64 ``fa`` and int64 ``ia``) and a kernel call has four arguments
 (fa, ia, j, force). The kernels take named views of the buffers at their top.
 
@@ -171,7 +171,7 @@ def _gttrs_two_blocks(dl, d, du, du2, ipiv, b, n):
     same operations as dgtts2, bit for bit, with the two wires' recurrences interleaved (they
     are independent chains of dependent operations, so the processor overlaps them) and each
     recurrence's last values kept in registers instead of re-read from ``b`` (a store and its
-    re-load sat on the chain: 3.1 -> 2.1 us for 2 x 151 unknowns)."""
+    re-load sat on the chain and made it slower)."""
     x, y = b[0], b[n]
     for i in range(n - 1):  # L x = b; the step between the blocks changes nothing
         k = n + i

@@ -1,9 +1,9 @@
 """Exchange values shared between an FMU's Python adapter and the C loader in its binary.
 
-pythonfmu's binary enters Python on every FMI call: ``fmi2GetReal`` and ``fmi2SetReal`` cost
-about 3 us each before any adapter code runs (a Python list per call, a method looked up by
+pythonfmu's binary enters Python on every FMI call: ``fmi2GetReal`` and ``fmi2SetReal`` do
+work of their own before any adapter code runs (a Python list per call, a method looked up by
 name, four strings built for the log queue), and a co-simulation step makes four of them
-against one catenary step of 6-8 us. The loader
+against one catenary step, which costs about as much as two of them. The loader
 that :mod:`fmus.c_loader` puts into each FMU answers them in C instead, for the variables an
 adapter registers here:
 
