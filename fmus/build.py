@@ -1,7 +1,8 @@
 """Build the project's FMUs: ``python -m fmus.build [--out DIR] [NAMES...]`` (or ./build_fmus.sh).
 
-The output folder (default ``build/fmus/``, git-ignored) holds one FMI 2.0 co-simulation FMU per
-entry of :data:`FMUS`, e.g. ``pantograph_2mass.fmu`` and ``pantograph_3mass.fmu``. Rebuild it
+The output folder (default: where the master looks for them, ``master.paths.fmu_dir()``) holds
+one FMI 2.0 co-simulation FMU per entry of :data:`FMUS`, e.g. ``pantograph_2mass.fmu`` and
+``pantograph_3mass.fmu``. Rebuild it
 after changing any file under ``fmus/``: an FMU carries a copy of the code, not a link to it.
 A pythonfmu FMU contains Python sources only and runs in the host's interpreter, so the host
 (fmpy, libcosimpy, ...) needs numpy and scipy installed. Layout of each FMU::
@@ -321,9 +322,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", metavar="NAME",
                         help=f"FMUs to build (default: all): {', '.join(FMUS)}")
-    parser.add_argument("--out", default=str(DEFAULT_OUT),
-                        help="output folder (default: build/fmus in the repository)")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default: the master's FMU folder, "
+                             "python -m master.paths)")
     args = parser.parse_args(argv)
+    if args.out is None:
+        from master.paths import fmu_dir
+
+        args.out = str(fmu_dir())
     try:
         paths = build_all(args.names, args.out)
     except BuildError as err:

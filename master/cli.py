@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -262,3 +263,31 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def hard_exit(code: int) -> None:
+    """End the process with ``code`` after flushing its streams, skipping the interpreter's
+    finalisation (``os._exit``); the end of ``python -m master``, of ``pantocat`` and of the
+    test and benchmark processes that hold FMU instances.
+
+    Why: with several instances of the pythonfmu 0.7.0 FMUs in one process, glibc still aborts
+    now and then while the interpreter shuts down ("corrupted double-linked list", exit code
+    134), after every result was written. Measured with a plain script that loads catenary.fmu
+    and pantograph_2mass.fmu through fmpy, four instances of each, steps, frees them and
+    returns normally: 7 of 50 runs aborted with the FMUs of the earlier C loader (1 of 50 with
+    PANTOCAT_FMI_FASTPATH=0, 0 of 50 with pythonfmu's own binary in place of the loader, 0 of
+    50 with the present loader), and 1 of 50 runs of a two-instance ``master.cosim`` run with
+    the present loader (CHANGELOG, 0.2.0). The cause is not pinned down; possibly related
+    upstream: pythonfmu's PyState teardown at library unload (NTNU-IHB/PythonFMU pull request
+    213, "keep the PyState alive until the library is unloaded"). Every result file is closed
+    before this point, so skipping the finalisation loses nothing and keeps the exit code true.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def entry() -> None:
+    """The console script ``pantocat`` and ``python -m master``: :func:`main`, then
+    :func:`hard_exit` with its exit code."""
+    hard_exit(main())
