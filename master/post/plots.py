@@ -18,9 +18,10 @@ from numpy.typing import ArrayLike
 PathLike = str | os.PathLike[str]
 
 
-def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int = 1):
+def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int = 1,
+             sharex: bool = False):
     """A figure with ``rows x cols`` axes on an Agg canvas: ``(fig, ax)`` for one axes,
-    ``(fig, [ax, ...])`` for several."""
+    ``(fig, [ax, ...])`` (row by row) for several."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -28,21 +29,24 @@ def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int
     FigureCanvasAgg(fig)
     if rows == cols == 1:
         return fig, fig.add_subplot(1, 1, 1)
-    return fig, [fig.add_subplot(rows, cols, i + 1) for i in range(rows * cols)]
+    return fig, list(fig.subplots(rows, cols, sharex=sharex, squeeze=False).ravel())
 
 
-def save(fig, ax, path: PathLike, legend: str = "best", tight: bool = False) -> Path:
-    """Grid, legend (where there are labels) and the PNG at ``path`` (120 dpi).
+def save(fig, ax, path: PathLike, legend: str | None = "best", tight: bool = False,
+         grid: str = "major", legend_size: str = "small") -> Path:
+    """Grid, legend (where there are labels; ``legend=None``: none added here) and the PNG at
+    ``path`` (120 dpi).
 
     ``ax`` may be one axes or a list. ``tight``: lay out with ``tight_layout`` (figures of
-    several axes) instead of the fixed margins that suit :func:`new_axes`'s single axes."""
+    several axes, a suptitle) instead of the fixed margins that suit :func:`new_axes`'s single
+    axes. ``grid="both"``: minor grid lines too (log axes)."""
     axes = ax if isinstance(ax, list | tuple) else [ax]
     for a in axes:
-        a.grid(True, alpha=0.4)
-        if a.get_legend_handles_labels()[0]:
+        a.grid(True, which=grid, alpha=0.4)
+        if legend is not None and a.get_legend_handles_labels()[0]:
             # "best" tests every vertex of every curve against the legend box: for long time
             # series a fixed corner (``legend``) is much cheaper
-            a.legend(loc=legend, fontsize="small")
+            a.legend(loc=legend, fontsize=legend_size)
     if tight:
         fig.tight_layout()
     else:

@@ -26,6 +26,7 @@ import numpy as np
 
 from master import post
 from master.files import write_json
+from master.post import plots
 
 CASES = {"TC1": 260.0, "TC2": 340.0}
 THESIS_FITS = {"TC1": 0.86, "TC2": 0.6}
@@ -139,12 +140,7 @@ def _table(rows) -> str:
 
 
 def _plot_frontier(path: Path, rows):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9, 4.5))
-    FigureCanvasAgg(fig)
-    axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
+    fig, axes = plots.new_axes((9, 4.5), rows=1, cols=2)
     for ax, key, title in zip(axes, ("fit_head_displacement", "fit_contact_force"),
                               ("head displacement", "filtered contact force"), strict=True):
         for case, marker in (("TC1", "o"), ("TC2", "s")):
@@ -166,29 +162,22 @@ def _plot_frontier(path: Path, rows):
                     ax.plot([cost], [fit], "k*", ms=10)
                     ax.annotate(f"thesis {case}", (cost, fit), fontsize=7)
         ax.set_xlabel("catenary cost per step [us]")
-        ax.set_ylabel(f"fit, {title}")
-        ax.grid(True, alpha=0.3)
+        ax.set_ylabel(f"fit, {title} [-]")
         ax.axhline(0.95 if key == "fit_head_displacement" else 0.9, color="k", lw=0.5,
                    ls="--")
     axes[0].legend(fontsize=6)
     fig.suptitle("Accuracy against cost (numbers: domain length in spans)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    plots.save(fig, axes, path, legend=None, tight=True)
 
 
 def _plot_reflection(path: Path, treatments):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     from fmus.catenary.params import WireParams, contact_wire_default
     from fmus.catenary.waves import reflection_coefficient
 
     w = contact_wire_default()
     wire = WireParams(w.mass_per_length, w.tension, w.bending_stiffness, 0.0, w.name)
     thetas = np.linspace(0.05, 2.0, 12)
-    fig = Figure(figsize=(8, 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(111)
+    fig, ax = plots.new_axes((8, 4.5))
     for k, boundary in enumerate(treatments):
         for side, ls in (("left", "-"), ("right", "--")):
             r = [reflection_coefficient(wire, 250 / 3.6, 0.4, DT, th, side,
@@ -196,12 +185,9 @@ def _plot_reflection(path: Path, treatments):
             ax.semilogy(thetas, r, ls, color=f"C{k}", marker="o", ms=3,
                         label=f"{boundary}, {'rear' if side == 'left' else 'front'}")
     ax.set_xlabel(r"wavenumber $\omega_x \Delta x$ [rad]")
-    ax.set_ylabel("reflection coefficient |R|")
+    ax.set_ylabel("reflection coefficient |R| [-]")
     ax.set_title("Boundary treatments, contact wire (undamped), 250 km/h")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    plots.save(fig, ax, path, tight=True, grid="both", legend_size=7)
 
 
 def _wave_boundary(boundary: str) -> str:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from master.files import write_json
+from master.post import plots
 
 
 def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: float = 7e-4,
@@ -34,23 +35,16 @@ def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: f
 
 
 def _plot(path: Path, result: dict):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8, 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(111)
+    fig, ax = plots.new_axes((8, 4.5))
     styles = {"carrier_wire": "-", "contact_wire": "--"}
     for name, tab in result["wires"].items():
         for key, color in (("left_abc", "C0"), ("right_abc", "C1"), ("right_pinned", "C7")):
             ax.plot(tab["theta"], tab[key], styles[name], color=color, marker="o", ms=3,
                     label=f"{name}, {key.replace('_', ' ')}")
     ax.set_xlabel(r"wavenumber $\omega_x \Delta x$ [rad]")
-    ax.set_ylabel("reflection coefficient |R|")
+    ax.set_ylabel("reflection coefficient |R| [-]")
     ax.set_title(f"SS boundaries at {result['speed_kmh']:g} km/h, dx = {result['dx']:g} m, "
                  f"dt = {result['dt']:g} s")
     ax.set_yscale("log")
-    ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    plots.save(fig, ax, path, legend=None, tight=True, grid="both")

@@ -16,6 +16,7 @@ import numpy as np
 from master import post
 from master.case import load_case
 from master.files import read_timeseries_csv, write_json
+from master.post import plots
 from master.studies.compare import compare
 
 THESIS = {
@@ -132,22 +133,14 @@ def _fmt(v):
 
 
 def _plot_study(path: Path, study: dict):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8, 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(111)
+    fig, ax = plots.new_axes((8, 4.5))
     spans = list(study["ls_us"])
     ax.plot(spans, [study["ls_us"][s] for s in spans], "o-", label="LS (fixed line)")
     ax.axhline(study["ss_us"], color="C1", label="SS (one-span moving domain)")
     ax.set_xlabel("number of spans")
     ax.set_ylabel("mean wall time per step [us]")
     ax.set_title("Runtime per step against line length (thesis Fig. 5.1)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    plots.save(fig, ax, path, tight=True)
 
 
 def _markdown(rows, res, study, quick, note_lines):

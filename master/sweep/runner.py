@@ -605,10 +605,7 @@ def _unit(name: str) -> str:
 
 def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
     """``sweep_<parameter>.png`` for each swept parameter: the plotted outputs against it."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from master.post import EN50318_RANGES
+    from master.post import EN50318_RANGES, plots
 
     done = [r for r in rows if r["status"] == "ok"]
     paths = []
@@ -628,9 +625,9 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
         groups: dict[tuple, list[dict]] = {}
         for r in done:
             groups.setdefault(tuple(_cell(r[k]) for k in others), []).append(r)
-        fig = Figure(figsize=(8.0, 2.2 * len(sweep.plots) + 0.8))
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(len(sweep.plots), 1, sharex=True, squeeze=False)[:, 0]
+        fig, axes = plots.new_axes((8.0, 2.2 * len(sweep.plots) + 0.8),
+                                   rows=len(sweep.plots), cols=1, sharex=True)
+        axes = axes if isinstance(axes, list) else [axes]
         xs_all = [xpos(r[key]) for r in done]
         en_drawn = False
         for ax, name in zip(axes, sweep.plots, strict=True):
@@ -651,17 +648,13 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
             ax.margins(x=0.06)
             unit = _unit(name)
             ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize="small")
-            ax.grid(True, alpha=0.4)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(loc="best", fontsize="x-small")
         if categories:
             axes[-1].set_xticks(range(len(categories)), categories)
         axes[-1].set_xlabel(key)
         axes[0].set_title(f"{sweep.name}: {len(done)} runs against {key}"
                           + ("\n(red bars: EN 50318:2002 reference-model ranges)"
                              if en_drawn else ""), fontsize="medium")
-        fig.tight_layout()
-        path = out / f"sweep_{key}.png"
-        fig.savefig(path, dpi=110, format="png")
+        path = plots.save(fig, axes, out / f"sweep_{key}.png", tight=True,
+                          legend_size="x-small")
         paths.append(path)
     return paths
