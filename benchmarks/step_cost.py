@@ -48,7 +48,9 @@ def main(argv=None):
         import numba
 
         nb = numba.__version__
-        kernels.warm_up()
+        from fmus.catenary.warmup import warm_up
+
+        warm_up()
     print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}, scipy {scipy.__version__}, numba {nb}")
     paths = [True, False] if kernels.AVAILABLE else [False]

@@ -79,7 +79,7 @@ class FmuSpec:
 #: Output file name -> how to build it.
 FMUS: dict[str, FmuSpec] = {
     "catenary.fmu": FmuSpec("fmus/catenary/catenary_fmu.py", ("fmus/fastio",),
-                            options=HANDLES_STATE, kernels="fmus.catenary.kernels"),
+                            options=HANDLES_STATE, kernels="fmus.catenary.warmup"),
     "pantograph_2mass.fmu": FmuSpec("fmus/pantograph/pantograph_2mass_fmu.py",
                                     ("fmus/fastio",), options=HANDLES_STATE),
     "pantograph_3mass.fmu": FmuSpec("fmus/pantograph/pantograph_3mass_fmu.py",

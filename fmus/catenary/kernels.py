@@ -24,9 +24,9 @@ reference machine), so a model hands its arrays over packed in two contiguous bu
 
 Compilation: ``cache=True`` keeps the machine code in ``__pycache__`` beside this file
 (content-hashed source stamp, so a copy of this file in an FMU's resources folder finds a cache
-shipped with it). :func:`warm_up` compiles (or loads) every kernel once; ``fmus.build`` calls
-it and ships the cache inside the FMU. ``PANTOCAT_NUMBA=0`` in the environment selects the
-numpy path; so does a host without numba.
+shipped with it). :func:`.warmup.warm_up` compiles (or loads) every kernel once; ``fmus.build``
+calls it and ships the cache inside the FMU. ``PANTOCAT_NUMBA=0`` in the environment selects
+the numpy path; so does a host without numba.
 """
 
 from __future__ import annotations
@@ -563,8 +563,8 @@ ENTRY_POINTS = ("ss_step", "ss_outputs", "ls_step", "ls_outputs")
 
 def cache_files() -> list:
     """The numba cache files (index and data) of the entry kernels for this Python, as
-    ``warm_up`` leaves them in ``__pycache__`` beside this file (fmus.build ships them in the
-    FMU: the cache's source stamp is a hash of this file's content, so the FMU's copy of this
+    ``warmup.warm_up`` leaves them in ``__pycache__`` beside this file (fmus.build ships them in
+    the FMU: the cache's source stamp is a hash of this file's content, so the FMU's copy of this
     file finds them)."""
     if not AVAILABLE:
         return []
@@ -577,19 +577,3 @@ def cache_files() -> list:
         line = globals()[name].py_func.__code__.co_firstlineno
         files += sorted(folder.glob(f"kernels.{name}-{line}.{tag}*.nb[ic]"))
     return files
-
-
-def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel: one small SS model with and
-    without the TC3 springs and one LS model, a few steps each. A no-op without numba."""
-    if not AVAILABLE:
-        return
-    from .fixed import LargeScaleCatenary
-    from .moving import SmallScaleCatenary
-    from .params import CatenaryParams
-
-    for model in (SmallScaleCatenary(CatenaryParams(formulation="SS")),
-                  SmallScaleCatenary(CatenaryParams(boundary="thesis-abc-springs")),
-                  LargeScaleCatenary(CatenaryParams(formulation="LS", spans=3))):
-        for _ in range(3):
-            model.step(model.contact_wire_at_pantograph() + 1e-3)

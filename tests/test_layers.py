@@ -1,0 +1,236 @@
+"""The import layers of ``master/`` and ``fmus/``, read from the sources with ``ast`` (no module
+is imported): every ``import`` and ``from ... import`` of a project module, also those inside
+functions, is an edge of the import graph. ``from X import Y`` where ``X.Y`` is a module is an
+edge to ``X.Y``, else to ``X``; a package's ``__init__`` is the package.
+
+The graph has no cycles, and the layers of the master run one way (top to bottom)::
+
+    master.cli, master.__main__
+    master.studies.*, master.sweep.*, master.ssp
+    master.run
+    master.cosim.*, master.post.*, master.files, master.registry
+    master.case
+    master.errors, master.paths, master (and the data packages master.cases, master.sweeps)
+
+A module imports its own layer's siblings and anything below, never above. Post-processing
+needs no FMU: ``master.post.*`` imports neither ``master.cosim``, ``master.run`` nor ``fmus``.
+The FMUs' code is independent of the master: ``fmus.*`` imports no ``master`` module, except
+``fmus.build`` (the version and ``master.paths``)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+ROOTS = ("master", "fmus")
+
+#: top to bottom; a name ending in ".*" is the package and everything under it
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("master.cli", "master.__main__"),
+    ("master.studies.*", "master.sweep.*", "master.ssp"),
+    ("master.run",),
+    ("master.cosim.*", "master.post.*", "master.files", "master.registry"),
+    ("master.case",),
+    ("master.errors", "master.paths", "master", "master.cases", "master.sweeps"),
+)
+
+#: edges that break the rules today, each with the reason it is tolerated; an entry that is no
+#: longer in the graph fails the test too, so that this list only shrinks
+KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {}
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def project_modules(root: Path = REPO) -> dict[str, Path]:
+    """Dotted name -> source file of every module under the roots (packages by __init__)."""
+    mods = {}
+    for top in ROOTS:
+        for path in sorted((root / top).rglob("*.py")):
+            if "__pycache__" not in path.parts:
+                mods[module_name(path, root)] = path
+    # namespace packages (fmus has no __init__.py) are importable names too
+    for name in list(mods):
+        parts = name.split(".")
+        for i in range(1, len(parts)):
+            mods.setdefault(".".join(parts[:i]), None)
+    return mods
+
+
+def _resolve(name: str, mods: dict) -> str | None:
+    """The longest prefix of ``name`` that is a project module."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        candidate = ".".join(parts[:i])
+        if candidate in mods:
+            return candidate
+    return None
+
+
+def imports_of(name: str, source: str, mods: dict, is_package: bool) -> set[str]:
+    """The project modules that the module ``name`` imports (anywhere in its source)."""
+    package = name if is_package else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                target = _resolve(alias.name, mods)
+                if target:
+                    found.add(target)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".") if package else []
+                base = base[:len(base) - (node.level - 1)]
+                base_name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                base_name = node.module or ""
+            for alias in node.names:
+                sub = f"{base_name}.{alias.name}"
+                target = sub if sub in mods else _resolve(base_name, mods)
+                if target:
+                    found.add(target)
+    found.discard(name)
+    return found
+
+
+def import_graph(root: Path = REPO) -> dict[str, set[str]]:
+    mods = project_modules(root)
+    graph = {}
+    for name, path in mods.items():
+        if path is None:
+            graph[name] = set()
+            continue
+        graph[name] = imports_of(name, path.read_text(), mods, path.name == "__init__.py")
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the graph as [a, b, ..., a], or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    stack: list[str] = []
+
+    def visit(node):
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := visit(nxt)):
+                return cycle
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)):
+            return cycle
+    return None
+
+
+def layer_of(name: str) -> int | None:
+    for i, layer in enumerate(LAYERS):
+        for pattern in layer:
+            if pattern.endswith(".*"):
+                pkg = pattern[:-2]
+                if name == pkg or name.startswith(pkg + "."):
+                    return i
+            elif name == pattern:
+                return i
+    return None
+
+
+def rule_violations(graph: dict[str, set[str]]) -> dict[tuple[str, str], str]:
+    """(importer, imported) -> the rule it breaks."""
+    bad = {}
+    for src, targets in graph.items():
+        for dst in targets:
+            if src.startswith("master"):
+                if src.startswith("master.post") and (
+                        dst.split(".")[0] == "fmus" or dst == "master.run"
+                        or dst == "master.cosim" or dst.startswith("master.cosim.")):
+                    bad[src, dst] = "post-processing imports the co-simulation or the FMUs"
+                elif dst.startswith("master") and layer_of(src) is not None \
+                        and layer_of(dst) is not None and layer_of(dst) < layer_of(src):
+                    bad[src, dst] = (f"layer {layer_of(src)} imports layer {layer_of(dst)} "
+                                     "above it")
+            elif src.split(".")[0] == "fmus" and dst.split(".")[0] == "master":
+                if not (src == "fmus.build" and dst in ("master", "master.paths")):
+                    bad[src, dst] = "the FMUs' code imports the master"
+    return bad
+
+
+# --------------------------------------------------------------------------------------------
+# The checker itself, on a small tree of known shape
+# --------------------------------------------------------------------------------------------
+def _tree(tmp_path, files):
+    for rel, text in files.items():
+        path = tmp_path / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return tmp_path
+
+
+def test_graph_resolves_every_import_form(tmp_path):
+    """`from X import Y` goes to X.Y where that is a module, else to X; relative imports
+    resolve against the package; imports inside functions count; outside modules do not."""
+    root = _tree(tmp_path, {
+        "master/__init__.py": "__version__ = '0'\n",
+        "master/cli.py": "from master import __version__\nfrom master import run\n"
+                         "def f():\n    import master.post.stats as s\n",
+        "master/run.py": "import numpy\nfrom master.post import stats, plot\n",
+        "master/post/__init__.py": "from .stats import mean\n",
+        "master/post/stats.py": "from ..run import x\nfrom ..errors import E\n",
+        "master/errors.py": "class E(Exception):\n    pass\n",
+        "fmus/catenary/__init__.py": "from .moving import M\n",
+        "fmus/catenary/moving.py": "from fmus.catenary import kernels\n",
+        "fmus/catenary/kernels.py": "def warm_up():\n    from .moving import M\n",
+    })
+    graph = import_graph(root)
+    assert graph["master.cli"] == {"master", "master.run", "master.post.stats"}
+    assert graph["master.run"] == {"master.post.stats", "master.post"}
+    assert graph["master.post"] == {"master.post.stats"}
+    assert graph["master.post.stats"] == {"master.errors", "master.run"}
+    assert graph["fmus.catenary.kernels"] == {"fmus.catenary.moving"}
+    cycle = find_cycle(graph)
+    assert cycle is not None and cycle[0] == cycle[-1] and len(cycle) >= 3
+    assert rule_violations(graph) == {
+        ("master.post.stats", "master.run"):
+            "post-processing imports the co-simulation or the FMUs"}
+    # without the cycles (the kernels' import and the post's import of run) there is none
+    graph["fmus.catenary.kernels"].clear()
+    graph["master.post.stats"].discard("master.run")
+    assert find_cycle(graph) is None
+
+
+# --------------------------------------------------------------------------------------------
+# The project
+# --------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def graph():
+    return import_graph()
+
+
+def test_every_master_module_has_a_layer(graph):
+    """A new master module is placed in LAYERS, so that the rules cover it."""
+    missing = sorted(n for n in graph if n.split(".")[0] == "master" and layer_of(n) is None)
+    assert not missing, f"master modules in no layer (add them to LAYERS): {missing}"
+
+
+def test_no_import_cycles(graph):
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_layers_run_one_way(graph):
+    found = rule_violations(graph)
+    new = {edge: why for edge, why in found.items() if edge not in KNOWN_VIOLATIONS}
+    assert not new, "\n".join(f"{a} imports {b}: {why}" for (a, b), why in sorted(new.items()))
+    stale = sorted(set(KNOWN_VIOLATIONS) - set(found))
+    assert not stale, f"fixed, remove from KNOWN_VIOLATIONS: {stale}"
