@@ -19,12 +19,30 @@ _status = {}
 
 @pytest.fixture(scope="session")
 def all_fmus(tmp_path_factory):
-    """All FMUs built once per session with the project's build command (in a subprocess)."""
+    """All FMUs, built once per session with the project's build command (in a subprocess, so
+    that this process's sys.path and sys.modules stay untouched by the builder).
+
+    This is the session's only FMU build: every test that needs the FMUs uses this folder (one
+    that needs its own copy copies the files from here), and ``PANTOCAT_FMU_DIR`` points here
+    for the rest of the session, so that runs in this process and in subprocesses find them
+    instead of building into the per-user cache (``master.registry.ensure_fmus``)."""
     out = tmp_path_factory.mktemp("all_fmus")
     run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out)], cwd=REPO,
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr + run.stdout
-    return out
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PANTOCAT_FMU_DIR", str(out))
+        yield out
+
+
+@pytest.fixture(autouse=True)
+def _fmu_tests_use_the_session_fmus(request):
+    """A test marked ``fmu`` gets the session's FMUs (and ``PANTOCAT_FMU_DIR``) even where it
+    does not ask for the folder, e.g. one that calls ``ensure_fmus`` or starts ``python -m
+    master run``. Module-scoped fixtures that run FMUs are set up before this one: they ask
+    for ``all_fmus`` themselves."""
+    if request.node.get_closest_marker("fmu") is not None:
+        request.getfixturevalue("all_fmus")
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -18,13 +18,10 @@ needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not imp
 
 
 @pytest.fixture(scope="module")
-def catenary_fmu(tmp_path_factory):
-    """catenary.fmu built with the project's build command (in a subprocess)."""
-    out = tmp_path_factory.mktemp("kernel_fmu")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out), "catenary"],
-                         cwd=REPO, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr + run.stdout
-    return out / "catenary.fmu"
+def catenary_fmu(all_fmus):
+    """The session's catenary.fmu (built with the project's build command, tests/conftest.py)."""
+    return all_fmus / "catenary.fmu"
+
 
 CASES = {
     "SS": CatenaryParams(),

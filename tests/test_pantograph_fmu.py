@@ -4,8 +4,8 @@ The independent reference is a second implementation of the same loop: the in-pr
 (fmus.pantograph.core) stepped directly, against the adapter class called in Python, the
 built FMU through fmpy's low-level FMI 2 API, libcosimpy (libcosim, C++) and ecospy. The
 model description is checked against the interface contract of fmus/pantograph/slave.py and
-against fmpy's validator. Tests marked ``fmu`` build the FMUs once per session (a few
-seconds).
+against fmpy's validator. Tests marked ``fmu`` use the FMUs the session builds once
+(tests/conftest.py).
 """
 
 import json
@@ -162,15 +162,9 @@ def test_adapter_init_is_cheap_and_declares_contract():
 # ---------------------------------------------------------------- built FMUs
 
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """Build both pantograph FMUs with the command line (in a subprocess, so that this
-    process's sys.path and sys.modules stay untouched by the builder)."""
-    out = tmp_path_factory.mktemp("fmus")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out),
-                          "pantograph_2mass", "pantograph_3mass.fmu"],
-                         cwd=REPO, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    return out
+def fmu_dir(all_fmus):
+    """The session's FMUs (built once with the command line, tests/conftest.py)."""
+    return all_fmus
 
 
 class LowLevel:

@@ -26,8 +26,9 @@ def _run(args, cwd):
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """thesis-tc1 shortened: the package, the master's run of the case and of the package."""
+def runs(tmp_path_factory, all_fmus):
+    """thesis-tc1 shortened: the package, the master's run of the case and of the package
+    (the session's FMUs: all_fmus sets PANTOCAT_FMU_DIR, which the commands inherit)."""
     tmp = tmp_path_factory.mktemp("ssp")
     ssp = tmp / "tc1.ssp"
     _run(["-m", "master", "export-ssp", "thesis-tc1", *SHORT, "--out", str(ssp)], REPO)

@@ -133,18 +133,14 @@ def _table(path: Path, walls: bool = False) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def swept(tmp_path_factory):
-    """The four-run sweep on a local cluster of two worker processes (FMUs built here)."""
+def swept(tmp_path_factory, all_fmus):
+    """The four-run sweep on a local cluster of two worker processes (the session's FMUs)."""
     from master.sweep import run_sweep
 
     base = tmp_path_factory.mktemp("sweep")
-    fmus = base / "fmus"
-    build = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(fmus)], cwd=REPO,
-                           capture_output=True, text=True)
-    assert build.returncode == 0, build.stderr
     (base / "small.toml").write_text(SWEEP)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("PANTOCAT_FMU_DIR", str(fmus))  # inherited by the worker processes
+        mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))  # inherited by the worker processes
         res = run_sweep(load_sweep(base / "small.toml"), base / "two", workers=2,
                         progress=False)
     return base, res
@@ -195,7 +191,7 @@ def test_sweep_table_and_failure(swept):
 
 
 @pytest.mark.fmu
-def test_sweep_resume(swept, tmp_path):
+def test_sweep_resume(swept, all_fmus, tmp_path):
     """A second invocation runs nothing (no cluster, every record untouched) and writes the same
     table byte for byte; a run whose record is missing (interrupted while it ran) is the only
     one run again, and the table is the same apart from its wall times."""
@@ -206,9 +202,8 @@ def test_sweep_resume(swept, tmp_path):
     shutil.copytree(base / "two", out)
     table = (out / "results.csv").read_text()
     records = {p: p.stat().st_mtime_ns for p in out.glob("run-*/run.json")}
-    fmus = base / "fmus"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("PANTOCAT_FMU_DIR", str(fmus))
+        mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
         res = run_sweep(load_sweep(base / "small.toml"), out, workers=2, progress=False)
         assert (res["ran"], res["skipped"], res["workers"]) == (0, 4, 0)
         assert (out / "results.csv").read_text() == table
@@ -223,11 +218,11 @@ def test_sweep_resume(swept, tmp_path):
 
 
 @pytest.mark.fmu
-def test_sweep_one_worker_same_table(swept, tmp_path):
+def test_sweep_one_worker_same_table(swept, all_fmus, tmp_path):
     """`python -m master sweep --workers 1` gives the table of the two-worker sweep (wall times
     apart) and exits with 1 because a run failed, naming it."""
     base, _ = swept
-    env = dict(os.environ, PANTOCAT_FMU_DIR=str(base / "fmus"))
+    env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
     out = tmp_path / "one"
     r = subprocess.run([sys.executable, "-m", "master", "sweep", str(base / "small.toml"),
                         "--out", str(out), "--workers", "1"], cwd=tmp_path, env=env,
@@ -238,16 +233,15 @@ def test_sweep_one_worker_same_table(swept, tmp_path):
 
 
 @pytest.mark.fmu
-def test_sweep_misspelt_key(swept, tmp_path):
+def test_sweep_misspelt_key(all_fmus, tmp_path):
     """A case key that the FMU does not have stops the sweep before any run, naming the key and
     the nearest valid name, instead of failing every run."""
     from master.sweep import run_sweep
 
-    base, _ = swept
     sweep = parse_sweep({"base": "thesis-tc2",
                          "parameters": {"catenary.contact_wire.tensoin": [2.0e4, 2.2e4]}})
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("PANTOCAT_FMU_DIR", str(base / "fmus"))
+        mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
         with pytest.raises(SweepError, match="tensoin.*did you mean 'contact_wire.tension'"):
             run_sweep(sweep, tmp_path / "bad", workers=1, progress=False)
     assert not list((tmp_path / "bad").glob("run-*"))
