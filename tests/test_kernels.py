@@ -142,7 +142,11 @@ def test_numpy_path_without_numba():
     run = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
                          text=True)
     assert run.returncode == 0, run.stderr
-    assert float(run.stdout) > 50.0
+    # the same five steps on the numpy path in this process (where numba may be loaded)
+    ref = make_catenary(CatenaryParams(), compiled=False)
+    f = [ref.step(ref.contact_wire_at_pantograph() + 0.002) for _ in range(5)]
+    assert float(run.stdout) == pytest.approx(f[-1], rel=1e-12)
+    assert f[-1] > 50.0
 
 
 PROBE = textwrap.dedent("""

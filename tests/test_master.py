@@ -249,16 +249,32 @@ def test_run_writes_outputs(all_fmus, tmp_path):
                 "realtime_factor", "analysis_window_s", "contact_force", "contact_force_raw",
                 "head_displacement", "uplift_at_support_max_mm"):
         assert key in s, key
-    for key in ("mean", "std", "max", "min", "stat_max", "stat_min", "loss_percent"):
-        assert key in s["contact_force"] and key in s["contact_force_raw"]
     assert s["formulation"] == "SS" and s["steps"] == round(2.0 / 7e-4)
+    assert (s["case"], s["speed_kmh"], s["dt"], s["t_end"]) == ("thesis-tc1", 250.0, 7e-4, 2.0)
+    # the default window is [min(2, t_end / 5), t_end]
+    assert s["analysis_window_s"] == pytest.approx([0.4, 2.0])
     from master.files import read_timeseries_csv
 
     ts = read_timeseries_csv(out / "timeseries.csv")
+    assert len(ts["time"]) == s["steps"] + 1
+    assert np.diff(ts["time"]) == pytest.approx(7e-4)
     t0, t1 = s["analysis_window_s"]
     sel = (ts["time"] >= t0 - 1e-9) & (ts["time"] < t1 - 1e-9)
-    assert ts["contact_force_filtered"][sel].mean() == pytest.approx(
-        s["contact_force"]["mean"], rel=1e-3)
+    # the statistics are those of the written columns over the window (population std)
+    for key, col in (("contact_force", "contact_force_filtered"),
+                     ("contact_force_raw", "contact_force")):
+        f, stats = ts[col][sel], s[key]
+        assert set(stats) == {"mean", "std", "max", "min", "stat_max", "stat_min",
+                              "loss_percent"}
+        assert stats["mean"] == pytest.approx(f.mean(), rel=1e-3), key
+        assert stats["std"] == pytest.approx(f.std(), rel=1e-3), key
+        assert (stats["max"], stats["min"]) == pytest.approx((f.max(), f.min()), rel=1e-3)
+        assert stats["stat_max"] == pytest.approx(stats["mean"] + 3 * stats["std"], rel=1e-12)
+        assert stats["stat_min"] == pytest.approx(stats["mean"] - 3 * stats["std"], rel=1e-12)
+    loss = 100.0 * np.mean(ts["contact_force"][sel] <= 0.0)
+    assert s["contact_force"]["loss_percent"] == pytest.approx(loss, abs=1e-9)
+    assert s["head_displacement"]["mean"] == pytest.approx(
+        ts["head_displacement"][sel].mean(), rel=1e-3)
     # the effective case can be run again as a case file
     assert "static_uplift = 260.0" in (out / "case.toml").read_text()
 
@@ -313,10 +329,19 @@ def test_failing_fmu_keeps_time_series(all_fmus, tmp_path):
     err = r.stderr
     assert "catenary FMU" in err and "fmi2DoStep" in err and "at t = " in err
     assert "outside the LS line" in err
-    rows = (out / "timeseries.csv").read_text().splitlines()
-    assert len(rows) > 1000
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "failed" and s["t_reached"] > 1.0
+    assert s["status"] == "failed"
+    # the pantograph leaves the line of 4 spans (nodes 0.4 m apart: its last inner node at
+    # 240 - 0.4 m) in the first step after (239.6 - x0) / v
+    from master.files import read_timeseries_csv
+
+    ts = read_timeseries_csv(out / "timeseries.csv")
+    t_exit = (4 * 60.0 - 0.4 - ts["pantograph_x"][0]) / (250.0 / 3.6)
+    assert t_exit < s["t_reached"] <= t_exit + 7e-4 + 1e-9
+    assert f"at t = {s['t_reached']:.4f} s" in err
+    # every row up to the failing step is kept
+    assert ts["time"][-1] == pytest.approx(s["t_reached"])
+    assert len(ts["time"]) == round(s["t_reached"] / 7e-4) + 1
 
 
 @pytest.mark.fmu

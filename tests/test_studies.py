@@ -3,11 +3,15 @@ through the FMUs and write JSON files of the documented schema."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from master.post import EN50318_RANGES
 
 REPO = Path(__file__).resolve().parent.parent
 QUANTITIES = ("mean", "std", "stat_max", "stat_min", "max", "min", "uplift_mm", "loss_percent")
@@ -33,10 +37,7 @@ def test_compare_schema(fmus, tmp_path):
              fmus, tmp_path)
     assert r.returncode == 0, r.stderr
     res = json.loads((out / "compare.json").read_text())
-    for key in ("head_displacement", "contact_force"):
-        assert -10 < res["fit"][key] <= 1.0
     assert res["fit"]["head_displacement"] > 0.5
-    assert res["wall_time_s"]["SS"] > 0 and res["wall_time_s"]["LS"] > 0
     assert res["summary"]["LS"]["formulation"] == "LS"
     assert res["ls_spans"] == 16
     for name in ("head_displacement.png", "contact_force.png", "psd.png",
@@ -45,6 +46,15 @@ def test_compare_schema(fmus, tmp_path):
     ss = json.loads((out / "SS" / "summary.json").read_text())
     ls = json.loads((out / "LS" / "summary.json").read_text())
     assert ss["steps"] == ls["steps"]
+    assert res["wall_time_s"] == {"SS": ss["wall_time_s"], "LS": ls["wall_time_s"]}
+    # the fits are eq. (4.1), normalised, of the two runs' time series (written out here)
+    series = {f: np.genfromtxt(out / f / "timeseries.csv", delimiter=",", names=True)
+              for f in ("SS", "LS")}
+    for key, col in (("head_displacement", "head_displacement"),
+                     ("contact_force", "contact_force_filtered")):
+        x, ref = series["SS"][col], series["LS"][col]
+        expected = 1.0 - np.sum((x - ref) ** 2) / np.sum((ref - ref.mean()) ** 2)
+        assert res["fit"][key] == pytest.approx(expected, rel=1e-9, abs=1e-12), key
     # the same position relative to the masts: the LS pantograph starts at 2 spans + 30 m
     ls_case = (out / "LS" / "case.toml").read_text()
     assert "pantograph_position = 150.0" in ls_case
@@ -53,26 +63,64 @@ def test_compare_schema(fmus, tmp_path):
     assert "slack_droppers = false" in (out / "SS" / "case.toml").read_text()
 
 
+def _parse_tables(stdout: str) -> dict:
+    """`validate`'s printed tables: {"250 km/h, LS": {"rows": {quantity: (unit, lo, hi, value,
+    result)}, "overall": (result, passed, total)}}, and the verdict line under "verdict"."""
+    tables: dict = {}
+    current = None
+    for line in stdout.splitlines():
+        if m := re.fullmatch(r"(\d+) km/h, (LS|SS):", line):
+            current = tables[f"{m[1]} km/h, {m[2]}"] = {"rows": {}}
+        elif m := re.fullmatch(r"overall: (PASS|FAIL) \((\d+)/(\d+) pass\)", line):
+            current["overall"] = (m[1], int(m[2]), int(m[3]))
+            current = None
+        elif current is not None and (m := re.fullmatch(
+                r"(\w+)\s+(N|mm|%)\s+(\S+) \.\. (\S+)\s+(\S+)\s+(PASS|FAIL)", line)):
+            current["rows"][m[1]] = (m[2], float(m[3]), float(m[4]), float(m[5]), m[6])
+        elif line.endswith("en50318.json"):
+            tables["verdict"] = line
+    return tables
+
+
 @pytest.mark.fmu
 def test_validate_schema(fmus, tmp_path):
     """`validate en50318` on a shortened line (4 spans, 250 km/h): en50318.json holds, per speed
-    and formulation, the eight quantities with value, range and pass; the exit code is 0 only
-    if every LS quantity passes."""
+    and formulation, the eight quantities with the run's value (its summary.json), the
+    standard's range and pass; the printed tables show the same numbers, PASS or FAIL per row
+    and the count; the exit code is 0 only if every LS quantity passes."""
     out = tmp_path / "val"
     r = _cli(["validate", "en50318", "--out", str(out), "--spans", "4", "--speed", "250"],
              fmus, tmp_path)
     res = json.loads((out / "en50318.json").read_text())
     assert set(res["250"]) == {"LS", "SS"}
+    tables = _parse_tables(r.stdout)
+    assert set(tables) == {"250 km/h, LS", "250 km/h, SS", "verdict"}, r.stdout
     for form in ("LS", "SS"):
+        summary = json.loads((out / f"{form}-250" / "summary.json").read_text())
+        values = dict(summary["contact_force"], uplift_mm=summary["uplift_at_support_max_mm"])
+        table = tables[f"250 km/h, {form}"]
+        assert list(table["rows"]) == list(QUANTITIES)
         for q in QUANTITIES:
             entry = res["250"][form][q]
             assert set(entry) == {"value", "range", "pass"}
+            assert entry["value"] == values[q], (form, q)
+            assert tuple(entry["range"]) == EN50318_RANGES["250"][q], (form, q)
             lo, hi = entry["range"]
             assert entry["pass"] == (lo <= entry["value"] <= hi)
+            unit, t_lo, t_hi, t_value, result = table["rows"][q]
+            assert unit == ("mm" if q == "uplift_mm" else "%" if q == "loss_percent" else "N")
+            assert (t_lo, t_hi) == (lo, hi)
+            # two decimals (a small non-zero value in e-notation, 3 significant digits)
+            assert t_value == pytest.approx(entry["value"], abs=0.005, rel=5e-3), (form, q)
+            assert result == ("PASS" if entry["pass"] else "FAIL"), (form, q)
+        n_pass = sum(res["250"][form][q]["pass"] for q in QUANTITIES)
+        assert table["overall"] == ("PASS" if n_pass == 8 else "FAIL", n_pass, 8)
     ls_pass = all(res["250"]["LS"][q]["pass"] for q in QUANTITIES)
     assert res["all_ls_pass"] == ls_pass
     assert r.returncode == (0 if ls_pass else 1), r.stderr
-    assert "mean" in r.stdout and "PASS" in r.stdout or "FAIL" in r.stdout
+    assert tables["verdict"] == (
+        ("every LS quantity passes" if ls_pass else "some LS quantities fail")
+        + f"; results in {out}/en50318.json")
     # the mean contact force of the reference model is its 120 N static force, within 5%
     assert res["250"]["LS"]["mean"]["value"] == pytest.approx(120.0, rel=0.05)
 
