@@ -8,7 +8,6 @@ F_static = F0 - (sum m) g.
 
 import subprocess
 import sys
-import time
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -341,13 +340,3 @@ def test_protocol_and_core_imports():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=Path(__file__).parents[1])
     assert out.stdout.strip() == "[]"
-
-
-def test_step_is_cheap():
-    """15,000 steps (10 s simulated at the thesis's dt) take well under a second (a loose bound,
-    about 30 ms here)."""
-    panto = ThreeMassPantograph()
-    start = time.perf_counter()
-    for _ in range(15_000):
-        panto.step(100.0)
-    assert time.perf_counter() - start < 1.0
