@@ -357,6 +357,12 @@ def test_ecospy_runs_pantograph(fmu_dir):
     """Ecos (C++, via ecospy; needs Debian's libtbb12) runs pantograph_3mass.fmu with
     contact_force from a parameter set; the result after 20 steps of 7 ms equals the
     in-process core to 1e-12 relative. Skipped where ecospy or libtbb is missing."""
+    import ctypes.util
+
+    pytest.importorskip("ecospy")
+    if ctypes.util.find_library("tbb") is None:
+        pytest.skip("Debian's libtbb12 (libtbb.so.12, needed by ecospy's ecos library) is "
+                    "not installed: scripts/install-optional-system-deps.sh installs it")
     try:
         from ecospy.EcosSimulation import EcosSimulation
         from ecospy.EcosSimulationStructure import EcosSimulationStructure

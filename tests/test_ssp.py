@@ -141,7 +141,8 @@ def test_ecos_cli_runs_the_package_with_no_python_environment(runs):
     tmp, ssp = runs
     ecos = _ecos(tmp)
     if ecos is None:
-        pytest.skip("ecospy's ecos CLI or its libraries (libtbb12) are not installed")
+        pytest.skip("ecospy's ecos CLI is not installed or its libraries (Debian's libtbb12) are "
+                    "missing: scripts/install-optional-system-deps.sh installs libtbb12")
     work = tmp / "ecos"
     work.mkdir(exist_ok=True)
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp), "LD_LIBRARY_PATH": str(ecos)}
