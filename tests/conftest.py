@@ -45,6 +45,17 @@ def _fmu_tests_use_the_session_fmus(request):
         request.getfixturevalue("all_fmus")
 
 
+def pytest_collection_modifyitems(config, items):
+    """A test that uses the built FMUs is marked ``fmu``, so that the fast tier (``-m "not fmu
+    and not slow"``) never builds them."""
+    unmarked = [item.nodeid for item in items
+                if "all_fmus" in getattr(item, "fixturenames", ())
+                and item.get_closest_marker("fmu") is None]
+    if unmarked:
+        raise pytest.UsageError("tests that use the FMUs (all_fmus) must be marked "
+                                f"@pytest.mark.fmu: {', '.join(unmarked)}")
+
+
 def pytest_sessionfinish(session, exitstatus):
     _status["code"] = int(exitstatus)
 

@@ -26,6 +26,7 @@ def test_damping_layer_absorbs_short_waves_better():
             assert layer < 0.02
 
 
+@pytest.mark.slow
 def test_ss_slack_droppers_never_push():
     """With slackening droppers the SS's total dropper tension (static + dynamic) is never
     negative, while the same run without slackening has compressed droppers."""
