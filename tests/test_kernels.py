@@ -18,13 +18,10 @@ needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not imp
 
 
 @pytest.fixture(scope="module")
-def catenary_fmu(tmp_path_factory):
-    """catenary.fmu built with the project's build command (in a subprocess)."""
-    out = tmp_path_factory.mktemp("kernel_fmu")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out), "catenary"],
-                         cwd=REPO, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr + run.stdout
-    return out / "catenary.fmu"
+def catenary_fmu(all_fmus):
+    """The session's catenary.fmu (built with the project's build command, tests/conftest.py)."""
+    return all_fmus / "catenary.fmu"
+
 
 CASES = {
     "SS": CatenaryParams(),
@@ -145,7 +142,11 @@ def test_numpy_path_without_numba():
     run = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
                          text=True)
     assert run.returncode == 0, run.stderr
-    assert float(run.stdout) > 50.0
+    # the same five steps on the numpy path in this process (where numba may be loaded)
+    ref = make_catenary(CatenaryParams(), compiled=False)
+    f = [ref.step(ref.contact_wire_at_pantograph() + 0.002) for _ in range(5)]
+    assert float(run.stdout) == pytest.approx(f[-1], rel=1e-12)
+    assert f[-1] > 50.0
 
 
 PROBE = textwrap.dedent("""

@@ -4,8 +4,8 @@ The independent reference is a second implementation of the same loop: the in-pr
 (fmus.pantograph.core) stepped directly, against the adapter class called in Python, the
 built FMU through fmpy's low-level FMI 2 API, libcosimpy (libcosim, C++) and ecospy. The
 model description is checked against the interface contract of fmus/pantograph/slave.py and
-against fmpy's validator. Tests marked ``fmu`` build the FMUs once per session (a few
-seconds).
+against fmpy's validator. Tests marked ``fmu`` use the FMUs the session builds once
+(tests/conftest.py).
 """
 
 import json
@@ -162,15 +162,9 @@ def test_adapter_init_is_cheap_and_declares_contract():
 # ---------------------------------------------------------------- built FMUs
 
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """Build both pantograph FMUs with the command line (in a subprocess, so that this
-    process's sys.path and sys.modules stay untouched by the builder)."""
-    out = tmp_path_factory.mktemp("fmus")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out),
-                          "pantograph_2mass", "pantograph_3mass.fmu"],
-                         cwd=REPO, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    return out
+def fmu_dir(all_fmus):
+    """The session's FMUs (built once with the command line, tests/conftest.py)."""
+    return all_fmus
 
 
 class LowLevel:
@@ -363,6 +357,12 @@ def test_ecospy_runs_pantograph(fmu_dir):
     """Ecos (C++, via ecospy; needs Debian's libtbb12) runs pantograph_3mass.fmu with
     contact_force from a parameter set; the result after 20 steps of 7 ms equals the
     in-process core to 1e-12 relative. Skipped where ecospy or libtbb is missing."""
+    import ctypes.util
+
+    pytest.importorskip("ecospy")
+    if ctypes.util.find_library("tbb") is None:
+        pytest.skip("Debian's libtbb12 (libtbb.so.12, needed by ecospy's ecos library) is "
+                    "not installed: scripts/install-optional-system-deps.sh installs it")
     try:
         from ecospy.EcosSimulation import EcosSimulation
         from ecospy.EcosSimulationStructure import EcosSimulationStructure

@@ -26,8 +26,9 @@ def _run(args, cwd):
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """thesis-tc1 shortened: the package, the master's run of the case and of the package."""
+def runs(tmp_path_factory, all_fmus):
+    """thesis-tc1 shortened: the package, the master's run of the case and of the package
+    (the session's FMUs: all_fmus sets PANTOCAT_FMU_DIR, which the commands inherit)."""
     tmp = tmp_path_factory.mktemp("ssp")
     ssp = tmp / "tc1.ssp"
     _run(["-m", "master", "export-ssp", "thesis-tc1", *SHORT, "--out", str(ssp)], REPO)
@@ -140,7 +141,8 @@ def test_ecos_cli_runs_the_package_with_no_python_environment(runs):
     tmp, ssp = runs
     ecos = _ecos(tmp)
     if ecos is None:
-        pytest.skip("ecospy's ecos CLI or its libraries (libtbb12) are not installed")
+        pytest.skip("ecospy's ecos CLI is not installed or its libraries (Debian's libtbb12) are "
+                    "missing: scripts/install-optional-system-deps.sh installs libtbb12")
     work = tmp / "ecos"
     work.mkdir(exist_ok=True)
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp), "LD_LIBRARY_PATH": str(ecos)}
