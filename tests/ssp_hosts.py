@@ -11,7 +11,6 @@ read the outputs and set the inputs), from the package as master.ssp reads it.
 """
 
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -90,6 +89,6 @@ if __name__ == "__main__":
     else:
         rows = delayed(ssp, out)
     out.write_text(json.dumps(rows))
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)  # skip the interpreter's finalisation (pythonfmu 0.7.0, see master/__main__.py)
+    from master.cli import hard_exit
+
+    hard_exit(0)  # skip the interpreter's finalisation (pythonfmu 0.7.0, see hard_exit)

@@ -173,8 +173,8 @@ PROBE = textwrap.dedent("""
                       "force": fmu.getReal([vr["contact_force"]])[0]}))
     fmu.terminate()
     fmu.freeInstance()
-    sys.stdout.flush()
-    os._exit(0)
+    from master.cli import hard_exit
+    hard_exit(0)
 """)
 
 

@@ -8,8 +8,9 @@ The graph has no cycles, and the layers of the master run one way (top to bottom
     master.cli, master.__main__
     master.studies.*, master.sweep.*, master.ssp
     master.run
-    master.cosim.*, master.post.*, master.files, master.registry
+    master.cosim.*, master.post.*, master.registry
     master.case
+    master.files
     master.errors, master.paths, master (and the data packages master.cases, master.sweeps)
 
 A module imports its own layer's siblings and anything below, never above. Post-processing
@@ -32,8 +33,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("master.cli", "master.__main__"),
     ("master.studies.*", "master.sweep.*", "master.ssp"),
     ("master.run",),
-    ("master.cosim.*", "master.post.*", "master.files", "master.registry"),
+    ("master.cosim.*", "master.post.*", "master.registry"),
     ("master.case",),
+    ("master.files",),
     ("master.errors", "master.paths", "master", "master.cases", "master.sweeps"),
 )
 
