@@ -39,8 +39,6 @@ from master.files import parse_toml
 CASES_PACKAGE = "master.cases"
 COUPLINGS = ("jacobi", "gauss-seidel")
 TOP_KEYS = {"name", "description", "simulation", "catenary", "pantograph"}
-#: pantograph keys that are not FMU parameters
-PANTOGRAPH_KEYS = ("model", "parameter_set", "variables")
 
 
 @dataclass

@@ -16,7 +16,7 @@ the value, the allowed range and what to change. Checks that need several parame
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 #: Table 4.2: dropper positions from the mast [m] and unstretched lengths [m].
 TABLE_4_2_POSITIONS = (5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0)
@@ -267,10 +267,6 @@ class CatenaryParams:
     def with_changes(self, **changes) -> CatenaryParams:
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
 
 
 #: Names of the dropper table in FMI terms (an FMU's variable set is fixed when it is built).
