@@ -77,7 +77,7 @@ class FastIO:
     def __init__(self, resources: str, n_values: int):
         self.values = (ctypes.c_double * n_values)()
         self.spec = Spec()
-        self._slots = {}  # vr -> index in spec
+        self._slots: dict[int, int] = {}  # vr -> index in spec
         self._keep = None  # the object whose memory the output pointers point into
         lib = _loader(resources)
         self.registered = bool(lib is not None and lib.pantocat_register(ctypes.byref(self.spec)))

@@ -21,6 +21,8 @@ from __future__ import annotations
 import ctypes
 import math
 import sys
+from collections.abc import Callable
+from typing import Any
 
 from pythonfmu.enums import Fmi2Status
 
@@ -33,6 +35,12 @@ class SteppedSlave:
     _steps_per_call = 0
     _t_next = None  # the time the next doStep starts at when the host steps on exactly
     _start_time = 0.0
+    # declared for the type checker only (no class attributes): set by the adapter, or
+    # Fmi2Slave's
+    _core: Any  # the numerical core, None before exitInitializationMode
+    _io: Any  # the adapter's fmus.fastio.FastIO
+    _vr_input: int
+    log: Callable[..., None]
 
     def __init_subclass__(cls, **kwargs):
         """Work-around for pythonfmu 0.7.0's binary, which on every fmi2Instantiate
