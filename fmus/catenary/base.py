@@ -12,6 +12,7 @@ force acts on the contact wire as the force density F phi / dx on those two node
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -37,6 +38,11 @@ class CatenaryModel:
     """
 
     formulation = "?"
+    # set by the formulation's __init__ (_kernel, _kernel_outputs, _out: compiled mode only)
+    _U: np.ndarray  # [u^j | u^{j-1}]
+    _out: np.ndarray  # the kernel's output buffer
+    _kernel: Callable[..., int]
+    _kernel_outputs: Callable[..., None]
 
     def __init__(self, params: CatenaryParams, compiled: bool | None = None):
         self.p = params
@@ -52,7 +58,7 @@ class CatenaryModel:
             raise ValueError("compiled = True needs numba, which cannot be imported here; "
                              "install numba or use compiled = False (numpy)")
         self.compiled = bool(compiled)
-        self._packed = None
+        self._packed: kernels.Packed | None = None  # compiled mode: set by _pack
 
     # ------------------------------------------------------------------ helpers
     def _check_dt(self, v: float):
@@ -127,7 +133,9 @@ class CatenaryModel:
         if not math.isfinite(force):
             self._check_input("contact force", force, self.t)
         if self.compiled:
-            status = self._kernel(self._packed.fa, self._packed.ia, self.j, force)
+            packed = self._packed
+            assert packed is not None  # packed in the formulation's __init__ when compiled
+            status = self._kernel(packed.fa, packed.ia, self.j, force)
             if status != kernels.OK:
                 self._kernel_failed(status)
         else:
@@ -155,6 +163,14 @@ class CatenaryModel:
                                 self.pantograph_x], self.dropper_forces()])
 
     def contact_wire_at_pantograph(self) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def uplift_at_support(self) -> float:  # pragma: no cover - abstract
+        """Contact-wire uplift at the mast nearest to the pantograph [m]."""
+        raise NotImplementedError
+
+    def dropper_forces(self) -> np.ndarray:  # pragma: no cover - abstract
+        """Tension of the droppers of the span under the pantograph [N]."""
         raise NotImplementedError
 
     @property

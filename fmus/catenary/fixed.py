@@ -45,6 +45,10 @@ class LargeScaleCatenary(CatenaryModel):
         super().__init__(params, compiled)
         p = self.p
         N = self.N
+        # resolved by CatenaryParams.__post_init__
+        assert p.spans is not None and p.pantograph_position is not None
+        assert p.slack_droppers is not None
+        self._spans = p.spans
         self._check_dt(0.0)
         self.v = p.speed
         self.L = p.length
@@ -181,7 +185,7 @@ class LargeScaleCatenary(CatenaryModel):
         """Tension of the droppers of the span under the pantograph [N]."""
         if self.compiled:
             return self._out[3:].copy()
-        span = min(int(self.pantograph_x // self.p.span), self.p.spans - 1)
+        span = min(int(self.pantograph_x // self.p.span), self._spans - 1)
         forces = self._dropper_tensions(self._U[:2 * self.N], self._slack)
         return forces[span * self._nd:(span + 1) * self._nd]
 

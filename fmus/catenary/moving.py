@@ -67,6 +67,12 @@ class SmallScaleCatenary(CatenaryModel):
         super().__init__(params, compiled)
         p = self.p
         N = self.N
+        # resolved by CatenaryParams.__post_init__
+        assert p.spans is not None and p.pantograph_position is not None
+        assert p.start_offset is not None and p.layer_length is not None
+        assert p.slack_droppers is not None
+        self._spans = p.spans
+        self._start_offset = p.start_offset
         v = p.speed
         c_min = min(p.carrier_wire.wave_speed, p.contact_wire.wave_speed)
         if v >= c_min:
@@ -179,7 +185,7 @@ class SmallScaleCatenary(CatenaryModel):
     def offset(self, j: int | None = None) -> float:
         """Distance s the catenary has travelled through the domain at step j [m]."""
         j = self.j if j is None else j
-        return self.p.start_offset + self.v * j * self.dt
+        return self._start_offset + self.v * j * self.dt
 
     @property
     def pantograph_x(self) -> float:
@@ -189,7 +195,7 @@ class SmallScaleCatenary(CatenaryModel):
         """x^ of the masts inside the domain at step j."""
         span = self.p.span
         sig = self.offset(j) % span
-        m = np.arange(self.p.spans + 2)
+        m = np.arange(self._spans + 2)
         x = m * span - sig
         return x[(x >= 0.0) & (x <= self.L + 1e-9 * span)]
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 #: Table 4.2: dropper positions from the mast [m] and unstretched lengths [m].
 TABLE_4_2_POSITIONS = (5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0)
@@ -202,11 +203,11 @@ class CatenaryParams:
         object.__setattr__(self, "start_offset", _finite("start_offset", offset))
 
     @classmethod
-    def thesis_ss(cls, **changes) -> CatenaryParams:
+    def thesis_ss(cls, **changes: Any) -> CatenaryParams:
         """The thesis's small-scale system (chapter 4): one span, first-order absorbing
         boundaries, no slackening, the pantograph on the middle node at the middle of a span."""
-        base = {"formulation": "SS", "spans": 1, "boundary": "thesis-abc",
-                "slack_droppers": False}
+        base: dict[str, Any] = {"formulation": "SS", "spans": 1, "boundary": "thesis-abc",
+                                "slack_droppers": False}
         base.update(changes)
         spans = base["spans"]
         span = base.get("span", 60.0)
@@ -257,11 +258,13 @@ class CatenaryParams:
     @property
     def length(self) -> float:
         """Length of the SS domain or of the LS line [m]."""
+        assert self.spans is not None  # resolved in __post_init__
         return self.spans * self.span
 
     @property
     def nodes(self) -> int:
         """Nodes per wire."""
+        assert self.spans is not None  # resolved in __post_init__
         return self.spans * self.nodes_per_span + 1
 
     def with_changes(self, **changes) -> CatenaryParams:

@@ -29,11 +29,11 @@ def node_weights(x: np.ndarray | float, dx: float, nodes: int):
         s = x / dx
         n = min(max(int(s // 1.0), 0), nodes - 2)
         return n, s - n
-    s = np.asarray(x, dtype=float) / dx
-    n = np.floor(s).astype(np.intp)
-    np.minimum(n, nodes - 2, out=n)
-    np.maximum(n, 0, out=n)
-    return n, s - n
+    sa = np.asarray(x, dtype=float) / dx
+    na = np.floor(sa).astype(np.intp)
+    np.minimum(na, nodes - 2, out=na)
+    np.maximum(na, 0, out=na)
+    return na, sa - na
 
 
 @dataclass(frozen=True)
