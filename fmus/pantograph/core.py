@@ -77,8 +77,8 @@ Parameter sets (``PARAMETER_SETS``, :func:`parameter_set`)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
-from typing import Protocol, runtime_checkable
+from dataclasses import Field, dataclass, field, fields, replace
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.linalg import expm
@@ -104,6 +104,13 @@ def _param(default: float, name: str, unit: str, description: str, kind: str = "
 
 class _ChainParams:
     """Validation and chain views shared by the parameter dataclasses (mixin)."""
+
+    # declared for the type checker only (annotations, no class attributes, so no dataclass
+    # fields here): what every parameter dataclass has
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+    static_uplift: float
+    gravity: float
+    initial_head_displacement: float
 
     def __post_init__(self):
         cls = type(self).__name__
@@ -273,6 +280,9 @@ def parameter_set(name: str, **overrides: float) -> TwoMassParams | ThreeMassPar
             f"unknown parameter(s) {', '.join(unknown)} for set {name!r} "
             f"({type(base).__name__}); valid: {', '.join(valid)}"
         )
+    # one class at a time: mypy checks replace's keywords against the fields of each
+    if isinstance(base, TwoMassParams):
+        return replace(base, **overrides)
     return replace(base, **overrides)
 
 
@@ -329,9 +339,9 @@ class Pantograph(Protocol):
 class LumpedPantograph:
     """A chain of lumped masses, eq. (*) of the module docstring, stepped exactly (ZOH)."""
 
-    params_type: type = _ChainParams
+    params_type: type[_ChainParams] = _ChainParams
 
-    def __init__(self, params=None, dt: float = DEFAULT_DT):
+    def __init__(self, params: _ChainParams | None = None, dt: float = DEFAULT_DT):
         if params is None:
             params = self.params_type()
         if not isinstance(params, self.params_type):
