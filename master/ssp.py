@@ -215,11 +215,21 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
             sim.update({k: v for k, v in json.loads(node.text).items()
                         if k in SIMULATION_KEYS})
         node = exp.find(".//osp:FixedStepAlgorithm", NS)
-        if node is not None and node.get("baseStepSize"):
-            sim["step"] = float(node.get("baseStepSize"))
-        if exp.get("stopTime"):
-            sim["t_end"] = float(exp.get("stopTime")) - float(exp.get("startTime", "0"))
-    pan_fmu = dest / pan.get("source")
+        step = None if node is None else node.get("baseStepSize")
+        if step:
+            sim["step"] = float(step)
+        stop = exp.get("stopTime")
+        if stop:
+            sim["t_end"] = float(stop) - float(exp.get("startTime", "0"))
+    assert system is not None  # else comps is empty, refused above
+
+    def source(comp: ET.Element) -> str:
+        src = comp.get("source")
+        if not src:
+            raise CaseError(f"{path}: component {comp.get('name')!r} has no source (its FMU)")
+        return src
+
+    pan_fmu = dest / source(pan)
     eff = Case(name=system.get("name") or path.stem,
                description=system.get("description", ""),
                simulation=Simulation(**sim), catenary=_values(cat),
@@ -228,4 +238,4 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
     for item in overrides or []:
         eff.apply(item)
     eff.simulation.validate()
-    return eff, dest / cat.get("source")
+    return eff, dest / source(cat)

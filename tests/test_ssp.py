@@ -168,3 +168,24 @@ def test_ecos_cli_runs_the_package_with_no_python_environment(runs):
     # the CSV has six decimals: half a unit of the last one is 5e-7
     np.testing.assert_allclose(e[1:, 1], r[1:n, 1], rtol=0, atol=6e-7)
     np.testing.assert_allclose(e[1:, 2], r[1:n, 2], rtol=0, atol=6e-7)
+
+
+def test_a_component_without_source_is_a_case_error(tmp_path):
+    """A malformed package (a component with no ``source``) is refused with a CaseError that
+    names the component, not a TypeError from joining the path with None."""
+    from master.errors import CaseError
+    from master.ssp import load_ssp
+
+    d = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+    ssd = (f'<ssd:SystemStructureDescription xmlns:ssd="{d}" name="x"><ssd:System name="x">'
+           '<ssd:Elements>'
+           '<ssd:Component name="catenary" source="resources/catenary.fmu"><ssd:Connectors>'
+           '<ssd:Connector name="head_displacement" kind="input"/></ssd:Connectors>'
+           '</ssd:Component>'
+           '<ssd:Component name="pantograph"/>'
+           '</ssd:Elements></ssd:System></ssd:SystemStructureDescription>')
+    path = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd)
+    with pytest.raises(CaseError, match="'pantograph' has no source"):
+        load_ssp(path, extract_to=tmp_path / "out")
