@@ -192,10 +192,15 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
     root.set("version", _version())
     problems = []
     variables = root.find("ModelVariables")
+    anchor = root.find("CoSimulation")
+    structure = root.find("ModelStructure")
+    if variables is None or anchor is None or structure is None:
+        raise ValueError("pythonfmu's modelDescription.xml lacks ModelVariables, CoSimulation "
+                         "or ModelStructure")
     used = []
     names = set()
     for sv in variables.findall("ScalarVariable"):
-        name = sv.get("name")
+        name = sv.get("name", "")  # required by the FMI schema
         names.add(name)
         real = sv.find("Real")
         if real is None:
@@ -224,7 +229,6 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
             base = {k: repr(float(v)) if k == "factor" else str(v)
                     for k, v in UNIT_DEFINITIONS[unit].items()}
             ET.SubElement(ET.SubElement(unit_defs, "Unit", name=unit), "BaseUnit", base)
-        anchor = root.find("CoSimulation")
         root.insert(list(root).index(anchor) + 1, unit_defs)
 
     initial_unknowns = [
@@ -232,7 +236,6 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
         if (sv.get("causality") == "output" and sv.get("initial", "calculated") != "exact")
         or sv.get("causality") == "calculatedParameter"
     ]
-    structure = root.find("ModelStructure")
     if initial_unknowns and structure.find("InitialUnknowns") is None:
         node = ET.SubElement(structure, "InitialUnknowns")
         for i in initial_unknowns:

@@ -15,6 +15,7 @@ Formats
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tomllib
@@ -76,17 +77,21 @@ class RawRecorder:
         self.ncols = int(ncols)
         self._limit = self.ncols * int(block)
         self._buf = array("d")
-        self._fh = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+        # None once closed
+        self._fh: io.FileIO | None = open(  # noqa: SIM115 - closed in close()
+            self.path, "wb", buffering=0)
 
     def record(self, row) -> None:
         buf = self._buf
         buf.extend(row)
         if len(buf) >= self._limit:
+            assert self._fh is not None, "record after close"
             self._fh.write(buf)
             del buf[:]
 
     def record_block(self, rows: np.ndarray) -> None:
         """Append a block of rows (a C-contiguous 2-D float64 array of ``ncols`` columns)."""
+        assert self._fh is not None, "record_block after close"
         if self._buf:
             self._fh.write(self._buf)
             del self._buf[:]

@@ -26,6 +26,7 @@ BUILTIN_PANTOGRAPHS = {"2mass": "pantograph_2mass.fmu", "3mass": "pantograph_3ma
 def _fmus_source() -> Path:
     """The folder of the ``fmus`` package (a checkout's or an installed one)."""
     spec = importlib.util.find_spec("fmus.build")
+    assert spec is not None and spec.origin is not None  # installed with master
     return Path(spec.origin).resolve().parent
 
 
