@@ -33,7 +33,7 @@ def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int
 
 
 def save(fig, ax, path: PathLike, legend: str | None = "best", tight: bool = False,
-         grid: str = "major", legend_size: str = "small") -> Path:
+         grid: str = "major", legend_size: str | float = "small") -> Path:
     """Grid, legend (where there are labels; ``legend=None``: none added here) and the PNG at
     ``path`` (120 dpi).
 

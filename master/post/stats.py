@@ -40,6 +40,7 @@ Definitions used throughout
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -435,6 +436,10 @@ EN50318_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     },
 }
 
+#: One quantity of an ``en50318_assess`` result ("pass" is a keyword: the functional form).
+EN50318Quantity = TypedDict(
+    "EN50318Quantity", {"value": float, "range": tuple[float, float], "pass": bool})
+
 _EN50318_UNITS = {
     "mean": "N",
     "std": "N",
@@ -449,7 +454,7 @@ _EN50318_UNITS = {
 
 def en50318_assess(
     stats: Mapping[str, float], uplift_mm: float, speed_kmh: float
-) -> dict[str, dict[str, object]]:
+) -> dict[str, EN50318Quantity]:
     """Check results against the EN 50318:2002 reference-model ranges.
 
     ``stats`` holds ``mean, std, stat_max, stat_min, max, min, loss_percent`` of the contact
@@ -478,7 +483,7 @@ def en50318_assess(
     missing = [q for q in EN50318_RANGES[key] if q not in values]
     if missing:
         raise ValueError(f"en50318_assess: stats lacks {', '.join(missing)}")
-    out: dict[str, dict[str, object]] = {}
+    out: dict[str, EN50318Quantity] = {}
     for q, (lo, hi) in EN50318_RANGES[key].items():
         v = float(values[q])
         out[q] = {"value": v, "range": (lo, hi), "pass": bool(lo <= v <= hi)}
@@ -490,7 +495,7 @@ def _format_value(v: float) -> str:
     return f"{v:.2e}" if 0.0 < abs(v) < 0.005 else f"{v:.2f}"
 
 
-def format_assessment_table(assessment: Mapping[str, Mapping[str, object]]) -> str:
+def format_assessment_table(assessment: Mapping[str, EN50318Quantity]) -> str:
     """Plain-text table of an ``en50318_assess`` result: quantity, unit, range, value, result.
 
     The last line counts the passed quantities, e.g. ``overall: FAIL (6/8 pass)``.
@@ -498,13 +503,13 @@ def format_assessment_table(assessment: Mapping[str, Mapping[str, object]]) -> s
     header = ("quantity", "unit", "range", "value", "result")
     rows = []
     for q, a in assessment.items():
-        lo, hi = a["range"]  # type: ignore[misc]
+        lo, hi = a["range"]
         rows.append(
             (
                 q,
                 _EN50318_UNITS.get(q, ""),
                 f"{lo:g} .. {hi:g}",
-                _format_value(float(a["value"])),  # type: ignore[arg-type]
+                _format_value(float(a["value"])),
                 "PASS" if a["pass"] else "FAIL",
             )
         )

@@ -10,6 +10,7 @@ for comparison, reflect everything. Writes reflection.json and reflection.png.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: f
 
     thetas = np.linspace(0.05, 2.0, 14) if thetas is None else np.asarray(thetas)
     v = speed_kmh / 3.6
-    result = {"speed_kmh": speed_kmh, "dx": dx, "dt": dt, "wires": {}}
+    result: dict[str, Any] = {"speed_kmh": speed_kmh, "dx": dx, "dt": dt, "wires": {}}
     for w in (carrier_wire_default(), contact_wire_default()):
         undamped = WireParams(w.mass_per_length, w.tension, w.bending_stiffness, 0.0, w.name)
         result["wires"][w.name] = reflection_table(undamped, v, dx, dt, thetas)

@@ -16,6 +16,7 @@ in the analysis section.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from master import post
 from master.case import Case, load_case
@@ -69,10 +70,11 @@ def validate_en50318(out: Path, speeds=SPEEDS, formulations=("LS", "SS"),
         raise CaseError(f"spans = {spans} must be even and >= 4 (two central spans analysed)")
     central = (spans // 2, spans // 2 + 1)
     span = 60.0
-    result = {"standard": "EN 50318:2002 reference model (as circulated; see README)",
-              "spans": spans,
-              "analysis_section": f"spans {central[0]} and {central[1]} of {spans} "
-                                  f"(x = {(central[0] - 1) * span:g}-{central[1] * span:g} m)"}
+    result: dict[str, Any] = {
+        "standard": "EN 50318:2002 reference model (as circulated; see README)",
+        "spans": spans,
+        "analysis_section": f"spans {central[0]} and {central[1]} of {spans} "
+                            f"(x = {(central[0] - 1) * span:g}-{central[1] * span:g} m)"}
     for speed in speeds:
         key = f"{speed:g}"
         result[key] = {}
@@ -129,7 +131,7 @@ def sensitivity_study(out: Path, speeds=SPEEDS, spans: int = 10, quiet: bool = T
     ``en50318_sensitivity.json`` and ``en50318_sensitivity.md``."""
     central = (spans // 2, spans // 2 + 1)
     variants = SENSITIVITY
-    result = {}
+    result: dict[str, Any] = {}
     for speed in speeds:
         key = f"{speed:g}"
         result[key] = {}
