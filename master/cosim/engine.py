@@ -35,6 +35,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,11 +60,12 @@ class Unit:
 
     role: str
     path: Path
-    model_description: object = None
-    slave: object = None
+    # fmpy's objects (ModelDescription, FMU2Slave, fmi2CallbackFunctions): untyped there
+    model_description: Any = None
+    slave: Any = None
     variables: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)
-    _callbacks: object = None
+    _callbacks: Any = None
 
     @classmethod
     def load(cls, role: str, path: Path) -> Unit:
@@ -128,7 +130,9 @@ class Unit:
 
         fn = self.slave._functions[name]
         proto = ctypes.PYFUNCTYPE(fn.restype, *(fn.argtypes if typed else ()))
-        return proto(ctypes.cast(fn, ctypes.c_void_p).value)
+        address = ctypes.cast(fn, ctypes.c_void_p).value
+        assert address is not None  # fmpy loaded the symbol
+        return proto(address)
 
     def real_io(self, vrs: list[int]):
         """(fmi2GetReal, fmi2SetReal, component, vr array, value array) for a fixed list of
@@ -265,6 +269,7 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         p_out = [pan.vr(setup.head_name)]
         with_velocity = bool(setup.velocity_name and setup.velocity_name in pan.variables)
         if with_velocity:
+            assert setup.velocity_name is not None
             p_out.append(pan.vr(setup.velocity_name))
         if setup.loop not in ("auto", "python"):
             raise ValueError(f"CoSimSetup.loop = {setup.loop!r}; valid: auto, python")
