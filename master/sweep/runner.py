@@ -57,7 +57,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.case import load_case
+from master.case import Case, load_case
 from master.errors import CaseError
 from master.files import parse_toml, read_toml, write_json
 
@@ -283,7 +283,7 @@ def _names(data, key, default, valid) -> tuple:
     return tuple(names)
 
 
-def check_keys(sweep: Sweep, effs: list[dict], fmu_paths: dict) -> None:
+def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
     """Catenary and pantograph keys of the sweep against the FMUs' variable names, so that a
     misspelt key stops the sweep at once instead of failing every run."""
     from fmpy import read_model_description
@@ -608,7 +608,7 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
     from master.post import EN50318_RANGES, plots
 
     done = [r for r in rows if r["status"] == "ok"]
-    paths = []
+    paths: list[Path] = []
     if not done:
         return paths
     keys = list(sweep.parameters)
