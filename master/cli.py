@@ -52,7 +52,8 @@ def _cmd_run(args) -> int:
             if item.startswith("pantograph."):
                 apply_override(eff, item)
     out = Path(args.out) if args.out else Path("runs") / eff["name"]
-    summary = run_case(eff, out, pantograph=args.pantograph, catenary_fmu=cat_fmu)
+    summary = run_case(eff, out, pantograph=args.pantograph, catenary_fmu=cat_fmu,
+                       post_workers=not args.no_post_workers)
     cf = summary["contact_force"]
     print(f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "
           f"{summary['pantograph']}): {summary['steps']} steps in {summary['wall_time_s']:.2f} s "
@@ -182,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--pantograph", help="built-in pantograph (2mass, 3mass) or an FMU path")
     r.add_argument("--coupling", choices=["jacobi", "gauss-seidel"])
     r.add_argument("--t-end", type=float, help="simulated time [s]")
+    r.add_argument("--no-post-workers", action="store_true",
+                   help="post-process in this process, after the run, instead of in two worker "
+                        "processes that overlap it (for callers that fill the cores already, "
+                        "such as a sweep's runs); the files are the same")
     r.set_defaults(func=_cmd_run)
     es = sub.add_parser("export-ssp", help="write a case as an SSP 1.0 package (FMUs, "
                                            "SystemStructure.ssd, parameter values, step)")

@@ -7,20 +7,22 @@ Output folder (default ``runs/<case>``):
   contact_wire_displacement [m], uplift_at_support [m], pantograph_x [m], dropper_1..n [N]
   (droppers of the span under the pantograph). Written while the run goes (the writer worker
   follows ``timeseries.raw``, the rows the loop appends), so a run that fails or is killed
-  keeps what it computed; the filtered column is added when the run ends.
+  keeps what it computed; the filtered column is added when the run ends. (Without the
+  workers the CSV is written from the raw file when the run ends or fails.)
 - ``fields.csv``: both wires every ``fields_interval`` s (written by the catenary FMU).
 - ``summary.json``: statistics over the analysis window (see README), wall time, real-time
   factor, the processes' peak memory; ``case.toml``: the effective case; PNG plots.
 
-The post-processing runs in two worker processes forked at the start (master/post/pipeline.py):
+The post-processing runs in two worker processes started at the start (master/post/pipeline.py):
 the stats worker (scipy.signal: filter, statistics, PSD) and the writer worker (matplotlib:
-the CSV and the plots); ``parallel=False`` or ``PANTOCAT_RUN_WORKERS=0`` does the same in
+the CSV and the plots); ``post_workers=False`` (``run --no-post-workers``) does the same in
 this process.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -35,29 +37,32 @@ from master.registry import (
     pantograph_values,
 )
 
+log = logging.getLogger(__name__)
+
 
 def run_case(eff: dict, out: Path, pantograph: str | None = None, quiet: bool = False,
-             catenary_fmu: Path | None = None, parallel: bool = True) -> dict:
+             catenary_fmu: Path | None = None, post_workers: bool = True) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary.
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
-    ``parallel``: post-process in worker processes that overlap the run (master/post/pipeline.py);
-    False does the same in this process (same files)."""
+    ``post_workers``: post-process in two worker processes that overlap the run
+    (master/post/pipeline.py); False does the same in this process (same files): for callers
+    that fill the cores already, such as a sweep's runs."""
     from master.post import pipeline
 
     sim = eff["simulation"]
     if pantograph:
         eff["pantograph"]["model"] = pantograph
-    # forked first: the workers import scipy.signal and matplotlib while this process sets up
-    stats_w, writer_w = pipeline.start_workers(parallel)
-    pipeline.TRACE("workers started")
+    # first: the workers import scipy.signal and matplotlib while this process sets up
+    post = pipeline.start(post_workers)
+    log.info("post-processing %s", "in two worker processes"
+             if isinstance(post, pipeline.PostWorkers) else "in this process")
     try:
-        return _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w)
+        return _run_case(eff, out, sim, quiet, catenary_fmu, post)
     finally:
-        stats_w.close()
-        writer_w.close()
+        post.close()
 
 
-def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
+def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     from master.post import pipeline
 
     cat_values, cat_params = catenary_values(eff)
@@ -119,8 +124,8 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
     status, error, timing = "ok", None, None
     recorder = RawRecorder(raw_path, len(names_ts))
     # the writer worker writes timeseries.csv from the raw stream while the run goes
-    writer_w.submit(pipeline.stream_csv, str(ts_path), names_ts, str(raw_path), with_stop=True)
-    pipeline.TRACE("run starts")
+    post.start_stream(str(ts_path), names_ts, str(raw_path))
+    log.info("run starts")
     try:
         timing = run_fmus(setup, recorder.record, progress, record_block=recorder.record_block)
     except CoSimError as err:
@@ -131,59 +136,59 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, stats_w, writer_w) -> dict:
         recorder.close()
         if bar is not None:
             bar.close()
-    pipeline.TRACE("run ends")
-    stats_w.release()
-    writer_w.release()
-    win = analysis_window(eff)
-    dt_rec = step * record_every
-    filtered_path = out / "timeseries.filtered.raw"
-    if status == "ok":
-        stats_w.submit(pipeline.summarize, str(raw_path), len(names_ts), win, dt_rec,
-                       sim["cutoff_hz"], str(filtered_path))
-        n_rows = n_steps // record_every + 1
-        fields_file = str(fields) if sim["fields_interval"] > 0 else None
-        if n_rows <= pipeline.PLOT_SAMPLES:
-            t_head = read_raw(raw_path, len(names_ts), [0, 2])
-            writer_w.submit(pipeline.plot_head_and_wires, str(out), t_head[:, 0], t_head[:, 1],
-                           fields_file, sim["snapshot_time"], eff["name"])
-        else:  # a long record: its range per bin (as summarize does for the force)
-            size = n_rows // (pipeline.PLOT_SAMPLES // 10)
-            first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
-            mid = (first + 0.5 * size) * dt_rec
-            writer_w.submit(pipeline.plot_head_and_wires, str(out), None, None, fields_file,
-                           sim["snapshot_time"], eff["name"], (mid, lo, hi, size * dt_rec))
-    else:
-        writer_w.submit(len, ())  # any message ends the stream job
-    streamed = writer_w.result()  # timeseries.csv is complete now (the next job ended it)
+    log.info("run ends: %s", status)
+    stream = post.end_stream()  # the CSV gets the rest of the raw file and closes
     summary = {"case": eff["name"], "formulation": cat_params.formulation,
                "speed_kmh": cat_params.speed_kmh, "dt": step, "t_end": sim["t_end"],
                "steps": n_steps, "pantograph": model, "coupling": sim["coupling"],
                "status": status}
     if status != "ok":
+        streamed = post.result(stream)  # timeseries.csv holds every row recorded
         summary["error"] = error
-        summary["t_reached"] = streamed["t_last"] or 0.0
+        summary["t_reached"] = streamed.t_last or 0.0
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
         raw_path.unlink(missing_ok=True)
         if status == "interrupted":
             raise KeyboardInterrupt
         raise CoSimError(f"{error} (the time series up to t = {summary['t_reached']:.4g} s is "
                          f"in {ts_path})")
-    numbers = stats_w.result()
+
+    win = analysis_window(eff)
+    dt_rec = step * record_every
+    filtered_path = out / "timeseries.filtered.raw"
+    stats = post.submit("stats", pipeline.summarize, str(raw_path), len(names_ts), win, dt_rec,
+                        sim["cutoff_hz"], str(filtered_path))
+    # the head displacement for its plot, read here while the stats worker reads its columns
+    n_rows = n_steps // record_every + 1
+    fields_file = str(fields) if sim["fields_interval"] > 0 else None
+    if n_rows <= pipeline.PLOT_SAMPLES:
+        t_head = read_raw(raw_path, len(names_ts), [0, 2])
+        head = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
+    else:  # a long record: its range per bin (as summarize does for the force)
+        size = n_rows // (pipeline.PLOT_SAMPLES // 10)
+        first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
+        head = dict(t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi,
+                                             size * dt_rec))
+    head_plot = post.submit("writer", pipeline.plot_head_and_wires, str(out), head["t"],
+                            head["head"], fields_file, sim["snapshot_time"], eff["name"],
+                            head["band"])
+    numbers = post.result(stats)
+    streamed = post.result(stream)
     raw_path.unlink(missing_ok=True)
-    plot = numbers.pop("plot")
-    writer_w.submit(pipeline.add_filtered_column_from, str(ts_path), str(filtered_path))
-    writer_w.submit(pipeline.plot_force_and_psd, str(out), plot, win, eff["name"])
-    rss = {"master": pipeline.peak_rss_mib(), "stats": numbers.pop("peak_rss_mib")}
+    column = post.submit("writer", pipeline.add_filtered_column_from, str(ts_path),
+                         str(filtered_path))
+    plots = post.submit("writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win,
+                        eff["name"])
     summary.update({
         "wall_time_s": timing["wall_time_s"],
         "realtime_factor": sim["t_end"] / timing["wall_time_s"],
         "analysis_window_s": list(win),
-        **numbers,
+        **numbers.numbers,
     })
-    writer_w.result()  # head displacement and wires
-    writer_w.result()  # the filtered column
-    rss["writer"] = writer_w.result()
-    summary["peak_rss_mib"] = rss
+    post.result(head_plot)
+    post.result(column)
+    summary["peak_rss_mib"] = {"master": pipeline.peak_rss_mib(),
+                               "stats": numbers.peak_rss_mib, "writer": post.result(plots)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    pipeline.TRACE("summary written")
+    log.info("summary written: %d rows in timeseries.csv", streamed.rows)
     return summary

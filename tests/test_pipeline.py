@@ -1,13 +1,15 @@
-"""The run's output pipeline (master/pipeline.py): the forked workers give the same files as
-the same functions run in one process, a killed run keeps its CSV, a worker's error comes back
-as the error it was."""
+"""The run's output pipeline (master/post/pipeline.py): the worker processes give the same files
+as the same functions run in one process, a killed run keeps its CSV, a worker's error comes
+back as the error it was, a dead worker as WorkerError."""
 
 import json
+import logging
 import os
+import queue
+import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -46,72 +48,123 @@ def test_raw_band_is_the_range_per_bin(tmp_path):
     assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
 
 
-@pytest.mark.parametrize("parallel", [True, False])
-def test_stream_csv_follows_a_growing_file(tmp_path, parallel):
-    """The stats worker's stream job writes the CSV while rows arrive and stops when told; the
-    CSV equals the rows bit for bit (17 digits) in both modes."""
+class _Records(logging.Handler):
+    """The log records of a logger, to wait on (queue.get) instead of sleeping."""
+
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.queue = queue.Queue()
+
+    def emit(self, record):
+        self.queue.put(record)
+
+    def wait_for(self, pattern: str, timeout: float = 60.0) -> tuple[logging.LogRecord, re.Match]:
+        """The next record whose message matches, and the match."""
+        while True:
+            record = self.queue.get(timeout=timeout)  # queue.Empty: the line never came
+            match = re.search(pattern, record.getMessage())
+            if match:
+                return record, match
+
+
+@pytest.fixture
+def pipeline_log():
+    """The pipeline's log records at debug level (the workers log through the master)."""
+    logger = logging.getLogger("master.post.pipeline")
+    handler, level = _Records(), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    yield handler
+    logger.removeHandler(handler)
+    logger.setLevel(level)
+
+
+@pytest.mark.parametrize("workers", [True, False])
+def test_stream_csv_follows_a_growing_file(tmp_path, workers, pipeline_log):
+    """The writer's stream job writes the CSV while rows arrive and stops when the run is over;
+    the CSV equals the rows bit for bit (17 digits) in both modes."""
     from master.files import read_timeseries_csv
 
-    if parallel and not pipeline.can_fork():
-        pytest.skip("fork not available")
-    stats, plots = pipeline.start_workers(parallel)
+    if workers and not pipeline.can_start_workers():
+        pytest.skip("forkserver not available")
+    post = pipeline.start(workers)
+    assert isinstance(post, pipeline.PostWorkers if workers else pipeline.InProcess)
     try:
         raw = tmp_path / "ts.raw"
+        csv = tmp_path / "ts.csv"
         rows = np.random.default_rng(2).normal(size=(900, 4))
         rec = files.RawRecorder(raw, 4, block=50)
         names = ["time", "a", "b", "c"]
-        stats.submit(pipeline.stream_csv, str(tmp_path / "ts.csv"), names, str(raw),
-                     with_stop=True)
+        post.start_stream(str(csv), names, str(raw), log_every=100)
         for i, r in enumerate(rows.tolist()):
             rec.record(r)
-            if parallel and i == 450:  # the worker catches up while the "run" goes on
-                csv, seen, deadline = tmp_path / "ts.csv", 0, time.time() + 60
-                while seen < 400 and time.time() < deadline:
-                    time.sleep(0.05)
-                    seen = csv.read_text().count("\n") - 1 if csv.exists() else 0
+            if workers and i == 450:  # the worker catches up while the "run" goes on
+                record, rows_in_csv = pipeline_log.wait_for(r"timeseries.csv: (\d+) rows \(")
+                while int(rows_in_csv[1]) < 400:
+                    record, rows_in_csv = pipeline_log.wait_for(r"timeseries.csv: (\d+) rows \(")
+                assert record.processName == "writer"
+                seen = csv.read_text().count("\n") - 1
                 assert 400 <= seen <= 451, seen  # streamed, at most a block behind
         rec.close()
-        stats.submit(len, ())
-        done = stats.result()
-        assert done == {"rows": 900, "t_last": rows[-1, 0]}
-        ts = read_timeseries_csv(tmp_path / "ts.csv")
+        done = post.result(post.end_stream())
+        assert done == pipeline.Streamed(rows=900, t_last=rows[-1, 0])
+        ts = read_timeseries_csv(csv)
         assert list(ts) == names
         assert np.array_equal(np.column_stack(list(ts.values())), rows)
     finally:
-        stats.close()
-        plots.close()
+        post.close()
 
 
-def test_worker_error_comes_back_as_itself():
-    """An exception in a job is raised in the parent as the same type, with the worker's
-    traceback as a note; the worker goes on with the next job."""
-    if not pipeline.can_fork():
-        pytest.skip("fork not available")
-    w = pipeline.Prewarmed("test", [])
+@pytest.mark.parametrize("workers", [True, False])
+def test_worker_error_comes_back_as_itself(workers):
+    """An exception in a job is raised in the master as the same exception, with the worker's
+    traceback chained; the worker goes on with the next job."""
+    if workers and not pipeline.can_start_workers():
+        pytest.skip("forkserver not available")
+    post = pipeline.start(workers)
     try:
-        w.submit(int, "not a number")
         with pytest.raises(ValueError, match="invalid literal") as info:
-            w.result()
-        assert "worker process" in "".join(info.value.__notes__)
-        w.submit(sum, [1, 2, 3])
-        assert w.result() == 6
+            post.result(post.submit("stats", int, "not a number"))
+        if workers:
+            assert "Traceback" in str(info.value.__cause__)  # the worker's, as text
+        assert post.result(post.submit("stats", sum, [1, 2, 3])) == 6
     finally:
-        w.close()
+        post.close()
+
+
+def test_dead_worker_is_a_worker_error():
+    """A worker that dies (here SIGKILL, as the kernel's out-of-memory killer would) fails its
+    job with WorkerError, a CoSimError that names the worker and its pid; the other worker
+    goes on."""
+    from master.errors import CoSimError
+
+    if not pipeline.can_start_workers():
+        pytest.skip("forkserver not available")
+    post = pipeline.start(True)
+    try:
+        pid = post.result(post.submit("stats", os.getpid))
+        job = post.submit("stats", os.kill, pid, signal.SIGKILL)
+        with pytest.raises(pipeline.WorkerError, match=rf"the stats worker process \(pid {pid}\)"):
+            post.result(job)
+        assert issubclass(pipeline.WorkerError, CoSimError)
+        assert post.result(post.submit("writer", sum, [1, 2])) == 3
+    finally:
+        post.close()
 
 
 @pytest.mark.fmu
-def test_parallel_and_inline_give_the_same_files(all_fmus, tmp_path, monkeypatch):
-    """A short TC1 run with the workers and in one process: identical timeseries.csv and the
-    same summary numbers (timings and memory apart); the raw stream is removed."""
+def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypatch):
+    """A short TC1 run with the worker processes and in one process: identical timeseries.csv
+    and the same summary numbers (timings and memory apart); the raw stream is removed."""
     from master.case import load_case
     from master.run import run_case
 
     monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
     sums = {}
-    for parallel in (True, False):
-        out = tmp_path / str(parallel)
-        sums[parallel] = run_case(load_case("thesis-tc1", ["simulation.t_end=1.5"]), out,
-                                  quiet=True, parallel=parallel)
+    for workers in (True, False):
+        out = tmp_path / str(workers)
+        sums[workers] = run_case(load_case("thesis-tc1", ["simulation.t_end=1.5"]), out,
+                                 quiet=True, post_workers=workers)
         assert not (out / "timeseries.raw").exists()
         for name in ("contact_force.png", "head_displacement.png", "psd.png", "wires.png"):
             assert (out / name).stat().st_size > 10000, name
@@ -126,28 +179,32 @@ def test_parallel_and_inline_give_the_same_files(all_fmus, tmp_path, monkeypatch
 
 @pytest.mark.fmu
 def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
-    """SIGKILL to the master process mid-run: the stats worker sees its pipe close, writes out
-    the rows already streamed and exits; the CSV has whole rows only."""
+    """SIGKILL to the master process mid-run: the writer worker sees the master gone, converts
+    the rest of the raw file and exits; the CSV has whole rows only, every row recorded."""
     from master.files import read_timeseries_csv
 
     out = tmp_path / "killed"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
-    proc = subprocess.Popen([sys.executable, "-m", "master", "run", "--t-end", "60", "--set",
-                             "simulation.fields_interval=0", "--out", str(out)], cwd=tmp_path,
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    csv = out / "timeseries.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if csv.exists() and csv.stat().st_size > 500_000:
+    # -vv: the writer logs its rows; its log lines come through the master's stderr
+    proc = subprocess.Popen([sys.executable, "-m", "master", "-vv", "run", "--t-end", "60",
+                             "--set", "simulation.fields_interval=0", "--out", str(out)],
+                            cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stderr:  # until the writer has streamed some rows (EOF: it never did)
+        seen.append(line)
+        if "writer master.post.pipeline: timeseries.csv:" in line:
             break
-        time.sleep(0.1)
     else:
-        proc.kill()
-        pytest.fail("the CSV did not grow: " + proc.stderr.read().decode()[-2000:])
+        proc.wait()
+        pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    time.sleep(2.0)  # the worker finishes after its parent
-    ts = read_timeseries_csv(csv)  # raises on a torn row
+    # every process of the run (the workers, the forkserver they came from) holds the stderr
+    # pipe: its end of file says they are all gone, so the CSV is closed (the writer's own
+    # last lines went to the master's log queue, which no one reads now)
+    proc.stderr.read()
+    ts = read_timeseries_csv(out / "timeseries.csv")  # raises on a torn row
     n = ts["time"].size
     assert n > 1000
     assert np.allclose(np.diff(ts["time"]), 7e-4)
@@ -193,19 +250,19 @@ def test_summarize_long_record(tmp_path):
     res = pipeline.summarize(str(tmp_path / "ts.raw"), 6, (2.0, t[-1]), dt, 20.0,
                              str(filtered_path))
     ref = post.contact_statistics(force, t, dt, (2.0, t[-1]), 20.0)
-    assert res["contact_force"] == ref["contact_force"]
-    assert res["uplift_at_support_max_mm"] == pytest.approx(1e3 * uplift[t >= 2.0].max())
+    assert res.numbers["contact_force"] == ref["contact_force"]
+    assert res.numbers["uplift_at_support_max_mm"] == pytest.approx(1e3 * uplift[t >= 2.0].max())
     pipeline.add_filtered_column_from(str(csv), str(filtered_path))
     assert not filtered_path.exists()
     ts = files.read_timeseries_csv(csv)
     assert list(ts) == ["time", "contact_force", "contact_force_filtered"]
     assert np.allclose(ts["contact_force_filtered"], post.lowpass(force, dt, 20.0), atol=1e-9)
-    mid, lo, hi, width = res["plot"]["band"]
+    mid, lo, hi, width = res.plot["band"]
     assert len(mid) == pipeline.PLOT_SAMPLES // 10 and width == pytest.approx(30 * dt)
     size = round(width / dt)
     blocks = force[:len(mid) * size].reshape(len(mid), size)
     assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
     out = tmp_path / "png"
     out.mkdir()
-    pipeline.plot_force_and_psd(str(out), res["plot"], (2.0, t[-1]), "long")
+    pipeline.plot_force_and_psd(str(out), res.plot, (2.0, t[-1]), "long")
     assert (out / "contact_force.png").stat().st_size > 10000

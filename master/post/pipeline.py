@@ -1,41 +1,52 @@
-"""The output pipeline of a run, spread over processes so that post-processing overlaps the
+"""The output pipeline of a run: post-processing in two worker processes that overlap the
 co-simulation.
 
-A run's co-simulation loop is one thread; this machine (and most) has more cores. The parent
-process only appends each recorded row to a raw binary file (:class:`RawRecorder`, float64,
-one ``write`` per block of rows); two helper processes, forked before the FMUs are loaded, do
-the rest:
+A run's co-simulation loop is one thread; this machine (and most) has more cores. The master
+process only appends each recorded row to a raw binary file (:class:`~master.files.RawRecorder`,
+float64, one ``write`` per block of rows); two workers do the rest, each the one process of a
+``concurrent.futures.ProcessPoolExecutor`` started (``forkserver``) when the run starts:
 
-- the *writer* worker imports matplotlib while the run starts, follows the raw file
+- the *writer* imports matplotlib while the run sets up, then follows the raw file
   (:func:`stream_csv`) and writes ``timeseries.csv`` as the rows arrive, so the CSV is never
-  more than a block or two behind the run (and a run that fails or is killed keeps its CSV);
-  when the run ends it draws the PNGs and adds the filtered column to the CSV;
-- the *stats* worker imports ``scipy.signal`` meanwhile (its import is the longest, so it has
-  nothing else to do), and when the run ends reads the columns it needs from the raw file,
-  filters the contact force, computes the statistics and the PSD (:func:`summarize`).
+  more than a block or two behind the run; when the run ends it draws the PNGs and adds the
+  filtered column to the CSV;
+- the *stats* worker imports ``scipy.signal`` meanwhile (the longest import), and when the run
+  ends reads the columns it needs from the raw file, filters the contact force, computes the
+  statistics and the PSD (:func:`summarize`).
 
-Each worker is a :class:`Prewarmed` process: it imports its modules (in a thread, so that a
-job can start meanwhile), then runs the calls it is sent (module-level functions, pickled by
-name), one after the other, and sends back each result or the error. Where ``fork`` is not
-available, or with ``parallel=False``, :class:`Inline` runs the same functions in the calling
-process: the files are the same either way (``tests/test_pipeline.py`` compares them).
+A run that fails or is killed keeps a CSV of whole rows: the master sets an event when it has
+closed the raw file; a worker whose master is gone (its parent sentinel closes, e.g. after a
+SIGKILL) lets a running :func:`stream_csv` convert the rest of the raw file, then exits. A
+worker that dies is reported by the pool (``BrokenProcessPool``) and raised as
+:class:`WorkerError`. Workers log through the master's logging (a ``QueueHandler`` in the worker,
+a ``QueueListener`` in the master), at the master's level.
 
-Memory: the parent holds one block of rows; the stats worker the four columns the summary needs
-(8 bytes a value) and the filtered force; the writer a piece of the CSV at a time, the filtered
-force while it adds the column, and ~2000-20,000 values a curve to draw. Nothing holds the whole
-record.
+``post_workers=False`` (:func:`start`; a sweep's runs, which already fill the cores) runs the
+same functions in the calling process (:class:`InProcess`): the files are the same either way
+(``tests/test_pipeline.py`` compares them).
+
+Memory: the master holds one block of rows; the stats worker the four columns the summary
+needs (8 bytes a value) and the filtered force; the writer a piece of the CSV at a time, the
+filtered force while it adds the column, and ~2000-20,000 values a curve to draw. Nothing holds
+the whole record.
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
-import sys
-import traceback
+import threading
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from multiprocessing.connection import wait
 from pathlib import Path
 
 import numpy as np
 
+from master.errors import CoSimError
 from master.files import (
     BLOCK_ROWS,
     FLOAT_FMT,
@@ -44,6 +55,8 @@ from master.files import (
     read_raw,
     read_snapshot,
 )
+
+log = logging.getLogger(__name__)
 
 #: the most samples of a curve drawn in a plot (a figure is ~1000 pixels wide)
 PLOT_SAMPLES = 20000
@@ -61,23 +74,34 @@ def peak_rss_mib() -> float:
     return 0.0
 
 
-# ------------------------------------------------------------------ stats worker's jobs
-def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop) -> dict:
-    """Follow the raw file and write its rows to ``csv_path`` as they arrive, until
-    ``should_stop()`` (a message waiting, or the parent gone); then read what is left and
-    close the CSV. Returns the rows written and the last row's time (column 0)."""
-    import time
+#: stream_csv logs (debug) each time this many more rows are in the CSV
+LOG_ROWS = 5000
 
+
+@dataclass(frozen=True)
+class Streamed:
+    """What :func:`stream_csv` wrote: the rows, and the last row's time (None: no row)."""
+
+    rows: int
+    t_last: float | None
+
+
+# ------------------------------------------------------------------ the jobs
+def stream_csv(csv_path: str, names: list[str], raw_path: str, follow: bool = True,
+               log_every: int = LOG_ROWS) -> Streamed:
+    """Write the raw file's rows to ``csv_path``. ``follow``: as they arrive, until the run is
+    over (in a writer worker: the master says so, or is gone); else the rows there now. Logs
+    (debug) the rows written each time ``log_every`` more are in the CSV."""
     ncols = len(names)
     row_bytes = 8 * ncols
     fmt = ",".join([FLOAT_FMT] * ncols) + "\n"
-    rows, t_last = 0, None
+    rows, t_last, logged = 0, None, 0
     pending = b""
     with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
-                                           newline="\n") as csv:
+                                           newline="\n") as csv, _STREAMING:
         csv.write(",".join(check_names(names)) + "\n")
         csv.flush()
-        stopping = False
+        stopping = not follow
         while True:
             # at most BLOCK_ROWS * 20 rows at a time: a backlog (the worker was importing)
             # is formatted in pieces, so memory does not grow with it
@@ -89,20 +113,34 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop) -> d
                 csv.flush()
                 rows += n
                 t_last = float(block[-1, 0])
+                if rows - logged >= log_every:
+                    log.debug("timeseries.csv: %d rows (t = %.4g s)", rows, t_last)
+                    logged = rows
             pending = data[n * row_bytes:]
             if n == BLOCK_ROWS * 20:
                 continue  # more is waiting
             if stopping:
                 break
-            if should_stop():
-                stopping = True  # one more read: the parent closed the file before saying so
+            if _run_over():
+                stopping = True  # one more read: what the master wrote before it said so
             elif not n:
                 time.sleep(0.01)
-    return {"rows": rows, "t_last": t_last}
+    log.debug("timeseries.csv: %d rows, closed", rows)
+    return Streamed(rows=rows, t_last=t_last)
+
+
+@dataclass
+class Stats:
+    """:func:`summarize`'s result: the summary's numbers, the plot data, the worker's peak
+    RSS [MiB]."""
+
+    numbers: dict
+    plot: dict
+    peak_rss_mib: float
 
 
 def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float,
-              filtered_path: str) -> dict:
+              filtered_path: str) -> Stats:
     """Statistics of a finished run from its raw file (columns 0 time, 1 contact force, 2 head
     displacement, 5 uplift): the summary's numbers and the plot data (the curves, or for a
     long record their range per bin; the PSD of the filtered force in the window). The whole
@@ -118,7 +156,7 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
                                     filtered=filtered)
     sel = post.window_mask(t, dt_rec, window)
     w = head[sel]
-    result = {
+    numbers = {
         "contact_force": stats["contact_force"],
         "contact_force_raw": stats["contact_force_raw"],
         "head_displacement": {"mean": float(np.mean(w)), "std": float(np.std(w)),
@@ -127,7 +165,7 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
     }
     f, pxx = post.psd(filtered[sel], dt_rec)
     k = max(1, len(t) // PLOT_SAMPLES)
-    result["plot"] = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
+    plot = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
                       "filtered": filtered[::k].copy(), "psd_f": f, "psd": pxx,
                       "band": None}
     if k > 1:  # long records as their range per bin: every peak and loss shows, and the
@@ -138,9 +176,8 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
         mid = t[:m:size] + 0.5 * size * dt_rec
         for key, y in (("band", force), ("band_filtered", filtered)):
             blocks = y[:m].reshape(bins, size)
-            result["plot"][key] = (mid, blocks.min(axis=1), blocks.max(axis=1), size * dt_rec)
-    result["peak_rss_mib"] = peak_rss_mib()
-    return result
+            plot[key] = (mid, blocks.min(axis=1), blocks.max(axis=1), size * dt_rec)
+    return Stats(numbers=numbers, plot=plot, peak_rss_mib=peak_rss_mib())
 
 
 def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
@@ -150,7 +187,7 @@ def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
     Path(filtered_path).unlink(missing_ok=True)
 
 
-# ------------------------------------------------------------------ writer worker's plots
+# ------------------------------------------------------------------ the writer's plots
 def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
                         name: str, band=None) -> None:
     """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
@@ -185,170 +222,184 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
     return peak_rss_mib()
 
 
-# ------------------------------------------------------------------ workers
-def _tracer(who: str):
-    """With PANTOCAT_TRACE=1: print(time since the epoch, who, what) on stderr, to see how the
-    processes overlap; else a no-op."""
-    if not os.environ.get("PANTOCAT_TRACE"):
-        return lambda what: None
-    import time
-
-    def trace(what: str):
-        print(f"{time.time():.3f} {who}: {what} (peak RSS {peak_rss_mib():.0f} MiB)",
-              file=sys.stderr, flush=True)
-
-    return trace
 
 
-#: the parent's ends of the workers' pipes: a worker closes its copies, so that each worker
-#: sees end-of-file when the parent is gone
-_PARENT_ENDS: list = []
+# ------------------------------------------------------------------ in a worker process
+#: the modules each worker imports when it starts (the import overlaps the run's set-up)
+STATS_MODULES = ("scipy.signal", "master.post.stats")
+WRITER_MODULES = ("master.post.plots", "matplotlib.figure", "matplotlib.backends.backend_agg")
+
+#: a worker's view of the run: the master's "raw file closed" event (writer only), and set
+#: when the master is gone
+_RUN_OVER_EVENT = None
+_MASTER_GONE = threading.Event()
+#: held while stream_csv runs: a worker whose master is gone exits once the CSV is complete
+_STREAMING = threading.Lock()
 
 
-def _worker_main(conn, modules: list[str]):
+def _run_over() -> bool:
+    """stream_csv's stop condition: the master closed the raw file, or is gone."""
+    return _MASTER_GONE.is_set() or (_RUN_OVER_EVENT is not None and _RUN_OVER_EVENT.is_set())
+
+
+def _watch_master() -> None:
+    """In a worker: wait until the master process is gone (its end of the pipe it started us
+    through closes), let a running stream_csv finish the CSV, and exit: no one will send
+    another job, and the pool's own loop would wait for one forever."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+    wait([parent.sentinel])
+    _MASTER_GONE.set()
+    with _STREAMING:
+        os._exit(0)
+
+
+def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
+                 run_over) -> None:
+    """A pool worker's initializer: its name (in log records), logging to the master at the
+    master's level, the watch on the master, Ctrl-C left to the master (it ends the run and
+    the CSV stays whole), then the imports."""
+    global _RUN_OVER_EVENT
     import importlib
+    import logging.handlers
     import signal
 
-    for end in _PARENT_ENDS:
-        end.close()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C keeps the CSV
-    try:
-        os.nice(19)  # the co-simulation loop keeps its core; the workers share what is left
-        cpus = sorted(os.sched_getaffinity(0))
-        if len(cpus) > 1:  # off the master's first core while it runs (see release())
-            os.sched_setaffinity(0, cpus[1:])
-    except (OSError, AttributeError):
-        pass
-    trace = _tracer(multiprocessing.current_process().name)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    multiprocessing.current_process().name = name
+    root = logging.getLogger()
+    root.handlers[:] = [logging.handlers.QueueHandler(log_queue)]
+    root.setLevel(log_level)
+    _RUN_OVER_EVENT = run_over
+    threading.Thread(target=_watch_master, name="watch-master", daemon=True).start()
+    t0 = time.perf_counter()
+    for m in modules:
+        importlib.import_module(m)
+    log.info("%s worker (pid %d) ready: imported %s in %.2f s (peak RSS %.0f MiB)", name,
+             os.getpid(), ", ".join(modules), time.perf_counter() - t0, peak_rss_mib())
 
-    def prewarm():
-        for m in modules:
-            importlib.import_module(m)
-        trace("imports done")
 
-    # the imports run in a thread: a job that waits for data (stream_csv) goes on meanwhile;
-    # a job that needs a module blocks on the import lock until it is there
-    import threading
+# ------------------------------------------------------------------ in the master
+class WorkerError(CoSimError):
+    """A worker process ended while the run needed it (killed, out of memory, a crash)."""
 
-    threading.Thread(target=prewarm, daemon=True).start()
-    while True:
+
+#: the master's logging start time: a worker's record gets its relativeCreated from it
+_LOG_START = (lambda r: r.created - r.relativeCreated / 1000.0)(logging.makeLogRecord({}))
+
+
+class _ToMasterLoggers(logging.Handler):
+    """The QueueListener's handler: a worker's record goes through the master's logger of the
+    same name (its handlers, e.g. the command line's stderr format)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        record.relativeCreated = (record.created - _LOG_START) * 1000.0
+        logging.getLogger(record.name).handle(record)
+
+
+def can_start_workers() -> bool:
+    return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+class PostWorkers:
+    """The stats and the writer worker: two ``ProcessPoolExecutor`` of one process each (so
+    that each job runs where its modules were imported), started now."""
+
+    def __init__(self):
+        import logging.handlers
+
+        ctx = multiprocessing.get_context("forkserver")
+        # the forkserver imports numpy and this module once; both workers fork from it
+        ctx.set_forkserver_preload([__name__])
+        self._run_over = ctx.Event()
+        self._log_queue = ctx.Queue()
+        self._listener = logging.handlers.QueueListener(self._log_queue, _ToMasterLoggers())
+        self._listener.start()
+        level = logging.getLogger(__name__).getEffectiveLevel()
+        self._pools = {}
+        for name, modules, run_over in (("stats", STATS_MODULES, None),
+                                        ("writer", WRITER_MODULES, self._run_over)):
+            self._pools[name] = ProcessPoolExecutor(
+                1, mp_context=ctx, initializer=_init_worker,
+                initargs=(name, modules, level, self._log_queue, run_over))
+        # the workers start on a first job: start them now, so that the imports overlap
+        self._worker_of: dict[Future, str] = {}
+        self._pids = {name: self.submit(name, os.getpid) for name in self._pools}
+        self._stream: Future | None = None
+
+    def submit(self, worker: str, fn, *args, **kwargs) -> Future:
+        """``fn(*args, **kwargs)`` in the ``worker`` ("stats" or "writer") after its earlier
+        jobs."""
+        future = self._pools[worker].submit(fn, *args, **kwargs)
+        self._worker_of[future] = worker
+        return future
+
+    def start_stream(self, csv_path: str, names: list[str], raw_path: str,
+                     log_every: int = LOG_ROWS) -> None:
+        """The writer follows the raw file into the CSV until :meth:`end_stream`."""
+        self._stream = self.submit("writer", stream_csv, csv_path, names, raw_path,
+                                   log_every=log_every)
+
+    def end_stream(self) -> Future:
+        """The raw file is closed: the writer converts what is left and closes the CSV (the
+        future's :class:`Streamed`)."""
+        self._run_over.set()
+        return self._stream
+
+    def result(self, future: Future):
+        """The job's result; its exception as itself (the worker's traceback chained); a worker
+        that died as :class:`WorkerError`."""
         try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            break
-        fn, args, kwargs, wants_stop = job
-        try:
-            if wants_stop:
-                kwargs = dict(kwargs, should_stop=conn.poll)
-            trace(f"{fn.__name__} starts")
-            result = fn(*args, **kwargs)
-            trace(f"{fn.__name__} ends")
-            conn.send(("ok", result))
-        except BaseException as err:  # noqa: BLE001 - every failure goes back to the parent
-            text = traceback.format_exc()
-            try:
-                conn.send(("error", (err, text)))
-            except (OSError, BrokenPipeError):
-                break
-            except Exception:  # noqa: BLE001 - an exception that does not pickle
-                conn.send(("error", (None, text)))
-
-
-TRACE = _tracer("master")
-
-
-class WorkerError(RuntimeError):
-    """A job failed in a worker process; the message holds the worker's traceback."""
-
-
-class Prewarmed:
-    """A forked process that imports ``modules`` at once and then runs the jobs it is sent,
-    in order. ``submit`` returns at once; ``result`` waits for the oldest job's result."""
-
-    def __init__(self, name: str, modules: list[str]):
-        ctx = multiprocessing.get_context("fork")
-        self._conn, child = ctx.Pipe()
-        _PARENT_ENDS.append(self._conn)
-        self.name = name
-        self._proc = ctx.Process(target=_worker_main, args=(child, modules), name=name,
-                                 daemon=True)
-        sys.stdout.flush()  # the child must not inherit (and later flush) buffered output
-        sys.stderr.flush()
-        self._proc.start()
-        child.close()
-
-    def submit(self, fn, *args, with_stop: bool = False, **kwargs) -> None:
-        """Queue ``fn(*args, **kwargs)``; ``with_stop``: pass ``should_stop`` (true once the
-        next message is waiting or the parent is gone) for a job that runs until told."""
-        self._conn.send((fn, args, kwargs, with_stop))
-
-    def result(self):
-        try:
-            status, value = self._conn.recv()
-        except EOFError:
-            raise WorkerError(f"the {self.name} worker process ended (exit code "
-                              f"{self._proc.exitcode})") from None
-        if status != "ok":
-            err, text = value
-            if isinstance(err, Exception):
-                err.add_note(f"(raised in the {self.name} worker process)\n{text}")
-                raise err
-            raise WorkerError(f"{self.name} worker: {text}")
-        return value
-
-    def release(self) -> None:
-        """Let the worker use every core (the run is over: the master's core is free)."""
-        try:
-            os.sched_setaffinity(self._proc.pid, os.sched_getaffinity(0))
-        except (OSError, AttributeError):
-            pass
+            return future.result()
+        except BrokenProcessPool as err:
+            name = self._worker_of.get(future, "?")
+            pid = self._pids.get(name)
+            pid = pid.result() if pid is not None and pid.done() and not pid.exception() else "?"
+            raise WorkerError(f"the {name} worker process (pid {pid}) ended before its job did "
+                              f"(killed, or out of memory?)") from err
 
     def close(self) -> None:
-        if self._conn in _PARENT_ENDS:
-            _PARENT_ENDS.remove(self._conn)
-        self._conn.close()
-        self._proc.join(timeout=10)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join()
+        self._run_over.set()  # a stream job still following (the run raised) ends
+        for pool in self._pools.values():
+            pool.shutdown(wait=True, cancel_futures=True)
+        self._listener.stop()
+        self._log_queue.close()
 
 
-class Inline:
-    """:class:`Prewarmed`'s interface in this process: each job runs when its result is asked
-    for (a job that runs until told, such as :func:`stream_csv`, then finds the run over)."""
+class InProcess:
+    """:class:`PostWorkers`' interface in this process: a job runs when it is submitted (its
+    future is done); the stream converts the raw file when the run is over."""
 
-    def __init__(self, name: str, modules: list[str] | None = None):
-        self.name = name
-        self._jobs = []
+    def __init__(self):
+        self._stream: tuple | None = None
 
-    def submit(self, fn, *args, with_stop: bool = False, **kwargs) -> None:
-        if with_stop:
-            kwargs = dict(kwargs, should_stop=lambda: True)
-        self._jobs.append((fn, args, kwargs))
+    def submit(self, worker: str, fn, *args, **kwargs) -> Future:
+        future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as err:  # noqa: BLE001 - raised by result(), as from a pool
+            future.set_exception(err)
+        return future
 
-    def result(self):
-        fn, args, kwargs = self._jobs.pop(0)
-        return fn(*args, **kwargs)
+    def start_stream(self, csv_path: str, names: list[str], raw_path: str,
+                     log_every: int = LOG_ROWS) -> None:
+        self._stream = (csv_path, names, raw_path, log_every)
 
-    def release(self) -> None:
-        pass
+    def end_stream(self) -> Future:
+        csv_path, names, raw_path, log_every = self._stream
+        return self.submit("writer", stream_csv, csv_path, names, raw_path, follow=False,
+                           log_every=log_every)
+
+    def result(self, future: Future):
+        return future.result()
 
     def close(self) -> None:
-        self._jobs.clear()
+        pass
 
 
-def can_fork() -> bool:
-    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-
-
-def start_workers(parallel: bool = True) -> tuple:
-    """(stats worker, writer worker): forked :class:`Prewarmed` processes when ``parallel``
-    and fork is available (and ``PANTOCAT_RUN_WORKERS`` is not 0: a sweep's runs, which
-    already fill the cores, set it), else :class:`Inline`."""
-    if os.environ.get("PANTOCAT_RUN_WORKERS", "1").strip() == "0":
-        parallel = False
-    if parallel and can_fork():
-        return (Prewarmed("stats", ["scipy.signal", "master.post.stats"]),
-                Prewarmed("writer", ["master.post.plots", "matplotlib.figure",
-                                     "matplotlib.backends.backend_agg"]))
-    return Inline("stats"), Inline("writer")
+def start(post_workers: bool = True) -> PostWorkers | InProcess:
+    """The run's post-processing: :class:`PostWorkers` when ``post_workers`` (and the
+    ``forkserver`` start method exists), else :class:`InProcess`."""
+    if post_workers and can_start_workers():
+        return PostWorkers()
+    return InProcess()
