@@ -345,10 +345,9 @@ def run_one(task: dict) -> dict:
     write_case(task["eff"], case)
     t0 = time.perf_counter()
     # the sweep's runs fill the cores already: each post-processes in its own process, without
-    # the two worker processes a single run forks (master/pipeline.py)
+    # the two worker processes a single run starts (master/post/pipeline.py)
     proc = subprocess.run([sys.executable, "-c", _CHILD, "run", str(case), "--out",
-                           str(run_dir)], capture_output=True, text=True,
-                          env=dict(os.environ, PANTOCAT_RUN_WORKERS="0"))
+                           str(run_dir), "--no-post-workers"], capture_output=True, text=True)
     wall = time.perf_counter() - t0
     (run_dir / "run.log").write_text(proc.stdout + proc.stderr)
     summary = None
