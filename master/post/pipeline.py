@@ -364,6 +364,14 @@ class PostWorkers:
             pool.shutdown(wait=True, cancel_futures=True)
         self._listener.stop()
         self._log_queue.close()
+        self._log_queue.join_thread()
+        # the pools, the event and the queue hold named semaphores: freed now, their
+        # finalizers unlink them (`python -m master` ends with os._exit, which runs no
+        # finalizer, and the resource tracker would warn of "leaked semaphore objects")
+        self._pools.clear()
+        self._worker_of.clear()
+        self._pids.clear()
+        self._stream = self._run_over = self._log_queue = self._listener = None
 
 
 class InProcess:
