@@ -125,8 +125,8 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     recorder = RawRecorder(raw_path, len(names_ts))
     # the writer worker writes timeseries.csv from the raw stream while the run goes
     post.start_stream(str(ts_path), names_ts, str(raw_path))
-    log.info("run starts")
     try:
+        log.info("run starts")
         timing = run_fmus(setup, recorder.record, progress, record_block=recorder.record_block)
     except CoSimError as err:
         status, error = "failed", str(err)

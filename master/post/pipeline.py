@@ -257,15 +257,18 @@ def _watch_master() -> None:
 
 def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
                  run_over) -> None:
-    """A pool worker's initializer: its name (in log records), logging to the master at the
-    master's level, the watch on the master, Ctrl-C left to the master (it ends the run and
-    the CSV stays whole), then the imports."""
+    """A pool worker's initializer: Ctrl-C left to the master (it ends the run and the CSV
+    stays whole), the lowest priority, its name (in log records), logging to the master at
+    the master's level, the watch on the master, then the imports."""
     global _RUN_OVER_EVENT
     import importlib
     import logging.handlers
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # lowest priority: on a machine with few cores the co-simulation loop (the master) keeps
+    # its core while the workers import and stream
+    os.nice(19)
     multiprocessing.current_process().name = name
     root = logging.getLogger()
     root.handlers[:] = [logging.handlers.QueueHandler(log_queue)]
