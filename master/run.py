@@ -145,7 +145,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     if status != "ok":
         streamed = post.result(stream)  # timeseries.csv holds every row recorded
         summary["error"] = error
-        summary["t_reached"] = streamed.t_last or 0.0
+        summary["t_reached"] = streamed["t_last"] or 0.0
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
         raw_path.unlink(missing_ok=True)
         if status == "interrupted":
@@ -190,5 +190,5 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     summary["peak_rss_mib"] = {"master": pipeline.peak_rss_mib(),
                                "stats": numbers.peak_rss_mib, "writer": post.result(plots)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    log.info("summary written: %d rows in timeseries.csv", streamed.rows)
+    log.info("summary written: %d rows in timeseries.csv", streamed["rows"])
     return summary

@@ -107,7 +107,7 @@ def test_stream_csv_follows_a_growing_file(tmp_path, workers, pipeline_log):
                 assert 400 <= seen <= 451, seen  # streamed, at most a block behind
         rec.close()
         done = post.result(post.end_stream())
-        assert done == pipeline.Streamed(rows=900, t_last=rows[-1, 0])
+        assert done == {"rows": 900, "t_last": rows[-1, 0]}
         ts = read_timeseries_csv(csv)
         assert list(ts) == names
         assert np.array_equal(np.column_stack(list(ts.values())), rows)

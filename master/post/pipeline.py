@@ -78,20 +78,14 @@ def peak_rss_mib() -> float:
 LOG_ROWS = 5000
 
 
-@dataclass(frozen=True)
-class Streamed:
-    """What :func:`stream_csv` wrote: the rows, and the last row's time (None: no row)."""
-
-    rows: int
-    t_last: float | None
-
-
 # ------------------------------------------------------------------ the jobs
-def stream_csv(csv_path: str, names: list[str], raw_path: str, follow: bool = True,
-               log_every: int = LOG_ROWS) -> Streamed:
-    """Write the raw file's rows to ``csv_path``. ``follow``: as they arrive, until the run is
-    over (in a writer worker: the master says so, or is gone); else the rows there now. Logs
-    (debug) the rows written each time ``log_every`` more are in the CSV."""
+def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop=None,
+               log_every: int = LOG_ROWS) -> dict:
+    """Write the raw file's rows to ``csv_path`` as they arrive, until ``should_stop()`` (None:
+    in a writer worker, the master closed the raw file or is gone); then read what is left and
+    close the CSV. Returns ``{"rows": rows written, "t_last": the last row's time or None}``.
+    Logs (debug) the rows written each time ``log_every`` more are in the CSV."""
+    should_stop = should_stop or _run_over
     ncols = len(names)
     row_bytes = 8 * ncols
     fmt = ",".join([FLOAT_FMT] * ncols) + "\n"
@@ -101,7 +95,7 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, follow: bool = Tr
                                            newline="\n") as csv, _STREAMING:
         csv.write(",".join(check_names(names)) + "\n")
         csv.flush()
-        stopping = not follow
+        stopping = False
         while True:
             # at most BLOCK_ROWS * 20 rows at a time: a backlog (the worker was importing)
             # is formatted in pieces, so memory does not grow with it
@@ -121,12 +115,12 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, follow: bool = Tr
                 continue  # more is waiting
             if stopping:
                 break
-            if _run_over():
+            if should_stop():
                 stopping = True  # one more read: what the master wrote before it said so
             elif not n:
                 time.sleep(0.01)
     log.debug("timeseries.csv: %d rows, closed", rows)
-    return Streamed(rows=rows, t_last=t_last)
+    return {"rows": rows, "t_last": t_last}
 
 
 @dataclass
@@ -345,7 +339,7 @@ class PostWorkers:
 
     def end_stream(self) -> Future:
         """The raw file is closed: the writer converts what is left and closes the CSV (the
-        future's :class:`Streamed`)."""
+        future's result is :func:`stream_csv`'s)."""
         self._run_over.set()
         return self._stream
 
@@ -398,8 +392,8 @@ class InProcess:
 
     def end_stream(self) -> Future:
         csv_path, names, raw_path, log_every = self._stream
-        return self.submit("writer", stream_csv, csv_path, names, raw_path, follow=False,
-                           log_every=log_every)
+        return self.submit("writer", stream_csv, csv_path, names, raw_path,
+                           should_stop=lambda: True, log_every=log_every)
 
     def result(self, future: Future):
         return future.result()
