@@ -34,7 +34,7 @@ compiler), that
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
 forwarding happens. Without ``gcc``, on another platform, or with a Python that has no shared
 libpython, the binary is left as pythonfmu built it and :func:`add_loader` says why (the
-README says what a C host then needs).
+docs/fmi.md says what a C host then needs).
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def add_loader(fmu: Path) -> str | None:
     lib = libpython()
     if lib is None:
         return (f"no C loader: this Python ({sys.executable}) has no shared libpython; C/C++ "
-                "hosts need a libpython preloaded (see README)")
+                "hosts need a libpython preloaded (see docs/fmi.md)")
     with zipfile.ZipFile(fmu) as z:
         members = [n for n in z.namelist() if n.startswith("binaries/linux64/")
                    and n.endswith(".so") and not n.endswith(".pythonfmu.so")]

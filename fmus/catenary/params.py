@@ -103,7 +103,7 @@ class CatenaryParams:
 
     Defaults. LS: 16 spans, slackening droppers, the pantograph starting at the middle of the
     third span. SS: the set-up of ``python -m master accuracy`` that meets the accuracy targets
-    against the LS (issue 6, README): a domain of 2 spans with absorbing layers of graded
+    against the LS (docs/validation.md): a domain of 2 spans with absorbing layers of graded
     damping (``boundary = "damping-layer"``), slackening droppers, the pantograph half a node
     off the middle of the domain (between two nodes: on a node the stiff contact spring excites
     a ~106 Hz node-scale oscillation that the LS, whose pantograph crosses the nodes, does not

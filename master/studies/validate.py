@@ -71,7 +71,7 @@ def validate_en50318(out: Path, speeds=SPEEDS, formulations=("LS", "SS"),
     central = (spans // 2, spans // 2 + 1)
     span = 60.0
     result: dict[str, Any] = {
-        "standard": "EN 50318:2002 reference model (as circulated; see README)",
+        "standard": "EN 50318:2002 reference model (as circulated; see docs/validation.md)",
         "spans": spans,
         "analysis_section": f"spans {central[0]} and {central[1]} of {spans} "
                             f"(x = {(central[0] - 1) * span:g}-{central[1] * span:g} m)"}
