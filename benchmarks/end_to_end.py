@@ -55,8 +55,10 @@ def _versions() -> str:
         nb = numba.__version__
     except ImportError:
         nb = "absent"
-    return (f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
-            f"{np.__version__}, numba {nb}")
+    return (
+        f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
+        f"{np.__version__}, numba {nb}"
+    )
 
 
 def worker(case: str, repeat: int) -> dict:
@@ -76,33 +78,47 @@ def worker(case: str, repeat: int) -> dict:
     paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
     n_drop = len(cat_params.dropper_positions)
     tmp = Path(tempfile.mkdtemp(prefix="e2e_"))
-    names = ["time", "contact_force", "head_displacement", "head_velocity",
-             "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
-        f"dropper_{i}" for i in range(1, n_drop + 1)]
+    names = [
+        "time",
+        "contact_force",
+        "head_displacement",
+        "head_velocity",
+        "contact_wire_displacement",
+        "uplift_at_support",
+        "pantograph_x",
+    ] + [f"dropper_{i}" for i in range(1, n_drop + 1)]
 
     def setup(fields: bool, loop: str = "auto") -> CoSimSetup:
         values = dict(cat_values)
         if fields and sim.fields_interval > 0:
             values["fields_file"] = str(tmp / "fields.csv")
             values["fields_interval"] = sim.fields_interval
-        return CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], values,
-                          pan_values, sim.t_end, step, coupling=sim.coupling,
-                          dropper_count=n_drop, loop=loop)
+        return CoSimSetup(
+            paths["catenary.fmu"],
+            paths["pantograph_2mass.fmu"],
+            values,
+            pan_values,
+            sim.t_end,
+            step,
+            coupling=sim.coupling,
+            dropper_count=n_drop,
+            loop=loop,
+        )
 
     def fmu_run(fields: bool, recording: bool, loop: str = "auto"):
         recorder = RawRecorder(tmp / "ts.raw", len(names))  # as master/run.py records
         try:
-            timing = run_fmus(setup(fields, loop), recorder.record if recording else
-                              (lambda row: None),
-                              record_block=recorder.record_block if recording else
-                              (lambda rows: None))
+            timing = run_fmus(
+                setup(fields, loop),
+                recorder.record if recording else (lambda row: None),
+                record_block=recorder.record_block if recording else (lambda rows: None),
+            )
         finally:
             recorder.close()
         return timing["wall_time_s"], timing["loop_time_s"]
 
     def best(fn):
-        return min((fn() for _ in range(repeat)), key=lambda r: r[0] if isinstance(r, tuple)
-                   else r)
+        return min((fn() for _ in range(repeat)), key=lambda r: r[0] if isinstance(r, tuple) else r)
 
     full = best(lambda: fmu_run(True, True))
     no_fields = best(lambda: fmu_run(False, True))
@@ -112,8 +128,9 @@ def worker(case: str, repeat: int) -> dict:
 
     def cores():
         cat = make_catenary(cat_params)
-        pan = TwoMassPantograph(replace(
-            pan_params, initial_head_displacement=cat.contact_wire_at_pantograph()), step)
+        pan = TwoMassPantograph(
+            replace(pan_params, initial_head_displacement=cat.contact_wire_at_pantograph()), step
+        )
         return cat, pan
 
     rows = None
@@ -143,12 +160,21 @@ def worker(case: str, repeat: int) -> dict:
         return time.perf_counter() - t0
 
     t_cat, t_pan = best(catenary_alone), best(pantograph_alone)
-    return {"case": case, "formulation": cat_params.formulation, "spans": cat_params.spans,
-            "steps": len(forces), "t_end": sim.t_end,
-            "full_wall": full[0], "full_loop": full[1], "no_fields_loop": no_fields[1],
-            "no_record_loop": no_record[1], "no_record_loop_python": no_record_py[1],
-            "in_process": t_inproc, "catenary": t_cat,
-            "pantograph": t_pan}
+    return {
+        "case": case,
+        "formulation": cat_params.formulation,
+        "spans": cat_params.spans,
+        "steps": len(forces),
+        "t_end": sim.t_end,
+        "full_wall": full[0],
+        "full_loop": full[1],
+        "no_fields_loop": no_fields[1],
+        "no_record_loop": no_record[1],
+        "no_record_loop_python": no_record_py[1],
+        "in_process": t_inproc,
+        "catenary": t_cat,
+        "pantograph": t_pan,
+    }
 
 
 def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
@@ -175,18 +201,26 @@ def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
     paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
     tmp = Path(tempfile.mkdtemp(prefix="e2e_host_"))
     host = tmp / "fmi2_host"
-    done = subprocess.run(["gcc", "-O2", "-o", str(host), str(ROOT / "tests" / "c_host" /
-                                                             "fmi2_host.c"), "-ldl"],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        ["gcc", "-O2", "-o", str(host), str(ROOT / "tests" / "c_host" / "fmi2_host.c"), "-ldl"],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode != 0:
         return None
     argv = []
-    for role, name, names in (("catenary", "catenary.fmu", ["head_displacement",
-                                                            "contact_force",
-                                                            "contact_wire_displacement"]),
-                              ("pantograph", "pantograph_2mass.fmu",
-                               ["contact_force", "head_displacement",
-                                "initial_head_displacement"])):
+    for role, name, names in (
+        (
+            "catenary",
+            "catenary.fmu",
+            ["head_displacement", "contact_force", "contact_wire_displacement"],
+        ),
+        (
+            "pantograph",
+            "pantograph_2mass.fmu",
+            ["contact_force", "head_displacement", "initial_head_displacement"],
+        ),
+    ):
         md = read_model_description(str(paths[name]))
         with zipfile.ZipFile(paths[name]) as z:
             z.extractall(tmp / role)
@@ -194,15 +228,24 @@ def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
         if not (tmp / role / "binaries" / "linux64" / f"{mid}.pythonfmu.so").exists():
             return None  # no C loader: the host would need LD_PRELOAD etc.
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        argv += [str(tmp / role / "binaries" / "linux64" / f"{mid}.so"),
-                 (tmp / role / "resources").as_uri(), md.guid, mid,
-                 *(str(vr[v]) for v in names)]
+        argv += [
+            str(tmp / role / "binaries" / "linux64" / f"{mid}.so"),
+            (tmp / role / "resources").as_uri(),
+            md.guid,
+            mid,
+            *(str(vr[v]) for v in names),
+        ]
     argv += [str(n), repr(h), "time"]
     host_s = {"1": [], "0": []}
     for _ in range(repeat):
         for fast in host_s:  # with and without the loader's C answers to get/set
-            out = subprocess.run([str(host), *argv], capture_output=True, text=True, cwd=tmp,
-                                 env=dict(os.environ, PANTOCAT_FMI_FASTPATH=fast))
+            out = subprocess.run(
+                [str(host), *argv],
+                capture_output=True,
+                text=True,
+                cwd=tmp,
+                env=dict(os.environ, PANTOCAT_FMI_FASTPATH=fast),
+            )
             if out.returncode != 0:
                 raise RuntimeError(out.stderr[-2000:])
             host_s[fast].append(float(out.stdout.split()[1]))
@@ -210,36 +253,51 @@ def c_host(repeat: int, t_end: float = 10.0) -> dict | None:
     for _ in range(repeat):
         for fast in fmpy_s:
             os.environ["PANTOCAT_FMI_FASTPATH"] = fast  # read by the adapters at instantiation
-            timing = run_fmus(CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"],
-                                         {}, {}, n * h, h), lambda row: None)
+            timing = run_fmus(
+                CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], {}, {}, n * h, h),
+                lambda row: None,
+            )
             fmpy_s[fast].append(timing["loop_time_s"])
     os.environ.pop("PANTOCAT_FMI_FASTPATH")
     in_s = []
     for _ in range(repeat):
         cat = make_catenary(CatenaryParams())
-        pan = TwoMassPantograph(TwoMassParams(
-            initial_head_displacement=cat.contact_wire_at_pantograph()), h)
+        pan = TwoMassPantograph(
+            TwoMassParams(initial_head_displacement=cat.contact_wire_at_pantograph()), h
+        )
         t0 = time.perf_counter()
         run_in_process(cat, pan, n * h, h)
         in_s.append(time.perf_counter() - t0)
     shutil.rmtree(tmp, ignore_errors=True)
-    return {"steps": n, "c_host": min(host_s["1"]), "c_host_slow": min(host_s["0"]),
-            "fmpy": min(fmpy_s["1"]), "fmpy_slow": min(fmpy_s["0"]),
-            "in_process": float(np.min(in_s))}
+    return {
+        "steps": n,
+        "c_host": min(host_s["1"]),
+        "c_host_slow": min(host_s["0"]),
+        "fmpy": min(fmpy_s["1"]),
+        "fmpy_slow": min(fmpy_s["0"]),
+        "in_process": float(np.min(in_s)),
+    }
 
 
 def command(case: str) -> dict:
     """The whole `python -m master run CASE` in a subprocess."""
     with tempfile.TemporaryDirectory(prefix="e2e_cmd_") as tmp:
         t0 = time.perf_counter()
-        run = subprocess.run([sys.executable, "-m", "master", "run", case, "--out", tmp],
-                             cwd=ROOT, capture_output=True, text=True)
+        run = subprocess.run(
+            [sys.executable, "-m", "master", "run", case, "--out", tmp],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
         if run.returncode != 0:
             raise RuntimeError(run.stderr)
         summary = json.loads((Path(tmp) / "summary.json").read_text())
-    return {"command_s": wall, "wall_time_s": summary["wall_time_s"],
-            "rtf": summary["realtime_factor"]}
+    return {
+        "command_s": wall,
+        "wall_time_s": summary["wall_time_s"],
+        "rtf": summary["realtime_factor"],
+    }
 
 
 def main(argv=None):
@@ -258,8 +316,12 @@ def main(argv=None):
     results = []
     for case in args.cases:
         cmd = min((command(case) for _ in range(args.repeat)), key=lambda r: r["command_s"])
-        out = subprocess.run([sys.executable, __file__, "--worker", case, "--repeat",
-                              str(args.repeat)], cwd=ROOT, capture_output=True, text=True)
+        out = subprocess.run(
+            [sys.executable, __file__, "--worker", case, "--repeat", str(args.repeat)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         if out.returncode != 0:
             raise RuntimeError(out.stderr)
         results.append((cmd, json.loads(out.stdout.strip().splitlines()[-1])))
@@ -267,8 +329,10 @@ def main(argv=None):
     print(f"{'case':<16}{'model':>10}{'command [s]':>13}{'wall_time_s':>13}{'RTF':>8}")
     for cmd, r in results:
         model = f"{r['formulation']} {r['spans']}"
-        print(f"{r['case']:<16}{model:>10}{cmd['command_s']:>13.2f}{cmd['wall_time_s']:>13.3f}"
-              f"{cmd['rtf']:>8.1f}")
+        print(
+            f"{r['case']:<16}{model:>10}{cmd['command_s']:>13.2f}{cmd['wall_time_s']:>13.3f}"
+            f"{cmd['rtf']:>8.1f}"
+        )
     for _, r in results:
         n = r["steps"]
         parts = [
@@ -280,19 +344,27 @@ def main(argv=None):
             ("fields.csv snapshots", r["full_loop"] - r["no_fields_loop"]),
             ("FMU set-up and termination", r["full_wall"] - r["full_loop"]),
         ]
-        print(f"\n2. {r['case']} ({r['formulation']} {r['spans']} spans, {n} steps): "
-              f"wall_time_s {r['full_wall']:.3f} s = RTF {r['t_end'] / r['full_wall']:.1f}")
+        print(
+            f"\n2. {r['case']} ({r['formulation']} {r['spans']} spans, {n} steps): "
+            f"wall_time_s {r['full_wall']:.3f} s = RTF {r['t_end'] / r['full_wall']:.1f}"
+        )
         print(f"{'part':<34}{'s':>8}{'us/step':>10}{'share':>8}")
         for name, t in parts:
             print(f"{name:<34}{t:>8.3f}{t / n * 1e6:>10.1f}{t / r['full_wall']:>8.0%}")
-        print(f"FMI overhead: FMU loop without recording / in-process loop = "
-              f"{r['no_record_loop']:.3f} / {r['in_process']:.3f} = "
-              f"{r['no_record_loop'] / r['in_process']:.2f} (the master's loop in C); "
-              f"{r['no_record_loop_python'] / r['in_process']:.2f} with the loop in Python "
-              "(CoSimSetup(loop='python'))")
+        print(
+            f"FMI overhead: FMU loop without recording / in-process loop = "
+            f"{r['no_record_loop']:.3f} / {r['in_process']:.3f} = "
+            f"{r['no_record_loop'] / r['in_process']:.2f} (the master's loop in C); "
+            f"{r['no_record_loop_python'] / r['in_process']:.2f} with the loop in Python "
+            "(CoSimSetup(loop='python'))"
+        )
 
-    out = subprocess.run([sys.executable, __file__, "--worker", "c-host", "--repeat",
-                          str(args.repeat)], cwd=ROOT, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, __file__, "--worker", "c-host", "--repeat", str(args.repeat)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     if out.returncode != 0:
         raise RuntimeError(out.stderr)
     r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -300,16 +372,19 @@ def main(argv=None):
         print("\n3. C host: not measured (no gcc, or FMUs without the C loader)")
         return
     n = r["steps"]
-    print(f"\n3. FMU defaults (SS 2 spans, 2-mass), {n} steps, loop only (best of "
-          f"{args.repeat}): the same FMUs from a C host and from the fmpy master")
+    print(
+        f"\n3. FMU defaults (SS 2 spans, 2-mass), {n} steps, loop only (best of "
+        f"{args.repeat}): the same FMUs from a C host and from the fmpy master"
+    )
     print(f"{'loop':<34}{'s':>8}{'us/step':>10}{'/ in-process':>14}")
-    for name, key in (("in-process (Python, the cores)", "in_process"),
-                      ("C host (tests/c_host/fmi2_host.c)", "c_host"),
-                      ("C host, PANTOCAT_FMI_FASTPATH=0", "c_host_slow"),
-                      ("fmpy master (master/cosim.py)", "fmpy"),
-                      ("fmpy master, PANTOCAT_FMI_FASTPATH=0", "fmpy_slow")):
-        print(f"{name:<34}{r[key]:>8.3f}{r[key] / n * 1e6:>10.1f}"
-              f"{r[key] / r['in_process']:>14.2f}")
+    for name, key in (
+        ("in-process (Python, the cores)", "in_process"),
+        ("C host (tests/c_host/fmi2_host.c)", "c_host"),
+        ("C host, PANTOCAT_FMI_FASTPATH=0", "c_host_slow"),
+        ("fmpy master (master/cosim.py)", "fmpy"),
+        ("fmpy master, PANTOCAT_FMI_FASTPATH=0", "fmpy_slow"),
+    ):
+        print(f"{name:<34}{r[key]:>8.3f}{r[key] / n * 1e6:>10.1f}{r[key] / r['in_process']:>14.2f}")
 
 
 if __name__ == "__main__":

@@ -44,8 +44,9 @@ def ls_spans(t_end: float, speed_kmh: float = 250.0, span: float = 60.0) -> int:
 def run_child(args: list[str]) -> tuple[float, float, str]:
     """(wall [s], peak RSS [MiB] as the child reports it last on stdout, stdout)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     out, err = proc.communicate()
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
@@ -121,41 +122,64 @@ def main(argv=None):
     args = ap.parse_args(argv)
     import numpy as np
 
-    print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
-          f"{np.__version__}")
-    print(f"{'run':<28}{'steps':>9}{'wall_time_s':>13}{'s per sim s':>13}"
-          f"{'peak RSS MiB: master':>22}{'stats':>7}{'writer':>7}{'sum':>7}")
+    print(
+        f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
+        f"{np.__version__}"
+    )
+    print(
+        f"{'run':<28}{'steps':>9}{'wall_time_s':>13}{'s per sim s':>13}"
+        f"{'peak RSS MiB: master':>22}{'stats':>7}{'writer':>7}{'sum':>7}"
+    )
     py = sys.executable
-    for label, case, t_ends in (("SS", "thesis-tc1", args.t_ends),
-                                ("LS", "thesis-tc1-ls", args.ls_t_ends)):
+    for label, case, t_ends in (
+        ("SS", "thesis-tc1", args.t_ends),
+        ("LS", "thesis-tc1-ls", args.ls_t_ends),
+    ):
         for t_end in t_ends:
             spans = ls_spans(t_end) if label == "LS" else 0
             name = f"{label}{f' {spans} spans' if spans else ''} {t_end:g} s"
             with tempfile.TemporaryDirectory() as tmp:
-                cmd = [py, "-c", COMMAND, "run", case, "--t-end", str(t_end), "--out", tmp,
-                       "--set", "simulation.fields_interval=0"]
+                cmd = [
+                    py,
+                    "-c",
+                    COMMAND,
+                    "run",
+                    case,
+                    "--t-end",
+                    str(t_end),
+                    "--out",
+                    tmp,
+                    "--set",
+                    "simulation.fields_interval=0",
+                ]
                 if spans:
                     cmd += ["--set", f"catenary.spans={spans}"]
                 _, rss, _ = run_child(cmd)
                 summary = json.loads((Path(tmp) / "summary.json").read_text())
             r = summary["peak_rss_mib"]
-            print(f"{name + ' command':<28}{summary['steps']:>9}{summary['wall_time_s']:>13.2f}"
-                  f"{summary['wall_time_s'] / t_end:>13.3f}{max(rss, r['master']):>22.0f}"
-                  f"{r['stats']:>7.0f}{r['writer']:>7.0f}"
-                  f"{max(rss, r['master']) + r['stats'] + r['writer']:>7.0f}")
+            print(
+                f"{name + ' command':<28}{summary['steps']:>9}{summary['wall_time_s']:>13.2f}"
+                f"{summary['wall_time_s'] / t_end:>13.3f}{max(rss, r['master']):>22.0f}"
+                f"{r['stats']:>7.0f}{r['writer']:>7.0f}"
+                f"{max(rss, r['master']) + r['stats'] + r['writer']:>7.0f}"
+            )
             _, rss, out = run_child([py, "-c", STREAM, case, str(t_end), str(spans)])
             r = json.loads(out.strip().splitlines()[-1])
-            print(f"{name + ' stream':<28}{r['steps']:>9}{r['wall_time_s']:>13.2f}"
-                  f"{r['wall_time_s'] / t_end:>13.3f}{rss:>22.0f}")
+            print(
+                f"{name + ' stream':<28}{r['steps']:>9}{r['wall_time_s']:>13.2f}"
+                f"{r['wall_time_s'] / t_end:>13.3f}{rss:>22.0f}"
+            )
     if args.ls_600_sample:
         spans = ls_spans(600.0)
         _, rss, out = run_child([py, "-c", SAMPLE, str(spans), "2000"])
         r = json.loads(out.strip().splitlines()[-1])
         steps = round(600.0 / 7e-4)
-        print(f"LS {spans} spans 600 s: not run whole; core {r['us_per_step']:.0f} us/step over "
-              f"2000 steps (building the line {r['build_s']:.1f} s, peak RSS {rss:.0f} MiB) -> "
-              f"core alone {r['us_per_step'] * steps * 1e-6:.0f} s for {steps} steps = "
-              f"{r['us_per_step'] * steps * 1e-6 / 600:.2f} s per simulated s")
+        print(
+            f"LS {spans} spans 600 s: not run whole; core {r['us_per_step']:.0f} us/step over "
+            f"2000 steps (building the line {r['build_s']:.1f} s, peak RSS {rss:.0f} MiB) -> "
+            f"core alone {r['us_per_step'] * steps * 1e-6:.0f} s for {steps} steps = "
+            f"{r['us_per_step'] * steps * 1e-6 / 600:.2f} s per simulated s"
+        )
 
 
 if __name__ == "__main__":

@@ -51,26 +51,38 @@ def main(argv=None):
         from fmus.catenary.warmup import warm_up
 
         warm_up()
-    print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"numpy {np.__version__}, scipy {scipy.__version__}, numba {nb}")
+    print(
+        f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, scipy {scipy.__version__}, numba {nb}"
+    )
     paths = [True, False] if kernels.AVAILABLE else [False]
     head = "".join(f"{'compiled' if c else 'numpy':>10}" for c in paths)
     print(f"{'model':<14}{'unknowns':>9}   us/step:{head}   compiled / LS-1 compiled")
     models = [("SS 1 span", CatenaryParams.thesis_ss(), args.steps)]
     for spans in (1, 2, 4, 8, 16):
         p = CatenaryParams(formulation="LS", spans=spans, pantograph_position=5.0)
-        models.append((f"LS {spans} spans", p,
-                       min(args.steps, int((p.length - 6.0) / (p.speed * p.dt)))))
+        models.append(
+            (f"LS {spans} spans", p, min(args.steps, int((p.length - 6.0) / (p.speed * p.dt))))
+        )
     rows = []
     for name, p, steps in models:
-        us = [per_step(lambda p=p, c=c: make_catenary(p, compiled=c), steps, args.repeat)
-              for c in paths]
+        us = [
+            per_step(lambda p=p, c=c: make_catenary(p, compiled=c), steps, args.repeat)
+            for c in paths
+        ]
         rows.append((name, 2 * p.nodes, us))
     # the project's default SS (2 spans, damping layers, slack droppers), for reference
     p = CatenaryParams(formulation="SS")
-    rows.append((f"SS {p.spans} (dflt)", 2 * p.nodes,
-                 [per_step(lambda c=c: make_catenary(p, compiled=c), args.steps, args.repeat)
-                  for c in paths]))
+    rows.append(
+        (
+            f"SS {p.spans} (dflt)",
+            2 * p.nodes,
+            [
+                per_step(lambda c=c: make_catenary(p, compiled=c), args.steps, args.repeat)
+                for c in paths
+            ],
+        )
+    )
     ls1 = rows[1][2][0]
     for name, n, us in rows:
         cells = "".join(f"{u:>10.1f}" for u in us)
@@ -79,8 +91,10 @@ def main(argv=None):
     cost = np.array([r[2][0] for r in rows[1:6]])
     b, a = np.polyfit(spans, cost, 1)
     fit = a + b * spans
-    print(f"LS cost ~ {a:.1f} + {b:.2f} * spans us/step (least squares); largest deviation "
-          f"from the line {np.max(np.abs(cost - fit) / fit):.0%}")
+    print(
+        f"LS cost ~ {a:.1f} + {b:.2f} * spans us/step (least squares); largest deviation "
+        f"from the line {np.max(np.abs(cost - fit) / fit):.0%}"
+    )
     # SS step cost against simulated time: blocks of 1 s over 20 s simulated
     ss = make_catenary(CatenaryParams(formulation="SS"))
     block = int(round(1.0 / ss.dt))
@@ -91,8 +105,10 @@ def main(argv=None):
             ss.advance(120.0)
         costs.append((time.perf_counter() - t0) / block * 1e6)
     first, last = np.median(costs[:5]), np.median(costs[-5:])
-    print(f"SS us/step over simulated time: first 5 s {first:.1f}, last 5 s {last:.1f} "
-          f"(ratio {last / first:.2f}; 1.00 = constant)")
+    print(
+        f"SS us/step over simulated time: first 5 s {first:.1f}, last 5 s {last:.1f} "
+        f"(ratio {last / first:.2f}; 1.00 = constant)"
+    )
 
 
 if __name__ == "__main__":

@@ -54,27 +54,48 @@ def main() -> int:
     ap.add_argument("--out", help="keep the sweeps' folders here (default: a temporary folder)")
     args = ap.parse_args()
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores ({default_workers()} usable), "
-          f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print("versions: python " + platform.python_version() + ", " + ", ".join(
-        f"{p} {version(p)}" for p in ("dask", "distributed", "numpy", "scipy", "fmpy",
-                                      "pythonfmu")))
-    sweep = parse_sweep({
-        "name": "bench-speed", "base": "thesis-tc2",
-        "parameters": {"catenary.speed_kmh": {"start": 200.0, "stop": 300.0,
-                                              "num": args.runs}},
-        "overrides": {"simulation.t_end": args.t_end, "simulation.fields_interval": 0}})
-    print(f"sweep: thesis-tc2 (SS) at {args.runs} speeds 200-300 km/h, {args.t_end:g} s "
-          f"simulated each ({round(args.t_end / 7e-4)} steps), fields off")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores ({default_workers()} usable), "
+        f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
+    print(
+        "versions: python "
+        + platform.python_version()
+        + ", "
+        + ", ".join(
+            f"{p} {version(p)}"
+            for p in ("dask", "distributed", "numpy", "scipy", "fmpy", "pythonfmu")
+        )
+    )
+    sweep = parse_sweep(
+        {
+            "name": "bench-speed",
+            "base": "thesis-tc2",
+            "parameters": {"catenary.speed_kmh": {"start": 200.0, "stop": 300.0, "num": args.runs}},
+            "overrides": {"simulation.t_end": args.t_end, "simulation.fields_interval": 0},
+        }
+    )
+    print(
+        f"sweep: thesis-tc2 (SS) at {args.runs} speeds 200-300 km/h, {args.t_end:g} s "
+        f"simulated each ({round(args.t_end / 7e-4)} steps), fields off"
+    )
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="sweep_bench_"))
     results = {}
     try:
         # outside the timing: the FMUs built, and one run to fill the caches (numba kernels)
-        run_sweep(parse_sweep({"name": "warm-up", "base": "thesis-tc2",
-                               "parameters": {"catenary.speed_kmh": [250.0]},
-                               "overrides": {"simulation.t_end": 0.1,
-                                             "simulation.fields_interval": 0}}),
-                  root / "warm-up", workers=1, progress=False)
+        run_sweep(
+            parse_sweep(
+                {
+                    "name": "warm-up",
+                    "base": "thesis-tc2",
+                    "parameters": {"catenary.speed_kmh": [250.0]},
+                    "overrides": {"simulation.t_end": 0.1, "simulation.fields_interval": 0},
+                }
+            ),
+            root / "warm-up",
+            workers=1,
+            progress=False,
+        )
         for n in args.workers:
             out = root / f"workers-{n}"
             if out.exists():
@@ -87,21 +108,29 @@ def main() -> int:
                 return 1
             sum_run = sum(r["wall_time_s"] for r in rows)
             sum_proc = sum(r["process_wall_time_s"] for r in rows)
-            results[n] = {"wall": res["wall_time_s"], "sum_run": sum_run,
-                          "sum_proc": sum_proc, "workers": res["workers"],
-                          "cluster": cluster_start_stop(n)}
+            results[n] = {
+                "wall": res["wall_time_s"],
+                "sum_run": sum_run,
+                "sum_proc": sum_proc,
+                "workers": res["workers"],
+                "cluster": cluster_start_stop(n),
+            }
     finally:
         if not args.out:
             shutil.rmtree(root, ignore_errors=True)
     t1 = results.get(1, {}).get("wall")
-    print(f"{'workers':>7} {'wall [s]':>9} {'sum run [s]':>11} {'sum process [s]':>15} "
-          f"{'speed-up':>8} {'Dask/run [s]':>12} {'process/run [s]':>15} {'cluster [s]':>11}")
+    print(
+        f"{'workers':>7} {'wall [s]':>9} {'sum run [s]':>11} {'sum process [s]':>15} "
+        f"{'speed-up':>8} {'Dask/run [s]':>12} {'process/run [s]':>15} {'cluster [s]':>11}"
+    )
     for r in results.values():
         speedup = f"{t1 / r['wall']:.2f}" if t1 else "-"
         dask_per_run = (r["workers"] * r["wall"] - r["sum_proc"]) / args.runs
         proc_per_run = (r["sum_proc"] - r["sum_run"]) / args.runs
-        print(f"{r['workers']:>7} {r['wall']:>9.2f} {r['sum_run']:>11.2f} {r['sum_proc']:>15.2f} "
-              f"{speedup:>8} {dask_per_run:>12.3f} {proc_per_run:>15.3f} {r['cluster']:>11.2f}")
+        print(
+            f"{r['workers']:>7} {r['wall']:>9.2f} {r['sum_run']:>11.2f} {r['sum_proc']:>15.2f} "
+            f"{speedup:>8} {dask_per_run:>12.3f} {proc_per_run:>15.3f} {r['cluster']:>11.2f}"
+        )
     return 0
 
 

@@ -84,12 +84,18 @@ class FmuSpec:
 
 #: Output file name -> how to build it.
 FMUS: dict[str, FmuSpec] = {
-    "catenary.fmu": FmuSpec("fmus/catenary/catenary_fmu.py", ("fmus/fastio",),
-                            options=HANDLES_STATE, kernels="fmus.catenary.warmup"),
-    "pantograph_2mass.fmu": FmuSpec("fmus/pantograph/pantograph_2mass_fmu.py",
-                                    ("fmus/fastio",), options=HANDLES_STATE),
-    "pantograph_3mass.fmu": FmuSpec("fmus/pantograph/pantograph_3mass_fmu.py",
-                                    ("fmus/fastio",), options=HANDLES_STATE),
+    "catenary.fmu": FmuSpec(
+        "fmus/catenary/catenary_fmu.py",
+        ("fmus/fastio",),
+        options=HANDLES_STATE,
+        kernels="fmus.catenary.warmup",
+    ),
+    "pantograph_2mass.fmu": FmuSpec(
+        "fmus/pantograph/pantograph_2mass_fmu.py", ("fmus/fastio",), options=HANDLES_STATE
+    ),
+    "pantograph_3mass.fmu": FmuSpec(
+        "fmus/pantograph/pantograph_3mass_fmu.py", ("fmus/fastio",), options=HANDLES_STATE
+    ),
 }
 
 #: Unit name -> exponents of the SI base units (and factor) for <UnitDefinitions>.
@@ -127,12 +133,16 @@ class BuildError(RuntimeError):
 def _stage(spec: FmuSpec, stage: Path) -> Path:
     """Copy the spec's packages to ``stage/fmus/<pkg>`` and return ``stage/fmus``."""
     scripts = {(REPO_ROOT / s.script).resolve() for s in FMUS.values()} | {
-        (REPO_ROOT / spec.script).resolve()}
+        (REPO_ROOT / spec.script).resolve()
+    }
 
     def ignore(folder, names):
         here = Path(folder)
-        return [n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))
-                or (here / n).resolve() in scripts]
+        return [
+            n
+            for n in names
+            if n == "__pycache__" or n.endswith((".pyc", ".pyo")) or (here / n).resolve() in scripts
+        ]
 
     for pkg in spec.packages:
         if Path(pkg).parts[0] != "fmus":
@@ -195,8 +205,9 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
     anchor = root.find("CoSimulation")
     structure = root.find("ModelStructure")
     if variables is None or anchor is None or structure is None:
-        raise ValueError("pythonfmu's modelDescription.xml lacks ModelVariables, CoSimulation "
-                         "or ModelStructure")
+        raise ValueError(
+            "pythonfmu's modelDescription.xml lacks ModelVariables, CoSimulation or ModelStructure"
+        )
     used = []
     names = set()
     for sv in variables.findall("ScalarVariable"):
@@ -214,25 +225,31 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
         if unit == "":
             continue
         if unit not in UNIT_DEFINITIONS:
-            problems.append(f"unit {unit!r} of {name!r} is not one of "
-                            f"{', '.join(UNIT_DEFINITIONS)} (fmus.build.UNIT_DEFINITIONS)")
+            problems.append(
+                f"unit {unit!r} of {name!r} is not one of "
+                f"{', '.join(UNIT_DEFINITIONS)} (fmus.build.UNIT_DEFINITIONS)"
+            )
             continue
         real.set("unit", unit)
         if unit not in used:
             used.append(unit)
-    problems += [f"UNITS names {n!r}, which the model does not have"
-                 for n in sorted(set(units) - names)]
+    problems += [
+        f"UNITS names {n!r}, which the model does not have" for n in sorted(set(units) - names)
+    ]
 
     if used:
         unit_defs = ET.Element("UnitDefinitions")
         for unit in used:
-            base = {k: repr(float(v)) if k == "factor" else str(v)
-                    for k, v in UNIT_DEFINITIONS[unit].items()}
+            base = {
+                k: repr(float(v)) if k == "factor" else str(v)
+                for k, v in UNIT_DEFINITIONS[unit].items()
+            }
             ET.SubElement(ET.SubElement(unit_defs, "Unit", name=unit), "BaseUnit", base)
         root.insert(list(root).index(anchor) + 1, unit_defs)
 
     initial_unknowns = [
-        i for i, sv in enumerate(variables.findall("ScalarVariable"), start=1)
+        i
+        for i, sv in enumerate(variables.findall("ScalarVariable"), start=1)
         if (sv.get("causality") == "output" and sv.get("initial", "calculated") != "exact")
         or sv.get("causality") == "calculatedParameter"
     ]
@@ -245,8 +262,9 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), problems
 
 
-def _replace_in_zip(path: Path, member: str, data: bytes,
-                    add: Mapping[str, bytes] | None = None) -> None:
+def _replace_in_zip(
+    path: Path, member: str, data: bytes, add: Mapping[str, bytes] | None = None
+) -> None:
     tmp = path.with_suffix(".tmp")
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         for info in src.infolist():
@@ -276,8 +294,13 @@ def build_fmu(name: str, out: Path | str = DEFAULT_OUT) -> Path:
             docs = Path(tmp) / "documentation"
             docs.mkdir()
             (docs / "LICENSE").write_bytes(_license(name))
-            built = FmuBuilder.build_FMU(script, dest=dest, project_files=[project],
-                                         documentation_folder=docs, **dict(spec.options))
+            built = FmuBuilder.build_FMU(
+                script,
+                dest=dest,
+                project_files=[project],
+                documentation_folder=docs,
+                **dict(spec.options),
+            )
     finally:  # the builder leaves the script's folder on sys.path and the module imported
         sys.path[:] = saved_path
         if not had_module:
@@ -315,19 +338,27 @@ def build_all(names: Sequence[str] | None = None, out: Path | str = DEFAULT_OUT)
         except BuildError as err:
             errors.append(err)
     if errors:
-        raise BuildError(", ".join(e.name for e in errors),
-                         [f"{e.name}: {p}" for e in errors for p in e.problems])
+        raise BuildError(
+            ", ".join(e.name for e in errors),
+            [f"{e.name}: {p}" for e in errors for p in e.problems],
+        )
     return built
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split(
-        "\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("names", nargs="*", metavar="NAME",
-                        help=f"FMUs to build (default: all): {', '.join(FMUS)}")
-    parser.add_argument("--out", default=None,
-                        help="output folder (default: the master's FMU folder, "
-                             "python -m master.paths)")
+    parser = argparse.ArgumentParser(
+        prog="python -m fmus.build",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "names", nargs="*", metavar="NAME", help=f"FMUs to build (default: all): {', '.join(FMUS)}"
+    )
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: the master's FMU folder, python -m master.paths)",
+    )
     args = parser.parse_args(argv)
     if args.out is None:
         from master.paths import fmu_dir

@@ -98,8 +98,7 @@ def libpython() -> Path | None:
 def probe(python: str) -> dict[str, list[str]]:
     """What the loader learns about the interpreter ``python``: key -> values of PROBE's
     report (``version``, ``home``, ``path``, ``lib``, ``missing``)."""
-    done = subprocess.run([python, "-I", "-c", PROBE], capture_output=True, text=True,
-                          check=True)
+    done = subprocess.run([python, "-I", "-c", PROBE], capture_output=True, text=True, check=True)
     lines = done.stdout.splitlines()
     assert lines and lines[0] == "pantocat-probe", done.stdout
     report: dict[str, list[str]] = {}
@@ -113,15 +112,29 @@ def _exported_fmi2(so: bytes) -> list[str]:
     with tempfile.NamedTemporaryFile(suffix=".so") as tmp:
         tmp.write(so)
         tmp.flush()
-        done = subprocess.run(["nm", "-D", "--defined-only", tmp.name], capture_output=True,
-                              text=True, check=True)
-    return sorted({line.split()[-1] for line in done.stdout.splitlines()
-                   if line.split() and line.split()[-1].startswith("fmi2")})
+        done = subprocess.run(
+            ["nm", "-D", "--defined-only", tmp.name], capture_output=True, text=True, check=True
+        )
+    return sorted(
+        {
+            line.split()[-1]
+            for line in done.stdout.splitlines()
+            if line.split() and line.split()[-1].startswith("fmi2")
+        }
+    )
 
 
 #: The functions the loader implements itself (the rest it forwards).
-OWN = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetReal", "fmi2SetReal", "fmi2Reset",
-       "fmi2DoStep", "fmi2GetTypesPlatform", "fmi2GetVersion")
+OWN = (
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2GetReal",
+    "fmi2SetReal",
+    "fmi2Reset",
+    "fmi2DoStep",
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+)
 
 
 def build_header(names: list[str], real_name: str, lib: Path) -> str:
@@ -159,11 +172,18 @@ def add_loader(fmu: Path) -> str | None:
         return f"no C loader: {SOURCE} is missing"
     lib = libpython()
     if lib is None:
-        return (f"no C loader: this Python ({sys.executable}) has no shared libpython; C/C++ "
-                "hosts need a libpython preloaded (see docs/fmi.md)")
+        return (
+            f"no C loader: this Python ({sys.executable}) has no shared libpython; C/C++ "
+            "hosts need a libpython preloaded (see docs/fmi.md)"
+        )
     with zipfile.ZipFile(fmu) as z:
-        members = [n for n in z.namelist() if n.startswith("binaries/linux64/")
-                   and n.endswith(".so") and not n.endswith(".pythonfmu.so")]
+        members = [
+            n
+            for n in z.namelist()
+            if n.startswith("binaries/linux64/")
+            and n.endswith(".so")
+            and not n.endswith(".pythonfmu.so")
+        ]
         if len(members) != 1:
             return f"no C loader: {len(members)} linux64 binaries in {fmu.name}"
         member = members[0]
@@ -176,15 +196,28 @@ def add_loader(fmu: Path) -> str | None:
     with tempfile.TemporaryDirectory(prefix="fmu_loader_") as tmp:
         (Path(tmp) / "pantocat_build.h").write_text(build_header(names, real_name, lib))
         out = Path(tmp) / "loader.so"
-        done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-pthread", "-I", tmp,
-                               "-o", str(out), str(SOURCE), "-ldl"],
-                              capture_output=True, text=True)
+        done = subprocess.run(
+            [
+                "gcc",
+                "-O2",
+                "-shared",
+                "-fPIC",
+                "-pthread",
+                "-I",
+                tmp,
+                "-o",
+                str(out),
+                str(SOURCE),
+                "-ldl",
+            ],
+            capture_output=True,
+            text=True,
+        )
         if done.returncode != 0:
             return f"no C loader: gcc failed: {done.stderr.strip()[-500:]}"
         shim = out.read_bytes()
     tmp_fmu = fmu.with_suffix(".loader.tmp")
-    with zipfile.ZipFile(fmu) as src_z, zipfile.ZipFile(tmp_fmu, "w",
-                                                         zipfile.ZIP_DEFLATED) as dst:
+    with zipfile.ZipFile(fmu) as src_z, zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for info in src_z.infolist():
             dst.writestr(info, shim if info.filename == member else src_z.read(info))
         dst.writestr(str(Path(member).parent / real_name), real)

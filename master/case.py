@@ -64,18 +64,22 @@ class Simulation:
             setattr(self, k, value)
         self.cutoff_hz = _number("cutoff_hz", self.cutoff_hz)
         if self.coupling not in COUPLINGS:
-            raise CaseError(f"simulation.coupling = {self.coupling!r}; valid: "
-                            f"{', '.join(COUPLINGS)}")
+            raise CaseError(
+                f"simulation.coupling = {self.coupling!r}; valid: {', '.join(COUPLINGS)}"
+            )
         win = self.analysis_window
         if win:
-            if (not isinstance(win, list | tuple) or len(win) != 2
-                    or not all(isinstance(x, int | float) and not isinstance(x, bool)
-                               for x in win)):
-                raise CaseError(f"simulation.analysis_window = {win!r} must be [t0, t1] in "
-                                "seconds")
+            if (
+                not isinstance(win, list | tuple)
+                or len(win) != 2
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in win)
+            ):
+                raise CaseError(f"simulation.analysis_window = {win!r} must be [t0, t1] in seconds")
             if not 0 <= win[0] < win[1] <= self.t_end + 1e-9:
-                raise CaseError(f"simulation.analysis_window = {list(win)!r} must satisfy "
-                                f"0 <= t0 < t1 <= t_end = {self.t_end:g} s")
+                raise CaseError(
+                    f"simulation.analysis_window = {list(win)!r} must satisfy "
+                    f"0 <= t0 < t1 <= t_end = {self.t_end:g} s"
+                )
             self.analysis_window = [float(win[0]), float(win[1])]
 
 
@@ -124,19 +128,23 @@ class Case:
         """Apply one ``table.key=value`` (``simulation.t_end=5``, ``catenary.speed_kmh=300``,
         ``pantograph.static_uplift=260``, ``pantograph.variables.contact_force="F"``)."""
         if "=" not in item:
-            raise CaseError(f"--set {item!r} needs the form table.key=value, e.g. "
-                            "catenary.speed_kmh=300")
+            raise CaseError(
+                f"--set {item!r} needs the form table.key=value, e.g. catenary.speed_kmh=300"
+            )
         key, _, text = item.partition("=")
         key = key.strip()
         table, _, sub = key.partition(".")
         if table not in ("simulation", "catenary", "pantograph") or not sub:
-            raise CaseError(f"--set key {key!r} must start with simulation., catenary. or "
-                            "pantograph. (e.g. catenary.speed_kmh=300)")
+            raise CaseError(
+                f"--set key {key!r} must start with simulation., catenary. or "
+                "pantograph. (e.g. catenary.speed_kmh=300)"
+            )
         value = parse_value(text.strip())
         if table == "simulation":
             if sub not in SIMULATION_KEYS:
-                raise CaseError(f"unknown simulation key {sub!r}; valid: "
-                                f"{', '.join(SIMULATION_KEYS)}")
+                raise CaseError(
+                    f"unknown simulation key {sub!r}; valid: {', '.join(SIMULATION_KEYS)}"
+                )
             setattr(self.simulation, sub, value)
         elif table == "catenary":
             self.catenary[sub] = value
@@ -166,9 +174,13 @@ class Case:
         pan.update(self.pantograph.values)
         if self.pantograph.variables:
             pan["variables"] = dict(self.pantograph.variables)
-        return {"name": self.name, "description": self.description,
-                "simulation": dataclasses.asdict(self.simulation),
-                "catenary": dict(self.catenary), "pantograph": pan}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "simulation": dataclasses.asdict(self.simulation),
+            "catenary": dict(self.catenary),
+            "pantograph": pan,
+        }
 
     @classmethod
     def from_tables(cls, data: dict, name: str, where: str | None = None) -> Case:
@@ -176,20 +188,25 @@ class Case:
         where = where or f"case {name!r}"
         unknown = set(data) - TOP_KEYS
         if unknown:
-            raise CaseError(f"unknown key(s) {', '.join(sorted(unknown))} in {where}; valid "
-                            f"top-level keys: {', '.join(sorted(TOP_KEYS))}")
+            raise CaseError(
+                f"unknown key(s) {', '.join(sorted(unknown))} in {where}; valid "
+                f"top-level keys: {', '.join(sorted(TOP_KEYS))}"
+            )
         for key in ("simulation", "catenary", "pantograph"):
             if not isinstance(data.get(key, {}), dict):
                 raise CaseError(f"{key} in {where} must be a table, got {data[key]!r}")
         sim = data.get("simulation", {})
         for k in sim:
             if k not in SIMULATION_KEYS:
-                raise CaseError(f"unknown simulation key {k!r} in {where}; valid: "
-                                f"{', '.join(SIMULATION_KEYS)}")
-        case = cls(name=str(data.get("name", name)),
-                   description=str(data.get("description", "")),
-                   simulation=Simulation(**copy.deepcopy(sim)),
-                   catenary=_flatten(data.get("catenary", {})))
+                raise CaseError(
+                    f"unknown simulation key {k!r} in {where}; valid: {', '.join(SIMULATION_KEYS)}"
+                )
+        case = cls(
+            name=str(data.get("name", name)),
+            description=str(data.get("description", "")),
+            simulation=Simulation(**copy.deepcopy(sim)),
+            catenary=_flatten(data.get("catenary", {})),
+        )
         for k, v in _flatten(data.get("pantograph", {})).items():
             case.pantograph_set(k, v)
         return case
@@ -248,8 +265,10 @@ def load_case(case: str | Path | None, overrides: list[str] | None = None) -> Ca
     else:
         cases = builtin_cases()
         if name not in cases:
-            raise CaseError(f"unknown case {name!r}; built-in cases: {', '.join(cases)} "
-                            "(or give the path of a .toml case file)")
+            raise CaseError(
+                f"unknown case {name!r}; built-in cases: {', '.join(cases)} "
+                "(or give the path of a .toml case file)"
+            )
         text = resources.files(CASES_PACKAGE).joinpath(f"{name}.toml").read_text()
         data = parse_toml(text, f"case {name!r}")
         default_name = name

@@ -47,23 +47,33 @@ def _cmd_run(args) -> int:
         # only its variable mapping and what --set gives for it
         from master.case import Pantograph
 
-        eff.pantograph = Pantograph(model=args.pantograph, parameter_set=None,
-                                    variables=eff.pantograph.variables)
+        eff.pantograph = Pantograph(
+            model=args.pantograph, parameter_set=None, variables=eff.pantograph.variables
+        )
         for item in overrides:
             if item.startswith("pantograph."):
                 eff.apply(item)
     out = Path(args.out) if args.out else Path("runs") / eff.name
-    summary = run_case(eff, out, pantograph=args.pantograph, catenary_fmu=cat_fmu,
-                       post_workers=not args.no_post_workers)
+    summary = run_case(
+        eff,
+        out,
+        pantograph=args.pantograph,
+        catenary_fmu=cat_fmu,
+        post_workers=not args.no_post_workers,
+    )
     cf = summary["contact_force"]
-    print(f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "
-          f"{summary['pantograph']}): {summary['steps']} steps in {summary['wall_time_s']:.2f} s "
-          f"(real-time factor {summary['realtime_factor']:.1f})")
-    print(f"contact force (filtered {summary['analysis_window_s'][0]:g}-"
-          f"{summary['analysis_window_s'][1]:g} s): mean {cf['mean']:.1f} N, std {cf['std']:.1f}"
-          f" N, max {cf['max']:.1f} N, min {cf['min']:.1f} N, contact loss "
-          f"{cf['loss_percent']:.2f} %; max uplift at support "
-          f"{summary['uplift_at_support_max_mm']:.1f} mm")
+    print(
+        f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "
+        f"{summary['pantograph']}): {summary['steps']} steps in {summary['wall_time_s']:.2f} s "
+        f"(real-time factor {summary['realtime_factor']:.1f})"
+    )
+    print(
+        f"contact force (filtered {summary['analysis_window_s'][0]:g}-"
+        f"{summary['analysis_window_s'][1]:g} s): mean {cf['mean']:.1f} N, std {cf['std']:.1f}"
+        f" N, max {cf['max']:.1f} N, min {cf['min']:.1f} N, contact loss "
+        f"{cf['loss_percent']:.2f} %; max uplift at support "
+        f"{summary['uplift_at_support_max_mm']:.1f} mm"
+    )
     print(f"results in {out}/")
     return 0
 
@@ -99,12 +109,14 @@ def _cmd_compare(args) -> int:
 
     res = compare_command(args.case, Path(args.out) if args.out else None, args.set or [])
     f = res["fit"]
-    print(f"{res['case']}: SS vs LS ({res['ls_spans']} spans) fit of the head displacement "
-          f"{f['head_displacement']:.3f}, of the filtered contact force {f['contact_force']:.3f}"
-          f" (analysis window: {f['head_displacement_window']:.3f}, "
-          f"{f['contact_force_window']:.3f}); contact-wire fit mean "
-          f"{res['contact_wire_fit']['mean']:.3f}, min {res['contact_wire_fit']['min']:.3f}; "
-          f"wall time SS {res['wall_time_s']['SS']:.2f} s, LS {res['wall_time_s']['LS']:.2f} s")
+    print(
+        f"{res['case']}: SS vs LS ({res['ls_spans']} spans) fit of the head displacement "
+        f"{f['head_displacement']:.3f}, of the filtered contact force {f['contact_force']:.3f}"
+        f" (analysis window: {f['head_displacement_window']:.3f}, "
+        f"{f['contact_force_window']:.3f}); contact-wire fit mean "
+        f"{res['contact_wire_fit']['mean']:.3f}, min {res['contact_wire_fit']['min']:.3f}; "
+        f"wall time SS {res['wall_time_s']['SS']:.2f} s, LS {res['wall_time_s']['LS']:.2f} s"
+    )
     return 0
 
 
@@ -143,9 +155,11 @@ def _cmd_sweep(args) -> int:
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("runs") / f"sweep-{sweep.name}"
     res = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers)
-    print(f"{sweep.name}: {len(res['rows'])} runs, {res['ok']} ok, {res['failed']} failed, "
-          f"{res['pending']} pending; {res['ran']} run now on {res['workers']} workers, "
-          f"{res['skipped']} finished before; {res['wall_time_s']:.1f} s")
+    print(
+        f"{sweep.name}: {len(res['rows'])} runs, {res['ok']} ok, {res['failed']} failed, "
+        f"{res['pending']} pending; {res['ran']} run now on {res['workers']} workers, "
+        f"{res['skipped']} finished before; {res['wall_time_s']:.1f} s"
+    )
     for row in res["rows"]:
         if row["status"] == "failed":
             print(f"  {row['run_id']} failed: {row['error']}")
@@ -164,40 +178,64 @@ def _cmd_accuracy(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="pantocat",
-                                 description="Pantograph-catenary co-simulation through FMUs "
-                                             "(also run as python -m master)")
+    ap = argparse.ArgumentParser(
+        prog="pantocat",
+        description="Pantograph-catenary co-simulation through FMUs (also run as python -m master)",
+    )
     ap.add_argument("--version", action="version", version=f"pantocat {__version__}")
-    ap.add_argument("-v", "--verbose", action="count", default=0,
-                    help="log what happens on stderr (-v: steps of a run, -vv: debug)")
-    ap.add_argument("--fmu-dir", metavar="DIR",
-                    help="folder of the built-in FMUs, built there when missing (default: "
-                         "PANTOCAT_FMU_DIR, else the per-user cache folder)")
+    ap.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="log what happens on stderr (-v: steps of a run, -vv: debug)",
+    )
+    ap.add_argument(
+        "--fmu-dir",
+        metavar="DIR",
+        help="folder of the built-in FMUs, built there when missing (default: "
+        "PANTOCAT_FMU_DIR, else the per-user cache folder)",
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a case through the FMUs (default: thesis-tc1)")
-    r.add_argument("case", nargs="?", default=None,
-                   help="built-in case name (see 'cases'), a .toml case file or an .ssp "
-                        "package (see export-ssp)")
+    r.add_argument(
+        "case",
+        nargs="?",
+        default=None,
+        help="built-in case name (see 'cases'), a .toml case file or an .ssp "
+        "package (see export-ssp)",
+    )
     r.add_argument("--out", help="output folder (default runs/<case>)")
-    r.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a case value, e.g. catenary.speed_kmh=300 (repeatable)")
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a case value, e.g. catenary.speed_kmh=300 (repeatable)",
+    )
     r.add_argument("--pantograph", help="built-in pantograph (2mass, 3mass) or an FMU path")
     r.add_argument("--coupling", choices=["jacobi", "gauss-seidel"])
     r.add_argument("--t-end", type=float, help="simulated time [s]")
-    r.add_argument("--no-post-workers", action="store_true",
-                   help="post-process in this process, after the run, instead of in two worker "
-                        "processes that overlap it (for callers that fill the cores already, "
-                        "such as a sweep's runs); the files are the same")
+    r.add_argument(
+        "--no-post-workers",
+        action="store_true",
+        help="post-process in this process, after the run, instead of in two worker "
+        "processes that overlap it (for callers that fill the cores already, "
+        "such as a sweep's runs); the files are the same",
+    )
     r.set_defaults(func=_cmd_run)
-    es = sub.add_parser("export-ssp", help="write a case as an SSP 1.0 package (FMUs, "
-                                           "SystemStructure.ssd, parameter values, step)")
+    es = sub.add_parser(
+        "export-ssp",
+        help="write a case as an SSP 1.0 package (FMUs, "
+        "SystemStructure.ssd, parameter values, step)",
+    )
     es.add_argument("case", nargs="?", default=None, help="built-in case or .toml case file")
     es.add_argument("--out", help="the .ssp file (default runs/<case>.ssp)")
     es.add_argument("--set", action="append", metavar="KEY=VALUE")
     es.add_argument("--t-end", type=float, help="simulated time [s]")
     es.set_defaults(func=_cmd_export_ssp)
-    cm = sub.add_parser("compare", help="run a case in SS and LS and compare them (fits, "
-                                        "figures, compare.json)")
+    cm = sub.add_parser(
+        "compare", help="run a case in SS and LS and compare them (fits, figures, compare.json)"
+    )
     cm.add_argument("case", nargs="?", default="thesis-tc1")
     cm.add_argument("--out", help="output folder (default runs/compare-<case>)")
     cm.add_argument("--set", action="append", metavar="KEY=VALUE")
@@ -207,8 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output folder (default runs/report-thesis)")
     rp.add_argument("--quick", action="store_true", help="3 s runs (for tests)")
     rp.set_defaults(func=_cmd_report)
-    ac = sub.add_parser("accuracy", help="SS against LS per boundary treatment and domain "
-                                         "length, against cost (accuracy.json, frontier)")
+    ac = sub.add_parser(
+        "accuracy",
+        help="SS against LS per boundary treatment and domain "
+        "length, against cost (accuracy.json, frontier)",
+    )
     ac.add_argument("--out", help="output folder (default runs/accuracy)")
     ac.add_argument("--t-end", type=float, default=10.0, help="simulated time [s]")
     ac.set_defaults(func=_cmd_accuracy)
@@ -216,27 +257,43 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("standard", choices=["en50318"])
     va.add_argument("--out", help="output folder (default runs/validate-en50318)")
     va.add_argument("--set", action="append", metavar="KEY=VALUE")
-    va.add_argument("--speed", type=float, action="append", choices=[250.0, 300.0],
-                    help="speed [km/h] (repeatable; default both)")
-    va.add_argument("--spans", type=int, default=10,
-                    help="LS line length in spans (10 = the standard's model)")
-    va.add_argument("--sensitivity", action="store_true",
-                    help="also rerun the LS with one modelling choice changed at a time")
+    va.add_argument(
+        "--speed",
+        type=float,
+        action="append",
+        choices=[250.0, 300.0],
+        help="speed [km/h] (repeatable; default both)",
+    )
+    va.add_argument(
+        "--spans", type=int, default=10, help="LS line length in spans (10 = the standard's model)"
+    )
+    va.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also rerun the LS with one modelling choice changed at a time",
+    )
     va.set_defaults(func=_cmd_validate)
-    f = sub.add_parser("reflection", help="reflection coefficient of the SS boundaries against "
-                                          "wavenumber (figure and JSON)")
+    f = sub.add_parser(
+        "reflection",
+        help="reflection coefficient of the SS boundaries against wavenumber (figure and JSON)",
+    )
     f.add_argument("--out", default="runs/reflection")
     f.add_argument("--speed-kmh", type=float, default=250.0)
     f.set_defaults(func=_cmd_reflection)
     sw = sub.add_parser("sweep", help="a parameter study on Dask: many runs, one results table")
-    sw.add_argument("sweep", help="sweep file (.toml) or a built-in sweep's name "
-                                  "(master/sweeps/)")
+    sw.add_argument("sweep", help="sweep file (.toml) or a built-in sweep's name (master/sweeps/)")
     sw.add_argument("--out", help="output folder (default runs/sweep-<name>)")
-    sw.add_argument("--scheduler", metavar="ADDRESS",
-                    help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
-                         "local cluster)")
-    sw.add_argument("--workers", type=int, metavar="N",
-                    help="local worker processes (default: the machine's cores)")
+    sw.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
+    )
+    sw.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local worker processes (default: the machine's cores)",
+    )
     sw.set_defaults(func=_cmd_sweep)
     c = sub.add_parser("cases", help="list the built-in cases")
     c.set_defaults(func=_cmd_cases)
@@ -244,10 +301,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _setup_logging(verbosity: int) -> None:
-    level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else (
-        logging.DEBUG)
-    logging.basicConfig(level=level, stream=sys.stderr,
-                        format="%(relativeCreated)8.0f ms %(processName)s %(name)s: %(message)s")
+    level = (
+        logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else (logging.DEBUG)
+    )
+    logging.basicConfig(
+        level=level,
+        stream=sys.stderr,
+        format="%(relativeCreated)8.0f ms %(processName)s %(name)s: %(message)s",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

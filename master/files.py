@@ -79,7 +79,8 @@ class RawRecorder:
         self._buf = array("d")
         # None once closed
         self._fh: io.FileIO | None = open(  # noqa: SIM115 - closed in close()
-            self.path, "wb", buffering=0)
+            self.path, "wb", buffering=0
+        )
 
     def record(self, row) -> None:
         buf = self._buf
@@ -106,8 +107,9 @@ class RawRecorder:
             self._fh = None
 
 
-def read_raw(path: Path, ncols: int, columns: list[int], every: int = 1,
-             chunk_rows: int = 4096) -> np.ndarray:
+def read_raw(
+    path: Path, ncols: int, columns: list[int], every: int = 1, chunk_rows: int = 4096
+) -> np.ndarray:
     """Columns ``columns`` of every ``every``-th row of a raw file, read in chunks (the whole
     file is never in memory)."""
     out = []
@@ -215,7 +217,7 @@ class Fields:
 
 def _fields_x(header: list[str]) -> tuple[int, np.ndarray]:
     n = (len(header) - 2) // 2
-    return n, np.array([float(h.split("@")[1]) for h in header[2:2 + n]])
+    return n, np.array([float(h.split("@")[1]) for h in header[2 : 2 + n]])
 
 
 def read_fields(path: Path) -> Fields:
@@ -224,7 +226,7 @@ def read_fields(path: Path) -> Fields:
         header = fh.readline().strip().split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     n, x = _fields_x(header)
-    return Fields(data[:, 0], data[:, 1], x, data[:, 2:2 + n], data[:, 2 + n:])
+    return Fields(data[:, 0], data[:, 1], x, data[:, 2 : 2 + n], data[:, 2 + n :])
 
 
 def read_snapshot(path: Path, time_s: float):
@@ -243,4 +245,4 @@ def read_snapshot(path: Path, time_s: float):
         raise ValueError(f"{path} has no snapshot")
     vals = np.array([float(v) for v in best.split(",")])
     n, x = _fields_x(header)
-    return vals[0], vals[1], x, vals[2:2 + n], vals[2 + n:]
+    return vals[0], vals[1], x, vals[2 : 2 + n], vals[2 + n :]

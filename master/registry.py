@@ -18,9 +18,12 @@ from master.case import Case
 from master.errors import CaseError, CoSimError
 from master.paths import fmu_dir
 
-BUILTIN_PANTOGRAPHS = {"2mass": "pantograph_2mass.fmu", "3mass": "pantograph_3mass.fmu",
-                       "pantograph_2mass": "pantograph_2mass.fmu",
-                       "pantograph_3mass": "pantograph_3mass.fmu"}
+BUILTIN_PANTOGRAPHS = {
+    "2mass": "pantograph_2mass.fmu",
+    "3mass": "pantograph_3mass.fmu",
+    "pantograph_2mass": "pantograph_2mass.fmu",
+    "pantograph_3mass": "pantograph_3mass.fmu",
+}
 
 
 def _fmus_source() -> Path:
@@ -36,18 +39,26 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
     folder = fmu_dir()
     sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
     newest = max((p.stat().st_mtime for p in sources), default=0.0)
-    missing = [n for n in names
-               if not (folder / n).exists() or (folder / n).stat().st_mtime < newest]
+    missing = [
+        n for n in names if not (folder / n).exists() or (folder / n).stat().st_mtime < newest
+    ]
     if missing:
         # in a subprocess: the builder imports and instantiates the adapters, which must not
         # happen in the process that then loads the FMUs (pythonfmu keeps module state)
-        print(f"building {', '.join(missing)} into {folder} (missing or older than the "
-              "sources) ...", file=sys.stderr)
-        done = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(folder),
-                               *missing], capture_output=True, text=True)
+        print(
+            f"building {', '.join(missing)} into {folder} (missing or older than the sources) ...",
+            file=sys.stderr,
+        )
+        done = subprocess.run(
+            [sys.executable, "-m", "fmus.build", "--out", str(folder), *missing],
+            capture_output=True,
+            text=True,
+        )
         if done.returncode != 0:
-            raise CoSimError(f"building {', '.join(missing)} failed: "
-                             f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}")
+            raise CoSimError(
+                f"building {', '.join(missing)} failed: "
+                f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}"
+            )
     return {n: folder / n for n in names}
 
 
@@ -63,8 +74,10 @@ def catenary_values(case: Case) -> tuple[dict, Any]:
         raise CaseError("give both catenary.dropper_positions and catenary.dropper_lengths")
     if pos is not None:
         if len(pos) != len(lengths):
-            raise CaseError(f"catenary.dropper_positions has {len(pos)} entries, "
-                            f"dropper_lengths {len(lengths)}; give one length per dropper")
+            raise CaseError(
+                f"catenary.dropper_positions has {len(pos)} entries, "
+                f"dropper_lengths {len(lengths)}; give one length per dropper"
+            )
         values["droppers.count"] = len(pos)
         for i, (p, length) in enumerate(zip(pos, lengths, strict=True), start=1):
             values[f"dropper[{i}].position"] = p
@@ -100,11 +113,14 @@ def pantograph_values(case: Case, step: float) -> tuple[dict, Any]:
     by_fmi = {f.metadata["name"]: f.name for f in dc_fields(base)}
     unknown = sorted(set(overrides) - set(by_fmi) - {"dt"})
     if unknown:
-        raise CaseError(f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
-                        f"valid: {', '.join(sorted(by_fmi))}, parameter_set")
+        raise CaseError(
+            f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
+            f"valid: {', '.join(sorted(by_fmi))}, parameter_set"
+        )
     try:
-        params = core.parameter_set(name, **{by_fmi[k]: v for k, v in overrides.items()
-                                             if k in by_fmi})
+        params = core.parameter_set(
+            name, **{by_fmi[k]: v for k, v in overrides.items() if k in by_fmi}
+        )
     except (TypeError, ValueError) as err:
         raise CaseError(f"pantograph: {err}") from None
     values = params.structured()

@@ -41,8 +41,14 @@ from master.registry import (
 log = logging.getLogger(__name__)
 
 
-def run_case(eff: Case, out: Path, pantograph: str | None = None, quiet: bool = False,
-             catenary_fmu: Path | None = None, post_workers: bool = True) -> dict:
+def run_case(
+    eff: Case,
+    out: Path,
+    pantograph: str | None = None,
+    quiet: bool = False,
+    catenary_fmu: Path | None = None,
+    post_workers: bool = True,
+) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary.
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
     ``post_workers``: post-process in two worker processes that overlap the run
@@ -55,8 +61,10 @@ def run_case(eff: Case, out: Path, pantograph: str | None = None, quiet: bool = 
         eff.pantograph.model = pantograph
     # first: the workers import scipy.signal and matplotlib while this process sets up
     post = pipeline.start(post_workers)
-    log.info("post-processing %s", "in two worker processes"
-             if isinstance(post, pipeline.PostWorkers) else "in this process")
+    log.info(
+        "post-processing %s",
+        "in two worker processes" if isinstance(post, pipeline.PostWorkers) else "in this process",
+    )
     try:
         return _run_case(eff, out, sim, quiet, catenary_fmu, post)
     finally:
@@ -69,16 +77,21 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     cat_values, cat_params = catenary_values(eff)
     step = sim.step or cat_params.dt
     if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
-        raise CaseError(f"simulation.step = {step:g} s must be a whole multiple of the catenary "
-                        f"dt = {cat_params.dt:g} s")
+        raise CaseError(
+            f"simulation.step = {step:g} s must be a whole multiple of the catenary "
+            f"dt = {cat_params.dt:g} s"
+        )
     pan_values, _ = pantograph_values(eff, step)
     model = eff.pantograph.model
-    names = ["catenary.fmu"] + ([BUILTIN_PANTOGRAPHS[model]] if model in BUILTIN_PANTOGRAPHS
-                                else [])
+    names = ["catenary.fmu"] + (
+        [BUILTIN_PANTOGRAPHS[model]] if model in BUILTIN_PANTOGRAPHS else []
+    )
     if model not in BUILTIN_PANTOGRAPHS and not Path(model).exists():
         builtin = sorted(k for k in BUILTIN_PANTOGRAPHS if not k.startswith("pantograph_"))
-        raise CaseError(f"pantograph {model!r} is neither a built-in model "
-                        f"({', '.join(builtin)}) nor an existing FMU file")
+        raise CaseError(
+            f"pantograph {model!r} is neither a built-in model "
+            f"({', '.join(builtin)}) nor an existing FMU file"
+        )
     if catenary_fmu is not None:
         names = names[1:]
     paths = ensure_fmus(names) if names else {}
@@ -95,16 +108,29 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     if sim.fields_interval > 0:
         cat_values["fields_file"] = str(fields.resolve())
         cat_values["fields_interval"] = sim.fields_interval
-    names_ts = ["time", "contact_force", "head_displacement", "head_velocity",
-                "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
-        f"dropper_{i}" for i in range(1, n_drop + 1)]
+    names_ts = [
+        "time",
+        "contact_force",
+        "head_displacement",
+        "head_velocity",
+        "contact_wire_displacement",
+        "uplift_at_support",
+        "pantograph_x",
+    ] + [f"dropper_{i}" for i in range(1, n_drop + 1)]
     setup = CoSimSetup(
-        catenary_fmu=paths["catenary.fmu"], pantograph_fmu=pan_path,
-        catenary_values=cat_values, pantograph_values=pan_values, t_end=sim.t_end,
-        step=step, record_every=record_every, coupling=sim.coupling,
+        catenary_fmu=paths["catenary.fmu"],
+        pantograph_fmu=pan_path,
+        catenary_values=cat_values,
+        pantograph_values=pan_values,
+        t_end=sim.t_end,
+        step=step,
+        record_every=record_every,
+        coupling=sim.coupling,
         head_name=eff.pantograph.variable("head_displacement"),
         velocity_name=eff.pantograph.variable("head_velocity"),
-        force_name=eff.pantograph.variable("contact_force"), dropper_count=n_drop)
+        force_name=eff.pantograph.variable("contact_force"),
+        dropper_count=n_drop,
+    )
     n_steps = int(round(sim.t_end / step))
     ts_path = out / "timeseries.csv"
     raw_path = out / "timeseries.raw"
@@ -112,8 +138,14 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     if not quiet:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_steps, unit="step", delay=1.0, disable=not sys.stderr.isatty(),
-                   desc=eff.name, mininterval=0.5)
+        bar = tqdm(
+            total=n_steps,
+            unit="step",
+            delay=1.0,
+            disable=not sys.stderr.isatty(),
+            desc=eff.name,
+            mininterval=0.5,
+        )
     last = [0]
 
     def progress(k):
@@ -138,11 +170,18 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
             bar.close()
     log.info("run ends: %s", status)
     stream = post.end_stream()  # the CSV gets the rest of the raw file and closes
-    summary = {"pantocat_version": __version__, "case": eff.name,
-               "formulation": cat_params.formulation,
-               "speed_kmh": cat_params.speed_kmh, "dt": step, "t_end": sim.t_end,
-               "steps": n_steps, "pantograph": model, "coupling": sim.coupling,
-               "status": status}
+    summary = {
+        "pantocat_version": __version__,
+        "case": eff.name,
+        "formulation": cat_params.formulation,
+        "speed_kmh": cat_params.speed_kmh,
+        "dt": step,
+        "t_end": sim.t_end,
+        "steps": n_steps,
+        "pantograph": model,
+        "coupling": sim.coupling,
+        "status": status,
+    }
     if status != "ok":
         streamed = post.result(stream)  # timeseries.csv holds every row recorded
         summary["error"] = error
@@ -151,14 +190,23 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
         raw_path.unlink(missing_ok=True)
         if status == "interrupted":
             raise KeyboardInterrupt
-        raise CoSimError(f"{error} (the time series up to t = {summary['t_reached']:.4g} s is "
-                         f"in {ts_path})")
+        raise CoSimError(
+            f"{error} (the time series up to t = {summary['t_reached']:.4g} s is in {ts_path})"
+        )
 
     win = eff.window
     dt_rec = step * record_every
     filtered_path = out / "timeseries.filtered.raw"
-    stats = post.submit("stats", pipeline.summarize, str(raw_path), len(names_ts), win, dt_rec,
-                        sim.cutoff_hz, str(filtered_path))
+    stats = post.submit(
+        "stats",
+        pipeline.summarize,
+        str(raw_path),
+        len(names_ts),
+        win,
+        dt_rec,
+        sim.cutoff_hz,
+        str(filtered_path),
+    )
     # the head displacement for its plot, read here while the stats worker reads its columns
     n_rows = n_steps // record_every + 1
     fields_file = str(fields) if sim.fields_interval > 0 else None
@@ -168,29 +216,43 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     else:  # a long record: its range per bin (as summarize does for the force)
         size = n_rows // (pipeline.PLOT_SAMPLES // 10)
         first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
-        head = dict(t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi,
-                                             size * dt_rec))
-    head_plot = post.submit("writer", pipeline.plot_head_and_wires, str(out), head["t"],
-                            head["head"], fields_file, sim.snapshot_time, eff.name,
-                            head["band"])
+        head = dict(t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi, size * dt_rec))
+    head_plot = post.submit(
+        "writer",
+        pipeline.plot_head_and_wires,
+        str(out),
+        head["t"],
+        head["head"],
+        fields_file,
+        sim.snapshot_time,
+        eff.name,
+        head["band"],
+    )
     numbers = post.result(stats)
     streamed = post.result(stream)
     raw_path.unlink(missing_ok=True)
-    column = post.submit("writer", pipeline.add_filtered_column_from, str(ts_path),
-                         str(filtered_path))
-    plots = post.submit("writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win,
-                        eff.name)
+    column = post.submit(
+        "writer", pipeline.add_filtered_column_from, str(ts_path), str(filtered_path)
+    )
+    plots = post.submit(
+        "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
+    )
     assert timing is not None  # the run ended ok
-    summary.update({
-        "wall_time_s": timing["wall_time_s"],
-        "realtime_factor": sim.t_end / timing["wall_time_s"],
-        "analysis_window_s": list(win),
-        **numbers.numbers,
-    })
+    summary.update(
+        {
+            "wall_time_s": timing["wall_time_s"],
+            "realtime_factor": sim.t_end / timing["wall_time_s"],
+            "analysis_window_s": list(win),
+            **numbers.numbers,
+        }
+    )
     post.result(head_plot)
     post.result(column)
-    summary["peak_rss_mib"] = {"master": pipeline.peak_rss_mib(),
-                               "stats": numbers.peak_rss_mib, "writer": post.result(plots)}
+    summary["peak_rss_mib"] = {
+        "master": pipeline.peak_rss_mib(),
+        "stats": numbers.peak_rss_mib,
+        "writer": post.result(plots),
+    }
     write_json(out / "summary.json", summary)
     log.info("summary written: %d rows in timeseries.csv", streamed["rows"])
     return summary

@@ -44,8 +44,13 @@ NS = {
 }
 OSP_TYPE = "com.opensimulationplatform"
 PANTOCAT_TYPE = "org.pantocat.simulation"
-SSV_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String",
-             "Enumeration": "Integer"}
+SSV_TYPES = {
+    "Real": "Real",
+    "Integer": "Integer",
+    "Boolean": "Boolean",
+    "String": "String",
+    "Enumeration": "Integer",
+}
 for _p, _u in NS.items():
     ET.register_namespace(_p, _u)
 
@@ -75,15 +80,20 @@ def _parse(kind: str, text: str):
 
 
 def _component(system, name: str, fmu_name: str, md, values: dict):
-    comp = ET.SubElement(system, _q("ssd", "Component"), {
-        "name": name, "type": "application/x-fmu-sharedlibrary",
-        "source": f"resources/{fmu_name}"})
+    comp = ET.SubElement(
+        system,
+        _q("ssd", "Component"),
+        {
+            "name": name,
+            "type": "application/x-fmu-sharedlibrary",
+            "source": f"resources/{fmu_name}",
+        },
+    )
     conns = ET.SubElement(comp, _q("ssd", "Connectors"))
     variables = {v.name: v for v in md.modelVariables}
     for v in md.modelVariables:
         if v.causality in ("input", "output") and v.type in SSV_TYPES:
-            c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": v.name,
-                                                             "kind": v.causality})
+            c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": v.name, "kind": v.causality})
             ET.SubElement(c, _q("ssc", SSV_TYPES[v.type]))
     bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
     binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
@@ -115,7 +125,8 @@ def export_ssp(eff: Case, path: Path) -> Path:
     model = eff.pantograph.model
     if model in BUILTIN_PANTOGRAPHS:
         pan_path = ensure_fmus(["catenary.fmu", BUILTIN_PANTOGRAPHS[model]])[
-            BUILTIN_PANTOGRAPHS[model]]
+            BUILTIN_PANTOGRAPHS[model]
+        ]
     elif Path(model).exists():
         pan_path = Path(model)
         ensure_fmus(["catenary.fmu"])
@@ -126,27 +137,34 @@ def export_ssp(eff: Case, path: Path) -> Path:
     if "initial_head_displacement" in {v.name for v in pan_md.modelVariables}:
         pan_values = dict(pan_values)
         pan_values["initial_head_displacement"] = float(
-            make_catenary(cat_params).contact_wire_at_pantograph())
+            make_catenary(cat_params).contact_wire_at_pantograph()
+        )
     pan_name = pan_path.name if pan_path.name != "catenary.fmu" else "pantograph.fmu"
 
-    root = ET.Element(_q("ssd", "SystemStructureDescription"),
-                      {"version": "1.0", "name": eff.name})
-    system = ET.SubElement(root, _q("ssd", "System"), {
-        "name": eff.name, "description": eff.description})
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": eff.name})
+    system = ET.SubElement(
+        root, _q("ssd", "System"), {"name": eff.name, "description": eff.description}
+    )
     elements = ET.SubElement(system, _q("ssd", "Elements"))
     _component(elements, "catenary", "catenary.fmu", cat_md, cat_values)
     _component(elements, "pantograph", pan_name, pan_md, pan_values)
     connections = ET.SubElement(system, _q("ssd", "Connections"))
+
     def connector(unit: str, name: str) -> str:
         return eff.pantograph.variable(name) if unit == "pantograph" else name
 
     for sel, sco, eel, eco in CONNECTIONS:
         sco, eco = connector(sel, sco), connector(eel, eco)
-        ET.SubElement(connections, _q("ssd", "Connection"), {
-            "startElement": sel, "startConnector": sco, "endElement": eel,
-            "endConnector": eco})
-    exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
-                        {"startTime": "0.0", "stopTime": repr(float(sim.t_end))})
+        ET.SubElement(
+            connections,
+            _q("ssd", "Connection"),
+            {"startElement": sel, "startConnector": sco, "endElement": eel, "endConnector": eco},
+        )
+    exp = ET.SubElement(
+        root,
+        _q("ssd", "DefaultExperiment"),
+        {"startTime": "0.0", "stopTime": repr(float(sim.t_end))},
+    )
     ann = ET.SubElement(exp, _q("ssd", "Annotations"))
     a1 = ET.SubElement(ann, _q("ssc", "Annotation"), {"type": OSP_TYPE})
     alg = ET.SubElement(a1, _q("osp", "Algorithm"))
@@ -176,8 +194,9 @@ def _values(comp) -> dict:
     return out
 
 
-def load_ssp(path: Path, overrides: list[str] | None = None,
-             extract_to: Path | None = None) -> tuple[Case, Path]:
+def load_ssp(
+    path: Path, overrides: list[str] | None = None, extract_to: Path | None = None
+) -> tuple[Case, Path]:
     """(effective case, catenary FMU path) of an SSP package; the FMUs are extracted to
     ``extract_to`` (default: a new temporary folder)."""
     path = Path(path)
@@ -189,22 +208,25 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
             dest = Path(extract_to or tempfile.mkdtemp(prefix="pantocat-ssp-"))
             z.extractall(dest)
     except (zipfile.BadZipFile, KeyError, ET.ParseError) as err:
-        raise CaseError(f"{path} is not an SSP package with a SystemStructure.ssd: {err}") \
-            from None
+        raise CaseError(f"{path} is not an SSP package with a SystemStructure.ssd: {err}") from None
     system = root.find("ssd:System", NS)
     comps = system.findall("ssd:Elements/ssd:Component", NS) if system is not None else []
     if len(comps) != 2:
-        raise CaseError(f"{path}: the system needs two components (catenary, pantograph), "
-                        f"found {len(comps)}")
+        raise CaseError(
+            f"{path}: the system needs two components (catenary, pantograph), found {len(comps)}"
+        )
 
     def has_input(comp, name):
-        return any(c.get("name") == name and c.get("kind") == "input"
-                   for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS))
+        return any(
+            c.get("name") == name and c.get("kind") == "input"
+            for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS)
+        )
 
     cats = [c for c in comps if has_input(c, "head_displacement")]
     if len(cats) != 1:
-        raise CaseError(f"{path}: exactly one component needs the input head_displacement "
-                        "(the catenary)")
+        raise CaseError(
+            f"{path}: exactly one component needs the input head_displacement (the catenary)"
+        )
     cat = cats[0]
     pan = next(c for c in comps if c is not cat)
     sim: dict = {}
@@ -212,8 +234,7 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
     if exp is not None:
         node = exp.find(f".//ssc:Annotation[@type='{PANTOCAT_TYPE}']/pantocat:Simulation", NS)
         if node is not None and node.text:
-            sim.update({k: v for k, v in json.loads(node.text).items()
-                        if k in SIMULATION_KEYS})
+            sim.update({k: v for k, v in json.loads(node.text).items() if k in SIMULATION_KEYS})
         node = exp.find(".//osp:FixedStepAlgorithm", NS)
         step = None if node is None else node.get("baseStepSize")
         if step:
@@ -230,11 +251,13 @@ def load_ssp(path: Path, overrides: list[str] | None = None,
         return src
 
     pan_fmu = dest / source(pan)
-    eff = Case(name=system.get("name") or path.stem,
-               description=system.get("description", ""),
-               simulation=Simulation(**sim), catenary=_values(cat),
-               pantograph=Pantograph(model=str(pan_fmu), parameter_set=None,
-                                     values=_values(pan)))
+    eff = Case(
+        name=system.get("name") or path.stem,
+        description=system.get("description", ""),
+        simulation=Simulation(**sim),
+        catenary=_values(cat),
+        pantograph=Pantograph(model=str(pan_fmu), parameter_set=None, values=_values(pan)),
+    )
     for item in overrides or []:
         eff.apply(item)
     eff.simulation.validate()

@@ -27,8 +27,12 @@ def all_fmus(tmp_path_factory):
     for the rest of the session, so that runs in this process and in subprocesses find them
     instead of building into the per-user cache (``master.registry.ensure_fmus``)."""
     out = tmp_path_factory.mktemp("all_fmus")
-    run = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out)], cwd=REPO,
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "fmus.build", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr + run.stdout
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PANTOCAT_FMU_DIR", str(out))
@@ -48,12 +52,17 @@ def _fmu_tests_use_the_session_fmus(request):
 def pytest_collection_modifyitems(config, items):
     """A test that uses the built FMUs is marked ``fmu``, so that the fast tier (``-m "not fmu
     and not slow"``) never builds them."""
-    unmarked = [item.nodeid for item in items
-                if "all_fmus" in getattr(item, "fixturenames", ())
-                and item.get_closest_marker("fmu") is None]
+    unmarked = [
+        item.nodeid
+        for item in items
+        if "all_fmus" in getattr(item, "fixturenames", ())
+        and item.get_closest_marker("fmu") is None
+    ]
     if unmarked:
-        raise pytest.UsageError("tests that use the FMUs (all_fmus) must be marked "
-                                f"@pytest.mark.fmu: {', '.join(unmarked)}")
+        raise pytest.UsageError(
+            "tests that use the FMUs (all_fmus) must be marked "
+            f"@pytest.mark.fmu: {', '.join(unmarked)}"
+        )
 
 
 def pytest_sessionfinish(session, exitstatus):

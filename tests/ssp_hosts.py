@@ -23,15 +23,22 @@ def libcosim(ssp: str, t_end: float, h: float) -> list:
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     idx = {s.name.decode(): s.index for s in ex.slave_infos()}
-    vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
-          for name, i in idx.items()}
+    vr = {
+        name: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
+        for name, i in idx.items()
+    }
     cat, pan = idx["catenary"], idx["pantograph"]
     rows = []
     for k in range(int(round(t_end / h)) + 1):
         if k > 0 and not ex.step():
             raise RuntimeError(f"libcosim step {k} failed")
-        rows.append([k * h, obs.last_real_values(cat, [vr["catenary"]["contact_force"]])[0],
-                     obs.last_real_values(pan, [vr["pantograph"]["head_displacement"]])[0]])
+        rows.append(
+            [
+                k * h,
+                obs.last_real_values(cat, [vr["catenary"]["contact_force"]])[0],
+                obs.last_real_values(pan, [vr["pantograph"]["head_displacement"]])[0],
+            ]
+        )
     return rows
 
 
@@ -46,11 +53,17 @@ def delayed(ssp: str, out: Path) -> list:
     n = int(round(eff.simulation.t_end / h))
     pan_values = dict(eff.pantograph.values)
     units = {}
-    for role, path, values in (("catenary", cat_path, eff.catenary),
-                               ("pantograph", Path(eff.pantograph.model), pan_values)):
+    for role, path, values in (
+        ("catenary", cat_path, eff.catenary),
+        ("pantograph", Path(eff.pantograph.model), pan_values),
+    ):
         md = read_model_description(str(path))
-        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=role)
+        s = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=extract(str(path)),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=role,
+        )
         var = {v.name: v for v in md.modelVariables}
         s.instantiate()
         s.setupExperiment(startTime=0.0)

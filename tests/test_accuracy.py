@@ -20,8 +20,9 @@ def test_damping_layer_absorbs_short_waves_better():
     for theta in (0.5, 1.0, 1.5):
         for side in ("left", "right"):
             bare = reflection_coefficient(UNDAMPED_CONTACT, V, DX, DT, theta, side, "abc")
-            layer = reflection_coefficient(UNDAMPED_CONTACT, V, DX, DT, theta, side,
-                                           "damping-layer")
+            layer = reflection_coefficient(
+                UNDAMPED_CONTACT, V, DX, DT, theta, side, "damping-layer"
+            )
             assert layer < 0.5 * bare, (theta, side, layer, bare)
             assert layer < 0.02
 
@@ -52,7 +53,12 @@ def test_default_ss_is_the_documented_setup():
     assert (p.pantograph_position + p.start_offset) % p.span == pytest.approx(30.0)
     t = CatenaryParams.thesis_ss()
     assert (t.spans, t.boundary, t.slack_droppers, t.pantograph_position, t.start_offset) == (
-        1, "thesis-abc", False, 30.0, 0.0)
+        1,
+        "thesis-abc",
+        False,
+        30.0,
+        0.0,
+    )
 
 
 @pytest.mark.slow
@@ -66,8 +72,15 @@ def test_default_ss_meets_accuracy_targets(tmp_path):
     rows = json.loads((tmp_path / "accuracy.json").read_text())["rows"]
     assert rows == res["rows"] and len(rows) == 2
     for r in rows:
-        assert set(r) >= {"case", "boundary", "spans", "fit_head_displacement",
-                          "fit_contact_force", "spurious_contact_loss_percent", "us_per_step"}
+        assert set(r) >= {
+            "case",
+            "boundary",
+            "spans",
+            "fit_head_displacement",
+            "fit_contact_force",
+            "spurious_contact_loss_percent",
+            "us_per_step",
+        }
         assert r["fit_head_displacement"] >= 0.95, r
         assert r["fit_contact_force"] >= 0.9, r
         assert r["spurious_contact_loss_percent"] == 0.0, r

@@ -47,9 +47,19 @@ def _libpython():
 
 def _c_host(tmp_path: Path) -> Path:
     host = tmp_path / "fmi2_host"
-    done = subprocess.run(["gcc", "-O1", "-Wall", "-o", str(host),
-                           str(REPO / "tests" / "c_host" / "fmi2_host.c"), "-ldl"],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            "gcc",
+            "-O1",
+            "-Wall",
+            "-o",
+            str(host),
+            str(REPO / "tests" / "c_host" / "fmi2_host.c"),
+            "-ldl",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     return host
 
@@ -59,35 +69,46 @@ def _host_args(cat_fmu: Path, pan_fmu: Path, tmp_path: Path) -> list[str]:
     from fmpy import read_model_description
 
     args = []
-    for role, fmu, vars_ in (("catenary", cat_fmu,
-                              ["head_displacement", "contact_force",
-                               "contact_wire_displacement"]),
-                             ("pantograph", pan_fmu,
-                              ["contact_force", "head_displacement",
-                               "initial_head_displacement"])):
+    for role, fmu, vars_ in (
+        ("catenary", cat_fmu, ["head_displacement", "contact_force", "contact_wire_displacement"]),
+        (
+            "pantograph",
+            pan_fmu,
+            ["contact_force", "head_displacement", "initial_head_displacement"],
+        ),
+    ):
         md = read_model_description(str(fmu))
         unzip = tmp_path / role
         with zipfile.ZipFile(fmu) as z:
             z.extractall(unzip)
         mid = md.coSimulation.modelIdentifier
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        args += [str(unzip / "binaries" / "linux64" / f"{mid}.so"),
-                 (unzip / "resources").as_uri(), md.guid, mid, *(str(vr[v]) for v in vars_)]
+        args += [
+            str(unzip / "binaries" / "linux64" / f"{mid}.so"),
+            (unzip / "resources").as_uri(),
+            md.guid,
+            mid,
+            *(str(vr[v]) for v in vars_),
+        ]
     return [*args, str(N), repr(H)]
 
 
 def _bare_env() -> dict[str, str]:
     """The environment without any Python variable, and a bare PATH."""
-    bare = {k: v for k, v in os.environ.items()
-            if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH", "VIRTUAL_ENV")
-            and not k.startswith("PANTOCAT")}
+    bare = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH", "VIRTUAL_ENV")
+        and not k.startswith("PANTOCAT")
+    }
     bare["PATH"] = "/usr/bin:/bin"
     return bare
 
 
 def _run_host(host: Path, args: list[str], env: dict[str, str], cwd: Path):
-    return subprocess.run([str(host), *args], capture_output=True, text=True, env=env,
-                          timeout=300, cwd=cwd)
+    return subprocess.run(
+        [str(host), *args], capture_output=True, text=True, env=env, timeout=300, cwd=cwd
+    )
 
 
 def _rows(done) -> np.ndarray:
@@ -96,9 +117,13 @@ def _rows(done) -> np.ndarray:
 
 
 def _master_rows(cat_fmu: Path, pan_fmu: Path, cwd: Path) -> np.ndarray:
-    ref = subprocess.run([sys.executable, "-c", REFERENCE, str(cat_fmu), str(pan_fmu),
-                          str(N * H), repr(H)], capture_output=True, text=True, cwd=cwd,
-                         timeout=300)
+    ref = subprocess.run(
+        [sys.executable, "-c", REFERENCE, str(cat_fmu), str(pan_fmu), str(N * H), repr(H)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
     assert ref.returncode == 0, ref.stderr[-3000:]
     return np.array(json.loads(ref.stdout))
 
@@ -118,12 +143,17 @@ def test_c_host_runs_the_fmus_like_the_master(tmp_path):
     """The environment without any Python variable, and a bare PATH."""
     bare = _bare_env()
     # pythonfmu's binary without the environment: the known failure in C hosts
-    done = subprocess.run([str(host), *raw], capture_output=True, text=True, env=bare,
-                          timeout=120, cwd=tmp_path)
+    done = subprocess.run(
+        [str(host), *raw], capture_output=True, text=True, env=bare, timeout=120, cwd=tmp_path
+    )
     assert done.returncode != 0 and "_Py_NoneStruct" in done.stderr, done.stderr[-2000:]
     # ... with it
-    env = dict(bare, LD_PRELOAD=str(_libpython()), PYTHONHOME=sys.base_prefix,
-               PYTHONPATH=sysconfig.get_paths()["purelib"])
+    env = dict(
+        bare,
+        LD_PRELOAD=str(_libpython()),
+        PYTHONHOME=sys.base_prefix,
+        PYTHONPATH=sysconfig.get_paths()["purelib"],
+    )
     raw_rows = _rows(_run_host(host, raw, env, tmp_path))
     # the FMUs as built (the loader): nothing set
     c_rows = _rows(_run_host(host, args, bare, tmp_path))
@@ -139,7 +169,7 @@ def _wrapper(folder: Path, command: str) -> Path:
     """A ``python3`` in ``folder`` that runs ``command "$@"``."""
     folder.mkdir()
     script = folder / "python3"
-    script.write_text(f"#!/bin/sh\nexec {command} \"$@\"\n")
+    script.write_text(f'#!/bin/sh\nexec {command} "$@"\n')
     script.chmod(0o755)
     return folder
 
@@ -165,9 +195,22 @@ def test_fmus_outlive_their_build_environment(tmp_path):
     out = tmp_path / "built"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONHOME", "VIRTUAL_ENV")}
     env["PYTHONPATH"] = str(REPO)
-    done = subprocess.run([str(venv / "bin" / "python"), "-m", "fmus.build", "--out", str(out),
-                           "catenary", "pantograph_2mass"], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [
+            str(venv / "bin" / "python"),
+            "-m",
+            "fmus.build",
+            "--out",
+            str(out),
+            "catenary",
+            "pantograph_2mass",
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     moved = tmp_path / "moved"
     shutil.copytree(out, moved)
@@ -179,8 +222,7 @@ def test_fmus_outlive_their_build_environment(tmp_path):
     bare = _bare_env()
 
     # 1. the variable names a working interpreter
-    rows = _rows(_run_host(host, args, dict(bare, PANTOCAT_FMU_PYTHON=sys.executable),
-                           tmp_path))
+    rows = _rows(_run_host(host, args, dict(bare, PANTOCAT_FMU_PYTHON=sys.executable), tmp_path))
     np.testing.assert_allclose(rows, m_rows, rtol=1e-12, atol=1e-12)
     # 3. python3 on PATH is suitable
     on_path = _wrapper(tmp_path / "good", sys.executable)
@@ -193,11 +235,22 @@ def test_fmus_outlive_their_build_environment(tmp_path):
     lines = [line for line in done.stderr.splitlines() if "pantocat FMU" in line]
     assert len(lines) == 1, done.stderr
     version = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    for needed in ("status 3", "PANTOCAT_FMU_PYTHON", "numpy", "scipy", f"Python {version}",
-                   "buildenv/", "lacks numpy, scipy"):
+    for needed in (
+        "status 3",
+        "PANTOCAT_FMU_PYTHON",
+        "numpy",
+        "scipy",
+        f"Python {version}",
+        "buildenv/",
+        "lacks numpy, scipy",
+    ):
         assert needed in lines[0], lines[0]
     # a variable naming no interpreter: that is the error, PATH is not tried
-    done = _run_host(host, args, dict(bare, PANTOCAT_FMU_PYTHON=str(tmp_path / "nothing"),
-                                      PATH=f"{on_path}:/usr/bin:/bin"), tmp_path)
+    done = _run_host(
+        host,
+        args,
+        dict(bare, PANTOCAT_FMU_PYTHON=str(tmp_path / "nothing"), PATH=f"{on_path}:/usr/bin:/bin"),
+        tmp_path,
+    )
     assert done.returncode != 0 and "fmi2Instantiate failed" in done.stderr, done.stderr
     assert f"PANTOCAT_FMU_PYTHON={tmp_path / 'nothing'} cannot run" in done.stderr

@@ -22,8 +22,10 @@ def test_core_imports_no_fmi_or_plotting():
     """The core is pure numpy/scipy: importing it pulls in no FMI or plotting library."""
     import subprocess
 
-    code = ("import sys, fmus.catenary; "
-            "print([m for m in ('pythonfmu','fmpy','matplotlib') if m in sys.modules])")
+    code = (
+        "import sys, fmus.catenary; "
+        "print([m for m in ('pythonfmu','fmpy','matplotlib') if m in sys.modules])"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -69,8 +71,7 @@ def _reflected_amplitude(wire, half_width_nodes, direction, boundary):
     N = 600
     x = np.arange(N) * DX
     fw = FreeWire(wire, V, DX, DT, N, boundary)
-    fw.set_initial(*gaussian_pulse(wire, V, DX, DT, x, x[N // 2], half_width_nodes * DX,
-                                   direction))
+    fw.set_initial(*gaussian_pulse(wire, V, DX, DT, x, x[N // 2], half_width_nodes * DX, direction))
     c = wire.wave_speed
     speed = c - V if direction > 0 else c + V
     fw.step(int((N // 2 * DX + 6 * half_width_nodes * DX) / speed / DT))
@@ -96,8 +97,10 @@ def test_reflection_grows_with_wavenumber():
     claim in section 2.3), measured with one-directional wave packets."""
     from fmus.catenary.waves import reflection_coefficient
 
-    r = [reflection_coefficient(UNDAMPED_CONTACT, V, DX, DT, th, "right", nodes=500,
-                                width_nodes=20) for th in (0.1, 0.4, 1.0)]
+    r = [
+        reflection_coefficient(UNDAMPED_CONTACT, V, DX, DT, th, "right", nodes=500, width_nodes=20)
+        for th in (0.1, 0.4, 1.0)
+    ]
     assert r[0] < 0.05
     assert r[0] < r[1] < r[2]
 
@@ -134,8 +137,9 @@ def test_tensioned_beam_eigenfrequencies():
     L = 60.0
     f = _scheme_frequencies(wire, L)
     k = np.arange(1, 6) * np.pi / L
-    exact = np.sqrt((wire.bending_stiffness * k**4 + wire.tension * k**2)
-                    / wire.mass_per_length) / (2 * np.pi)
+    exact = np.sqrt(
+        (wire.bending_stiffness * k**4 + wire.tension * k**2) / wire.mass_per_length
+    ) / (2 * np.pi)
     np.testing.assert_allclose(f, exact, rtol=5e-3)
 
 
@@ -148,8 +152,9 @@ def test_static_beam_second_order_convergence():
 
     def exact(x):
         # EI w'''' - T w'' = q, w = w'' = 0 at 0 and L
-        return (q / (T * k**2)) * (np.cosh(k * (x - L / 2)) / np.cosh(k * L / 2) - 1) \
-            + q * x * (L - x) / (2 * T)
+        return (q / (T * k**2)) * (np.cosh(k * (x - L / 2)) / np.cosh(k * L / 2) - 1) + q * x * (
+            L - x
+        ) / (2 * T)
 
     errs, dxs = [], []
     wire = WireParams(1.0, T, EI, 0.0, "beam")
@@ -277,8 +282,9 @@ def test_ss_against_ls_constant_moving_force():
     steps = int(6.0 / DT)
     ss = SmallScaleCatenary(CatenaryParams.thesis_ss())
     ss3 = SmallScaleCatenary(CatenaryParams.thesis_ss(spans=3, pantograph_position=90))
-    ls = LargeScaleCatenary(CatenaryParams(formulation="LS", spans=16,
-                                           pantograph_position=2 * 60 + 30))
+    ls = LargeScaleCatenary(
+        CatenaryParams(formulation="LS", spans=16, pantograph_position=2 * 60 + 30)
+    )
     ws, w3, wl = np.empty(steps), np.empty(steps), np.empty(steps)
     for k in range(steps):
         ws[k] = ss.contact_wire_at_pantograph()
@@ -333,19 +339,22 @@ def test_tc3_boundary_springs_run():
     assert abs(cat.contact_wire_at_pantograph()) < 0.5
 
 
-@pytest.mark.parametrize("changes, words", [
-    ({"speed_kmh": 450.0}, ["speed_kmh", "wave speed"]),
-    ({"dt": 5e-3}, ["dt", "stability bound"]),
-    ({"dx": 0.37}, ["dx", "divide"]),
-    ({"span": -60.0}, ["span", "> 0"]),
-    ({"dropper_stiffness": 0.0}, ["dropper_stiffness"]),
-    ({"dropper_positions": (0.0, 10.5, 17, 23.5, 30, 36.5, 43, 49.5, 55)}, ["on a mast"]),
-    ({"dropper_positions": (5, 10.5, 17, 23.5, 30, 36.5, 43, 49.5, 65)}, ["outside the span"]),
-    ({"blend_width": 8.0}, ["blend_width", "dropper spacing"]),
-    ({"mast_height": float("nan")}, ["mast_height", "finite"]),
-    ({"formulation": "XX"}, ["formulation"]),
-    ({"spans": 0}, ["spans"]),
-])
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"speed_kmh": 450.0}, ["speed_kmh", "wave speed"]),
+        ({"dt": 5e-3}, ["dt", "stability bound"]),
+        ({"dx": 0.37}, ["dx", "divide"]),
+        ({"span": -60.0}, ["span", "> 0"]),
+        ({"dropper_stiffness": 0.0}, ["dropper_stiffness"]),
+        ({"dropper_positions": (0.0, 10.5, 17, 23.5, 30, 36.5, 43, 49.5, 55)}, ["on a mast"]),
+        ({"dropper_positions": (5, 10.5, 17, 23.5, 30, 36.5, 43, 49.5, 65)}, ["outside the span"]),
+        ({"blend_width": 8.0}, ["blend_width", "dropper spacing"]),
+        ({"mast_height": float("nan")}, ["mast_height", "finite"]),
+        ({"formulation": "XX"}, ["formulation"]),
+        ({"spans": 0}, ["spans"]),
+    ],
+)
 def test_bad_input_messages(changes, words):
     """Bad parameters raise ValueError naming the value, the limit and what to change."""
     with pytest.raises(ValueError) as e:

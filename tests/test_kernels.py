@@ -26,8 +26,9 @@ def catenary_fmu(all_fmus):
 CASES = {
     "SS": CatenaryParams(),
     "SS-thesis": CatenaryParams.thesis_ss(),
-    "SS-nearest-node-masts": CatenaryParams.thesis_ss(mast_constraint="nearest-node",
-                                                      start_offset=0.13),
+    "SS-nearest-node-masts": CatenaryParams.thesis_ss(
+        mast_constraint="nearest-node", start_offset=0.13
+    ),
     "SS-TC3-springs": CatenaryParams.thesis_ss(boundary="thesis-abc-springs", start_offset=0.13),
     "SS-3-spans": CatenaryParams.thesis_ss(spans=3, pantograph_position=90.0, speed_kmh=300.0),
     "LS-slack": CatenaryParams(formulation="LS", spans=6),
@@ -64,12 +65,13 @@ def test_compiled_step_equals_numpy_step(name):
     assert worst_u <= 1e-12 and worst_m <= 1e-12 and worst_f <= 1e-12
     assert fast.uplift_at_support() == pytest.approx(ref.uplift_at_support(), abs=1e-14)
     if params.formulation == "LS" and params.slack_droppers:
-        assert np.any(ref._dropper_tensions(ref._U[:2 * ref.N], slack=False) < 0.0)
+        assert np.any(ref._dropper_tensions(ref._U[: 2 * ref.N], slack=False) < 0.0)
 
 
 @needs_numba
-@pytest.mark.parametrize("name, two_blocks", [("SS", 1), ("SS", 0), ("SS-TC3-springs", 1),
-                                              ("LS-slack", None)])
+@pytest.mark.parametrize(
+    "name, two_blocks", [("SS", 1), ("SS", 0), ("SS-TC3-springs", 1), ("LS-slack", None)]
+)
 def test_compiled_run_equals_numpy_run(name, two_blocks):
     """Whole runs of 2000 steps agree to 1e-12, with the SS kernel's solve of both wires at
     once and with its general one (A w = r has condition number ~3e6 here, so a solver that
@@ -113,8 +115,9 @@ def test_failures_in_both_paths(compiled):
     with pytest.raises(FloatingPointError, match=r"step 1\)"):
         cat.advance(0.0)
     assert cat.j == 0
-    ls = make_catenary(CatenaryParams(formulation="LS", spans=2, pantograph_position=119.0),
-                       compiled=compiled)
+    ls = make_catenary(
+        CatenaryParams(formulation="LS", spans=2, pantograph_position=119.0), compiled=compiled
+    )
     with pytest.raises(ValueError, match="outside the LS line"):
         for _ in range(2000):
             ls.advance(100.0)
@@ -139,8 +142,9 @@ def test_numpy_path_without_numba():
         print(f[-1])
     """)
     env = dict(os.environ, PANTOCAT_NUMBA="0")
-    run = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
-                         text=True)
+    run = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True
+    )
     assert run.returncode == 0, run.stderr
     # the same five steps on the numpy path in this process (where numba may be loaded)
     ref = make_catenary(CatenaryParams(), compiled=False)
@@ -194,8 +198,13 @@ def test_fmu_ships_and_uses_its_kernel_cache(catenary_fmu, tmp_path):
     for flag in ("1", "0"):
         env = dict(os.environ, PANTOCAT_NUMBA=flag)
         env.pop("PYTHONPATH", None)
-        run = subprocess.run([sys.executable, "probe.py", str(catenary_fmu)],
-                             cwd=tmp_path, env=env, capture_output=True, text=True)
+        run = subprocess.run(
+            [sys.executable, "probe.py", str(catenary_fmu)],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
         assert run.returncode == 0, run.stderr
         runs[flag] = json.loads(run.stdout.strip().splitlines()[-1])
     fast, plain = runs["1"], runs["0"]

@@ -89,7 +89,7 @@ def imports_of(name: str, source: str, mods: dict, is_package: bool) -> set[str]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".") if package else []
-                base = base[:len(base) - (node.level - 1)]
+                base = base[: len(base) - (node.level - 1)]
                 base_name = ".".join(base + ([node.module] if node.module else []))
             else:
                 base_name = node.module or ""
@@ -123,7 +123,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(node)
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                return stack[stack.index(nxt):] + [nxt]
+                return stack[stack.index(nxt) :] + [nxt]
             if nxt not in state and (cycle := visit(nxt)):
                 return cycle
         stack.pop()
@@ -155,13 +155,19 @@ def rule_violations(graph: dict[str, set[str]]) -> dict[tuple[str, str], str]:
         for dst in targets:
             if src.startswith("master"):
                 if src.startswith("master.post") and (
-                        dst.split(".")[0] == "fmus" or dst == "master.run"
-                        or dst == "master.cosim" or dst.startswith("master.cosim.")):
+                    dst.split(".")[0] == "fmus"
+                    or dst == "master.run"
+                    or dst == "master.cosim"
+                    or dst.startswith("master.cosim.")
+                ):
                     bad[src, dst] = "post-processing imports the co-simulation or the FMUs"
-                elif dst.startswith("master") and layer_of(src) is not None \
-                        and layer_of(dst) is not None and layer_of(dst) < layer_of(src):
-                    bad[src, dst] = (f"layer {layer_of(src)} imports layer {layer_of(dst)} "
-                                     "above it")
+                elif (
+                    dst.startswith("master")
+                    and layer_of(src) is not None
+                    and layer_of(dst) is not None
+                    and layer_of(dst) < layer_of(src)
+                ):
+                    bad[src, dst] = f"layer {layer_of(src)} imports layer {layer_of(dst)} above it"
             elif src.split(".")[0] == "fmus" and dst.split(".")[0] == "master":
                 if not (src == "fmus.build" and dst in ("master", "master.paths")):
                     bad[src, dst] = "the FMUs' code imports the master"
@@ -182,18 +188,21 @@ def _tree(tmp_path, files):
 def test_graph_resolves_every_import_form(tmp_path):
     """`from X import Y` goes to X.Y where that is a module, else to X; relative imports
     resolve against the package; imports inside functions count; outside modules do not."""
-    root = _tree(tmp_path, {
-        "master/__init__.py": "__version__ = '0'\n",
-        "master/cli.py": "from master import __version__\nfrom master import run\n"
-                         "def f():\n    import master.post.stats as s\n",
-        "master/run.py": "import numpy\nfrom master.post import stats, plot\n",
-        "master/post/__init__.py": "from .stats import mean\n",
-        "master/post/stats.py": "from ..run import x\nfrom ..errors import E\n",
-        "master/errors.py": "class E(Exception):\n    pass\n",
-        "fmus/catenary/__init__.py": "from .moving import M\n",
-        "fmus/catenary/moving.py": "from fmus.catenary import kernels\n",
-        "fmus/catenary/kernels.py": "def warm_up():\n    from .moving import M\n",
-    })
+    root = _tree(
+        tmp_path,
+        {
+            "master/__init__.py": "__version__ = '0'\n",
+            "master/cli.py": "from master import __version__\nfrom master import run\n"
+            "def f():\n    import master.post.stats as s\n",
+            "master/run.py": "import numpy\nfrom master.post import stats, plot\n",
+            "master/post/__init__.py": "from .stats import mean\n",
+            "master/post/stats.py": "from ..run import x\nfrom ..errors import E\n",
+            "master/errors.py": "class E(Exception):\n    pass\n",
+            "fmus/catenary/__init__.py": "from .moving import M\n",
+            "fmus/catenary/moving.py": "from fmus.catenary import kernels\n",
+            "fmus/catenary/kernels.py": "def warm_up():\n    from .moving import M\n",
+        },
+    )
     graph = import_graph(root)
     assert graph["master.cli"] == {"master", "master.run", "master.post.stats"}
     assert graph["master.run"] == {"master.post.stats", "master.post"}
@@ -203,8 +212,8 @@ def test_graph_resolves_every_import_form(tmp_path):
     cycle = find_cycle(graph)
     assert cycle is not None and cycle[0] == cycle[-1] and len(cycle) >= 3
     assert rule_violations(graph) == {
-        ("master.post.stats", "master.run"):
-            "post-processing imports the co-simulation or the FMUs"}
+        ("master.post.stats", "master.run"): "post-processing imports the co-simulation or the FMUs"
+    }
     # without the cycles (the kernels' import and the post's import of run) there is none
     graph["fmus.catenary.kernels"].clear()
     graph["master.post.stats"].discard("master.run")

@@ -15,8 +15,9 @@ REPO = Path(__file__).resolve().parent.parent
 
 def _cli(args, fmu_dir, cwd):
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
-    return subprocess.run([sys.executable, "-m", "master", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "master", *args], cwd=cwd, env=env, capture_output=True, text=True
+    )
 
 
 @pytest.mark.fmu
@@ -40,15 +41,18 @@ def _in_process(formulation, t_end, coupling, spans=None):
     from master.cosim import run_in_process
 
     cat = make_catenary(CatenaryParams(formulation=formulation, spans=spans))
-    params = parameter_set("en50318", static_uplift=340.0,
-                           initial_head_displacement=cat.contact_wire_at_pantograph())
+    params = parameter_set(
+        "en50318", static_uplift=340.0, initial_head_displacement=cat.contact_wire_at_pantograph()
+    )
     pan = TwoMassPantograph(params, 7e-4)
     return run_in_process(cat, pan, t_end, 7e-4, coupling)
 
 
 @pytest.mark.fmu
-@pytest.mark.parametrize("formulation, spans, coupling", [
-    ("SS", None, "jacobi"), ("LS", 5, "jacobi"), ("SS", None, "gauss-seidel")])
+@pytest.mark.parametrize(
+    "formulation, spans, coupling",
+    [("SS", None, "jacobi"), ("LS", 5, "jacobi"), ("SS", None, "gauss-seidel")],
+)
 def test_fmu_cosimulation_equals_in_process_loop(all_fmus, formulation, spans, coupling):
     """The co-simulation of the built FMUs through fmpy gives the same time series (relative
     difference <= 1e-9) as an in-process loop of the same cores with the same coupling."""
@@ -59,8 +63,15 @@ def test_fmu_cosimulation_equals_in_process_loop(all_fmus, formulation, spans, c
     rows = []
     cat_values = {"formulation": formulation, "spans": spans or 0}
     pan_values = parameter_set("en50318", static_uplift=340.0).structured()
-    setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
-                       cat_values, pan_values, t_end, 7e-4, coupling=coupling)
+    setup = CoSimSetup(
+        all_fmus / "catenary.fmu",
+        all_fmus / "pantograph_2mass.fmu",
+        cat_values,
+        pan_values,
+        t_end,
+        7e-4,
+        coupling=coupling,
+    )
     run_fmus(setup, rows.append)
     fmu = np.array(rows)[:, :7]
     ref = _in_process(formulation, t_end, coupling, spans)
@@ -93,8 +104,12 @@ def _fast_states(fmu_dir, monkeypatch, fastpath: str):
         unit.close()
     rows = []
     pan_values = parameter_set("en50318", static_uplift=340.0).structured()
-    run_fmus(CoSimSetup(fmu_dir / "catenary.fmu", fmu_dir / "pantograph_2mass.fmu", {},
-                        pan_values, 0.3, 7e-4), rows.append)
+    run_fmus(
+        CoSimSetup(
+            fmu_dir / "catenary.fmu", fmu_dir / "pantograph_2mass.fmu", {}, pan_values, 0.3, 7e-4
+        ),
+        rows.append,
+    )
     return states, np.array(rows)
 
 
@@ -172,8 +187,16 @@ def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
     rows by block (record_block) equal rows one by one."""
     from master.cosim import CoSimSetup, run_fmus
 
-    setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
-                       {"formulation": "SS"}, {}, 0.7, 7e-4, record_every=3, coupling=coupling)
+    setup = CoSimSetup(
+        all_fmus / "catenary.fmu",
+        all_fmus / "pantograph_2mass.fmu",
+        {"formulation": "SS"},
+        {},
+        0.7,
+        7e-4,
+        record_every=3,
+        coupling=coupling,
+    )
     out = {mode: rows for mode, (rows, _) in _both_loops(monkeypatch, setup).items()}
     blocks = []
     setup.loop = "auto"
@@ -189,8 +212,14 @@ def test_compiled_loop_reports_a_failure_like_the_python_loop(all_fmus, monkeypa
     and keep the same rows."""
     from master.cosim import CoSimSetup
 
-    setup = CoSimSetup(all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu",
-                       {"formulation": "LS", "spans": 4}, {}, 4.0, 7e-4)
+    setup = CoSimSetup(
+        all_fmus / "catenary.fmu",
+        all_fmus / "pantograph_2mass.fmu",
+        {"formulation": "LS", "spans": 4},
+        {},
+        4.0,
+        7e-4,
+    )
     seen = _both_loops(monkeypatch, setup)
     assert seen["c"][1] == seen["python"][1]
     assert "fmi2DoStep" in seen["c"][1] and "outside the LS line" in seen["c"][1]
@@ -207,8 +236,12 @@ def test_catenary_fmu_state_rollback(all_fmus):
     path = str(all_fmus / "catenary.fmu")
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="c",
+    )
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -241,13 +274,33 @@ def test_run_writes_outputs(all_fmus, tmp_path):
     out = tmp_path / "tc1"
     r = _cli(["run", "--t-end", "2.0", "--out", str(out)], all_fmus, tmp_path)
     assert r.returncode == 0, r.stderr
-    for name in ("timeseries.csv", "summary.json", "case.toml", "contact_force.png",
-                 "head_displacement.png", "psd.png", "wires.png", "fields.csv"):
+    for name in (
+        "timeseries.csv",
+        "summary.json",
+        "case.toml",
+        "contact_force.png",
+        "head_displacement.png",
+        "psd.png",
+        "wires.png",
+        "fields.csv",
+    ):
         assert (out / name).stat().st_size > 0, name
     s = json.loads((out / "summary.json").read_text())
-    for key in ("case", "formulation", "speed_kmh", "dt", "t_end", "steps", "wall_time_s",
-                "realtime_factor", "analysis_window_s", "contact_force", "contact_force_raw",
-                "head_displacement", "uplift_at_support_max_mm"):
+    for key in (
+        "case",
+        "formulation",
+        "speed_kmh",
+        "dt",
+        "t_end",
+        "steps",
+        "wall_time_s",
+        "realtime_factor",
+        "analysis_window_s",
+        "contact_force",
+        "contact_force_raw",
+        "head_displacement",
+        "uplift_at_support_max_mm",
+    ):
         assert key in s, key
     assert s["formulation"] == "SS" and s["steps"] == round(2.0 / 7e-4)
     assert (s["case"], s["speed_kmh"], s["dt"], s["t_end"]) == ("thesis-tc1", 250.0, 7e-4, 2.0)
@@ -261,11 +314,12 @@ def test_run_writes_outputs(all_fmus, tmp_path):
     t0, t1 = s["analysis_window_s"]
     sel = (ts["time"] >= t0 - 1e-9) & (ts["time"] < t1 - 1e-9)
     # the statistics are those of the written columns over the window (population std)
-    for key, col in (("contact_force", "contact_force_filtered"),
-                     ("contact_force_raw", "contact_force")):
+    for key, col in (
+        ("contact_force", "contact_force_filtered"),
+        ("contact_force_raw", "contact_force"),
+    ):
         f, stats = ts[col][sel], s[key]
-        assert set(stats) == {"mean", "std", "max", "min", "stat_max", "stat_min",
-                              "loss_percent"}
+        assert set(stats) == {"mean", "std", "max", "min", "stat_max", "stat_min", "loss_percent"}
         assert stats["mean"] == pytest.approx(f.mean(), rel=1e-3), key
         assert stats["std"] == pytest.approx(f.std(), rel=1e-3), key
         assert (stats["max"], stats["min"]) == pytest.approx((f.max(), f.min()), rel=1e-3)
@@ -274,7 +328,8 @@ def test_run_writes_outputs(all_fmus, tmp_path):
     loss = 100.0 * np.mean(ts["contact_force"][sel] <= 0.0)
     assert s["contact_force"]["loss_percent"] == pytest.approx(loss, abs=1e-9)
     assert s["head_displacement"]["mean"] == pytest.approx(
-        ts["head_displacement"][sel].mean(), rel=1e-3)
+        ts["head_displacement"][sel].mean(), rel=1e-3
+    )
     # the effective case can be run again as a case file
     assert "static_uplift = 260.0" in (out / "case.toml").read_text()
 
@@ -288,15 +343,18 @@ def test_cases_listed(tmp_path):
         assert n in names
 
 
-@pytest.mark.parametrize("args, words", [
-    (["run", "no-such-case"], ["unknown case", "thesis-tc1"]),
-    (["run", "--set", "catenary.speed_kmh=500"], ["speed_kmh", "wave speed"]),
-    (["run", "--set", "catenary.dt=0.01"], ["dt", "stability bound"]),
-    (["run", "--set", "simulation.t_ends=3"], ["unknown simulation key", "t_end"]),
-    (["run", "--set", "pantograph.head.mas=7"], ["unknown pantograph key", "head.mass"]),
-    (["run", "--set", "pantograph.parameter_set=\"foo\""], ["parameter set", "thesis-table"]),
-    (["run", "--pantograph", "missing.fmu"], ["missing.fmu"]),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["run", "no-such-case"], ["unknown case", "thesis-tc1"]),
+        (["run", "--set", "catenary.speed_kmh=500"], ["speed_kmh", "wave speed"]),
+        (["run", "--set", "catenary.dt=0.01"], ["dt", "stability bound"]),
+        (["run", "--set", "simulation.t_ends=3"], ["unknown simulation key", "t_end"]),
+        (["run", "--set", "pantograph.head.mas=7"], ["unknown pantograph key", "head.mass"]),
+        (["run", "--set", 'pantograph.parameter_set="foo"'], ["parameter set", "thesis-table"]),
+        (["run", "--pantograph", "missing.fmu"], ["missing.fmu"]),
+    ],
+)
 def test_bad_input_is_one_line(tmp_path, args, words):
     """Bad input gives one line naming the problem and what is valid, exit code 2, no
     traceback (checked before any FMU is built or run)."""
@@ -311,8 +369,19 @@ def test_bad_input_is_one_line(tmp_path, args, words):
 @pytest.mark.fmu
 def test_foreign_fmu_without_interface(all_fmus, tmp_path):
     """An FMU without the pantograph interface is refused with the variables it does have."""
-    r = _cli(["run", "--pantograph", str(all_fmus / "catenary.fmu"), "--t-end", "0.1",
-              "--out", str(tmp_path / "x")], all_fmus, tmp_path)
+    r = _cli(
+        [
+            "run",
+            "--pantograph",
+            str(all_fmus / "catenary.fmu"),
+            "--t-end",
+            "0.1",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+        all_fmus,
+        tmp_path,
+    )
     assert r.returncode == 1
     assert "lacks the" in r.stderr and "head_displacement" in r.stderr
     assert "Traceback" not in r.stderr
@@ -323,8 +392,22 @@ def test_failing_fmu_keeps_time_series(all_fmus, tmp_path):
     """An LS line too short for the run: the catenary FMU fails at the line's end; the message
     names the FMU, the call, the time and the FMU's reason; the time series so far is kept."""
     out = tmp_path / "short"
-    r = _cli(["run", "thesis-tc1-ls", "--set", "catenary.spans=4", "--t-end", "4",
-              "--set", "simulation.fields_interval=0", "--out", str(out)], all_fmus, tmp_path)
+    r = _cli(
+        [
+            "run",
+            "thesis-tc1-ls",
+            "--set",
+            "catenary.spans=4",
+            "--t-end",
+            "4",
+            "--set",
+            "simulation.fields_interval=0",
+            "--out",
+            str(out),
+        ],
+        all_fmus,
+        tmp_path,
+    )
     assert r.returncode == 1
     err = r.stderr
     assert "catenary FMU" in err and "fmi2DoStep" in err and "at t = " in err
@@ -369,10 +452,13 @@ def test_libcosimpy_runs_catenary(all_fmus, formulation):
         assert execution.string_initial_value(index, vr["formulation"], "LS")
         assert execution.integer_initial_value(index, vr["spans"], 5)
     assert execution.step(step_count=200)
-    got = observer.last_real_values(slave_index=index, variable_references=[
-        vr["contact_force"], vr["contact_wire_displacement"]])
-    cat = make_catenary(CatenaryParams(formulation=formulation,
-                                       spans=5 if formulation == "LS" else None))
+    got = observer.last_real_values(
+        slave_index=index,
+        variable_references=[vr["contact_force"], vr["contact_wire_displacement"]],
+    )
+    cat = make_catenary(
+        CatenaryParams(formulation=formulation, spans=5 if formulation == "LS" else None)
+    )
     for _ in range(200):
         cat.step(head)
     expected = [cat.contact_force(head), cat.contact_wire_at_pantograph()]
@@ -410,6 +496,11 @@ def test_many_instances_in_one_process_run_to_the_end(all_fmus, tmp_path):
     master.cli.hard_exit: a normal interpreter shutdown after such a process still aborts now
     and then (2 of 40 runs of this script, exit 134; hard_exit's docstring has the figures)."""
     for _ in range(4):
-        run = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(all_fmus)], cwd=REPO,
-                             capture_output=True, text=True, timeout=300)
+        run = subprocess.run(
+            [sys.executable, "-c", MANY_INSTANCES, str(all_fmus)],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr[-2000:]

@@ -90,8 +90,9 @@ def test_en50318_head_mode_near_standalone_head():
     close to the free two-body value sqrt(c1 (1/m1 + 1/m2)) / 2 pi = 4.68 Hz (within 1 %)."""
     w = discrete_frequencies(make(undamped(TwoMassParams())))
     assert np.sqrt(4200 / 7.2) / (2 * np.pi) == pytest.approx(3.844, abs=1e-3)
-    assert w[1] / (2 * np.pi) == pytest.approx(np.sqrt(4200 * (1 / 7.2 + 1 / 15)) / (2 * np.pi),
-                                               rel=0.01)
+    assert w[1] / (2 * np.pi) == pytest.approx(
+        np.sqrt(4200 * (1 / 7.2 + 1 / 15)) / (2 * np.pi), rel=0.01
+    )
 
 
 def test_three_mass_frequencies_generalized_eigenproblem():
@@ -114,8 +115,9 @@ def test_damped_discrete_eigenvalues(name):
         lam = np.linalg.eigvals(make(p, dt).Ad)
         expected = np.exp(np.linalg.eigvals(A) * dt)
         key = lambda z: (round(z.real, 9), round(z.imag, 9))  # noqa: E731
-        np.testing.assert_allclose(sorted(lam, key=key), sorted(expected, key=key),
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            sorted(lam, key=key), sorted(expected, key=key), rtol=1e-9, atol=1e-12
+        )
         assert np.all(np.abs(lam) < 1.0)
 
 
@@ -169,8 +171,9 @@ def modal_free_decay_undamped(p, z0, t):
     return (phi * np.cos(np.sqrt(w2) * t[:, None])[:, None, :] * q0).sum(axis=-1)
 
 
-@pytest.mark.parametrize("params", [undamped(TwoMassParams()), undamped(ThreeMassParams())],
-                         ids=["2mass", "3mass"])
+@pytest.mark.parametrize(
+    "params", [undamped(TwoMassParams()), undamped(ThreeMassParams())], ids=["2mass", "3mass"]
+)
 def test_free_decay_undamped_modal_superposition(params):
     """Undamped free vibration from a 10 mm head displacement, F_contact held at F_static:
     the stepped head and frame displacements follow the real modal superposition of the
@@ -236,8 +239,9 @@ def test_held_force_step_response_is_exact(name):
         for _ in range(steps):
             panto.step(p.static_contact_force + dF)
             got.append(panto.state)
-        expected = complex_modal_solution(A, np.zeros(2 * len(p.masses)),
-                                          np.arange(steps + 1) * dt, x_inf)
+        expected = complex_modal_solution(
+            A, np.zeros(2 * len(p.masses)), np.arange(steps + 1) * dt, x_inf
+        )
         scale = np.max(np.abs(expected), axis=0)
         np.testing.assert_allclose(np.array(got) / scale, expected / scale, rtol=0, atol=1e-9)
 
@@ -335,8 +339,15 @@ def test_protocol_and_core_imports():
     nor matplotlib (checked in a fresh interpreter)."""
     assert isinstance(TwoMassPantograph(), Pantograph)
     assert isinstance(ThreeMassPantograph(), Pantograph)
-    code = ("import sys, fmus.pantograph.core; "
-            "print(sorted(m for m in ('pythonfmu', 'fmpy', 'matplotlib') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=Path(__file__).parents[1])
+    code = (
+        "import sys, fmus.pantograph.core; "
+        "print(sorted(m for m in ('pythonfmu', 'fmpy', 'matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parents[1],
+    )
     assert out.stdout.strip() == "[]"

@@ -56,6 +56,7 @@ def reference(core_cls, params, forces, per_step):
 
 # ---------------------------------------------------------------- in-process adapter (fast)
 
+
 def make_slave(cls=Pantograph2Mass):
     slave = cls(instance_name="test")
     slave.setup_experiment(0.0)
@@ -161,6 +162,7 @@ def test_adapter_init_is_cheap_and_declares_contract():
 
 # ---------------------------------------------------------------- built FMUs
 
+
 @pytest.fixture(scope="session")
 def fmu_dir(all_fmus):
     """The session's FMUs (built once with the command line, tests/conftest.py)."""
@@ -176,9 +178,12 @@ class LowLevel:
 
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier,
-                             instanceName=name)
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=extract(str(path)),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
@@ -210,10 +215,14 @@ def test_built_fmu_is_valid_and_laid_out(fmu_dir, name):
     with zipfile.ZipFile(path) as zf:
         files = set(zf.namelist())
         assert zf.read("resources/slavemodule.txt").decode() == script[:-3]
-    assert {f"resources/{script}", "resources/slavemodule.txt",
-            "resources/fmus/pantograph/core.py", "resources/fmus/pantograph/slave.py",
-            "resources/fmus/pantograph/__init__.py",
-            f"binaries/linux64/{identifier}.so"} <= files
+    assert {
+        f"resources/{script}",
+        "resources/slavemodule.txt",
+        "resources/fmus/pantograph/core.py",
+        "resources/fmus/pantograph/slave.py",
+        "resources/fmus/pantograph/__init__.py",
+        f"binaries/linux64/{identifier}.so",
+    } <= files
     assert "resources/fmus/__init__.py" not in files
     assert not [f for f in files if f.startswith("resources/fmus/") and f.endswith("_fmu.py")]
     assert not [f for f in files if "__pycache__" in f]
@@ -251,12 +260,14 @@ def test_fmpy_low_level_matches_core(fmu_dir, name):
     params = params_cls(static_uplift=300.0, initial_head_displacement=0.02)
     per_step, n = 10, 300
     for forces in ([100.0] * n, [force(k) for k in range(n)]):
-        fmu = LowLevel(fmu_dir / name, start={"static_uplift": 300.0,
-                                              "initial_head_displacement": 0.02})
+        fmu = LowLevel(
+            fmu_dir / name, start={"static_uplift": 300.0, "initial_head_displacement": 0.02}
+        )
         got = np.array([fmu.step(k, per_step * DT, f) for k, f in enumerate(forces)])
         fmu.close()
-        np.testing.assert_allclose(got, reference(core_cls, params, forces, per_step),
-                                   rtol=1e-12, atol=0)
+        np.testing.assert_allclose(
+            got, reference(core_cls, params, forces, per_step), rtol=1e-12, atol=0
+        )
 
 
 @pytest.mark.fmu
@@ -318,8 +329,13 @@ import fmus.pantograph.core as core
 print(core.__file__)
 print([p for p in sys.path if p.startswith({str(REPO)!r}) and ".venv" not in p])
 """
-    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, env={"PATH": "/usr/bin:/bin"})
+    run = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={"PATH": "/usr/bin:/bin"},
+    )
     assert run.returncode == 0, run.stderr
     lines = run.stdout.split("\n")
     assert lines[0] == "[True, True]"
@@ -346,8 +362,9 @@ def test_libcosimpy_runs_pantograph(fmu_dir):
     execution.add_observer(observer=observer)
     assert execution.real_initial_value(index, vr["contact_force"], 100.0)
     assert execution.step(step_count=20)
-    got = observer.last_real_values(slave_index=index, variable_references=[
-        vr["head_displacement"], vr["head_velocity"]])
+    got = observer.last_real_values(
+        slave_index=index, variable_references=[vr["head_displacement"], vr["head_velocity"]]
+    )
     expected = reference(TwoMassPantograph, TwoMassParams(), [100.0] * 20, 10)[-1]
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
 
@@ -361,8 +378,10 @@ def test_ecospy_runs_pantograph(fmu_dir):
 
     pytest.importorskip("ecospy")
     if ctypes.util.find_library("tbb") is None:
-        pytest.skip("Debian's libtbb12 (libtbb.so.12, needed by ecospy's ecos library) is "
-                    "not installed: scripts/install-optional-system-deps.sh installs it")
+        pytest.skip(
+            "Debian's libtbb12 (libtbb.so.12, needed by ecospy's ecos library) is "
+            "not installed: scripts/install-optional-system-deps.sh installs it"
+        )
     try:
         from ecospy.EcosSimulation import EcosSimulation
         from ecospy.EcosSimulationStructure import EcosSimulationStructure

@@ -43,7 +43,7 @@ def test_raw_band_is_the_range_per_bin(tmp_path):
     rows = np.random.default_rng(5).normal(size=(10_007, 4))
     _raw_rows(tmp_path / "b.raw", rows)
     first, lo, hi = files.read_raw_band(tmp_path / "b.raw", 4, 2, 30, chunk_rows=1000)
-    blocks = rows[:10_007 // 30 * 30, 2].reshape(-1, 30)
+    blocks = rows[: 10_007 // 30 * 30, 2].reshape(-1, 30)
     assert np.array_equal(first, np.arange(len(blocks)) * 30)
     assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
 
@@ -163,8 +163,9 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
     sums = {}
     for workers in (True, False):
         out = tmp_path / str(workers)
-        sums[workers] = run_case(load_case("thesis-tc1", ["simulation.t_end=1.5"]), out,
-                                 quiet=True, post_workers=workers)
+        sums[workers] = run_case(
+            load_case("thesis-tc1", ["simulation.t_end=1.5"]), out, quiet=True, post_workers=workers
+        )
         assert not (out / "timeseries.raw").exists()
         for name in ("contact_force.png", "head_displacement.png", "psd.png", "wires.png"):
             assert (out / name).stat().st_size > 10000, name
@@ -186,10 +187,26 @@ def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
     out = tmp_path / "killed"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
     # -vv: the writer logs its rows; its log lines come through the master's stderr
-    proc = subprocess.Popen([sys.executable, "-m", "master", "-vv", "run", "--t-end", "60",
-                             "--set", "simulation.fields_interval=0", "--out", str(out)],
-                            cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "master",
+            "-vv",
+            "run",
+            "--t-end",
+            "60",
+            "--set",
+            "simulation.fields_interval=0",
+            "--out",
+            str(out),
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     seen = []
     for line in proc.stderr:  # until the writer has streamed some rows (EOF: it never did)
         seen.append(line)
@@ -222,8 +239,15 @@ def test_psd_in_batches_equals_scipy_welch():
 
     x = np.random.default_rng(3).normal(size=60 * 14286 // 10)  # 42 segments of 10 s
     f, p = psd(x, 7e-4)
-    f_ref, p_ref = welch(x, fs=1 / 7e-4, window="hann", nperseg=14286, noverlap=7143,
-                         detrend="constant", scaling="density")
+    f_ref, p_ref = welch(
+        x,
+        fs=1 / 7e-4,
+        window="hann",
+        nperseg=14286,
+        noverlap=7143,
+        detrend="constant",
+        scaling="density",
+    )
     assert np.array_equal(f, f_ref)
     assert np.abs(p - p_ref).max() <= 1e-12 * p_ref.max()
 
@@ -247,8 +271,9 @@ def test_summarize_long_record(tmp_path):
     raw_rows = np.column_stack([t, force, head, np.zeros(n), np.zeros(n), uplift])
     _raw_rows(tmp_path / "ts.raw", raw_rows)
     filtered_path = tmp_path / "filtered.raw"
-    res = pipeline.summarize(str(tmp_path / "ts.raw"), 6, (2.0, t[-1]), dt, 20.0,
-                             str(filtered_path))
+    res = pipeline.summarize(
+        str(tmp_path / "ts.raw"), 6, (2.0, t[-1]), dt, 20.0, str(filtered_path)
+    )
     ref = post.contact_statistics(force, t, dt, (2.0, t[-1]), 20.0)
     assert res.numbers["contact_force"] == ref["contact_force"]
     assert res.numbers["uplift_at_support_max_mm"] == pytest.approx(1e3 * uplift[t >= 2.0].max())
@@ -260,7 +285,7 @@ def test_summarize_long_record(tmp_path):
     mid, lo, hi, width = res.plot["band"]
     assert len(mid) == pipeline.PLOT_SAMPLES // 10 and width == pytest.approx(30 * dt)
     size = round(width / dt)
-    blocks = force[:len(mid) * size].reshape(len(mid), size)
+    blocks = force[: len(mid) * size].reshape(len(mid), size)
     assert np.array_equal(lo, blocks.min(axis=1)) and np.array_equal(hi, blocks.max(axis=1))
     out = tmp_path / "png"
     out.mkdir()

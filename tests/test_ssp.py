@@ -13,14 +13,17 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "simulation.t_end=0.3", "--set", "simulation.fields_interval=0"]
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
 
 
 def _run(args, cwd):
-    done = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run(
+        [sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-3000:] + done.stdout[-2000:]
     return done
 
@@ -47,14 +50,21 @@ def test_ssp_package_structure(runs):
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
         root = ET.fromstring(z.read("SystemStructure.ssd"))
-    assert {"SystemStructure.ssd", "resources/catenary.fmu",
-            "resources/pantograph_2mass.fmu"} <= names
+    assert {
+        "SystemStructure.ssd",
+        "resources/catenary.fmu",
+        "resources/pantograph_2mass.fmu",
+    } <= names
     comps = {c.get("name"): c for c in root.iterfind(".//ssd:Component", NS)}
     assert set(comps) == {"catenary", "pantograph"}
-    conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
-              c.get("endConnector")) for c in root.iterfind(".//ssd:Connection", NS)}
-    assert conns == {("pantograph", "head_displacement", "catenary", "head_displacement"),
-                     ("catenary", "contact_force", "pantograph", "contact_force")}
+    conns = {
+        (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+        for c in root.iterfind(".//ssd:Connection", NS)
+    }
+    assert conns == {
+        ("pantograph", "head_displacement", "catenary", "head_displacement"),
+        ("catenary", "contact_force", "pantograph", "contact_force"),
+    }
 
     def value(comp, name):
         p = comps[comp].find(f".//ssv:Parameter[@name='{name}']", NS)
@@ -93,8 +103,7 @@ def test_libcosim_runs_the_package(runs):
     the mean force."""
     tmp, ssp = runs
     lc, dl = tmp / "libcosim.json", tmp / "delayed.json"
-    _run([str(REPO / "tests" / "ssp_hosts.py"), "libcosim", str(ssp), str(lc), "0.3", "7e-4"],
-         tmp)
+    _run([str(REPO / "tests" / "ssp_hosts.py"), "libcosim", str(ssp), str(lc), "0.3", "7e-4"], tmp)
     _run([str(REPO / "tests" / "ssp_hosts.py"), "delayed", str(ssp), str(dl)], REPO)
     r, d = np.array(json.loads(lc.read_text())), np.array(json.loads(dl.read_text()))
     assert r.shape == d.shape == (430, 3)
@@ -125,8 +134,12 @@ def _ecos(tmp):
         if (src / name).exists():
             (dest / name).write_bytes((src / name).read_bytes())
             (dest / name).chmod(0o755)
-    ldd = subprocess.run(["ldd", str(dest / "ecos")], capture_output=True, text=True,
-                         env={"LD_LIBRARY_PATH": str(dest), "PATH": "/usr/bin:/bin"})
+    ldd = subprocess.run(
+        ["ldd", str(dest / "ecos")],
+        capture_output=True,
+        text=True,
+        env={"LD_LIBRARY_PATH": str(dest), "PATH": "/usr/bin:/bin"},
+    )
     return None if "not found" in ldd.stdout else dest
 
 
@@ -141,26 +154,45 @@ def test_ecos_cli_runs_the_package_with_no_python_environment(runs):
     tmp, ssp = runs
     ecos = _ecos(tmp)
     if ecos is None:
-        pytest.skip("ecospy's ecos CLI is not installed or its libraries (Debian's libtbb12) are "
-                    "missing: scripts/install-optional-system-deps.sh installs libtbb12")
+        pytest.skip(
+            "ecospy's ecos CLI is not installed or its libraries (Debian's libtbb12) are "
+            "missing: scripts/install-optional-system-deps.sh installs libtbb12"
+        )
     work = tmp / "ecos"
     work.mkdir(exist_ok=True)
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp), "LD_LIBRARY_PATH": str(ecos)}
-    done = subprocess.run([str(ecos / "ecos"), "simulate", "--path", str(ssp), "--stopTime",
-                           "0.3003", "--stepSize", "7e-4", "--noParallel", "--parameterSet",
-                           "case"], cwd=work, env=env, capture_output=True, text=True,
-                          timeout=300)
+    done = subprocess.run(
+        [
+            str(ecos / "ecos"),
+            "simulate",
+            "--path",
+            str(ssp),
+            "--stopTime",
+            "0.3003",
+            "--stepSize",
+            "7e-4",
+            "--noParallel",
+            "--parameterSet",
+            "case",
+        ],
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:] + done.stdout[-2000:]
     csvs = list(work.glob("*.csv"))
     assert len(csvs) == 1, done.stdout[-2000:]
     rows = [line.split(",") for line in csvs[0].read_text().splitlines()]
     head = [c.strip() for c in rows[0]]
-    cols = [head.index(c) for c in ("time", "pantograph::contact_force[REAL]",
-                                    "pantograph::head_displacement[REAL]")]
+    cols = [
+        head.index(c)
+        for c in ("time", "pantograph::contact_force[REAL]", "pantograph::head_displacement[REAL]")
+    ]
     e = np.array([[float(r[i]) for i in cols] for r in rows[1:]])
     lc = tmp / "libcosim_for_ecos.json"
-    _run([str(REPO / "tests" / "ssp_hosts.py"), "libcosim", str(ssp), str(lc), "0.3", "7e-4"],
-         tmp)
+    _run([str(REPO / "tests" / "ssp_hosts.py"), "libcosim", str(ssp), str(lc), "0.3", "7e-4"], tmp)
     r = np.array(json.loads(lc.read_text()))
     n = len(e)
     assert n >= 420 and np.max(np.abs(e[:, 1])) > 10.0  # values, not zeros (proxy mode)
@@ -177,13 +209,15 @@ def test_a_component_without_source_is_a_case_error(tmp_path):
     from master.ssp import load_ssp
 
     d = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-    ssd = (f'<ssd:SystemStructureDescription xmlns:ssd="{d}" name="x"><ssd:System name="x">'
-           '<ssd:Elements>'
-           '<ssd:Component name="catenary" source="resources/catenary.fmu"><ssd:Connectors>'
-           '<ssd:Connector name="head_displacement" kind="input"/></ssd:Connectors>'
-           '</ssd:Component>'
-           '<ssd:Component name="pantograph"/>'
-           '</ssd:Elements></ssd:System></ssd:SystemStructureDescription>')
+    ssd = (
+        f'<ssd:SystemStructureDescription xmlns:ssd="{d}" name="x"><ssd:System name="x">'
+        "<ssd:Elements>"
+        '<ssd:Component name="catenary" source="resources/catenary.fmu"><ssd:Connectors>'
+        '<ssd:Connector name="head_displacement" kind="input"/></ssd:Connectors>'
+        "</ssd:Component>"
+        '<ssd:Component name="pantograph"/>'
+        "</ssd:Elements></ssd:System></ssd:SystemStructureDescription>"
+    )
     path = tmp_path / "bad.ssp"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("SystemStructure.ssd", ssd)

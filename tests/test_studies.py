@@ -19,8 +19,9 @@ QUANTITIES = ("mean", "std", "stat_max", "stat_min", "max", "min", "uplift_mm", 
 
 def _cli(args, fmu_dir, cwd):
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
-    return subprocess.run([sys.executable, "-m", "master", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "master", *args], cwd=cwd, env=env, capture_output=True, text=True
+    )
 
 
 @pytest.fixture(scope="module")
@@ -33,25 +34,37 @@ def test_compare_schema(fmus, tmp_path):
     """`compare` on a 1.5 s TC2: compare.json has the fits (finite, <= 1), both wall times and
     the figures; the LS reference starts at the SS's position relative to the masts."""
     out = tmp_path / "cmp"
-    r = _cli(["compare", "thesis-tc2", "--out", str(out), "--set", "simulation.t_end=1.5"],
-             fmus, tmp_path)
+    r = _cli(
+        ["compare", "thesis-tc2", "--out", str(out), "--set", "simulation.t_end=1.5"],
+        fmus,
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     res = json.loads((out / "compare.json").read_text())
     assert res["fit"]["head_displacement"] > 0.5
     assert res["summary"]["LS"]["formulation"] == "LS"
     assert res["ls_spans"] == 16
-    for name in ("head_displacement.png", "contact_force.png", "psd.png",
-                 "contact_wire_fit.png", "wires.png"):
+    for name in (
+        "head_displacement.png",
+        "contact_force.png",
+        "psd.png",
+        "contact_wire_fit.png",
+        "wires.png",
+    ):
         assert (out / name).stat().st_size > 0
     ss = json.loads((out / "SS" / "summary.json").read_text())
     ls = json.loads((out / "LS" / "summary.json").read_text())
     assert ss["steps"] == ls["steps"]
     assert res["wall_time_s"] == {"SS": ss["wall_time_s"], "LS": ls["wall_time_s"]}
     # the fits are eq. (4.1), normalised, of the two runs' time series (written out here)
-    series = {f: np.genfromtxt(out / f / "timeseries.csv", delimiter=",", names=True)
-              for f in ("SS", "LS")}
-    for key, col in (("head_displacement", "head_displacement"),
-                     ("contact_force", "contact_force_filtered")):
+    series = {
+        f: np.genfromtxt(out / f / "timeseries.csv", delimiter=",", names=True)
+        for f in ("SS", "LS")
+    }
+    for key, col in (
+        ("head_displacement", "head_displacement"),
+        ("contact_force", "contact_force_filtered"),
+    ):
         x, ref = series["SS"][col], series["LS"][col]
         expected = 1.0 - np.sum((x - ref) ** 2) / np.sum((ref - ref.mean()) ** 2)
         assert res["fit"][key] == pytest.approx(expected, rel=1e-9, abs=1e-12), key
@@ -74,8 +87,9 @@ def _parse_tables(stdout: str) -> dict:
         elif m := re.fullmatch(r"overall: (PASS|FAIL) \((\d+)/(\d+) pass\)", line):
             current["overall"] = (m[1], int(m[2]), int(m[3]))
             current = None
-        elif current is not None and (m := re.fullmatch(
-                r"(\w+)\s+(N|mm|%)\s+(\S+) \.\. (\S+)\s+(\S+)\s+(PASS|FAIL)", line)):
+        elif current is not None and (
+            m := re.fullmatch(r"(\w+)\s+(N|mm|%)\s+(\S+) \.\. (\S+)\s+(\S+)\s+(PASS|FAIL)", line)
+        ):
             current["rows"][m[1]] = (m[2], float(m[3]), float(m[4]), float(m[5]), m[6])
         elif line.endswith("en50318.json"):
             tables["verdict"] = line
@@ -89,8 +103,9 @@ def test_validate_schema(fmus, tmp_path):
     standard's range and pass; the printed tables show the same numbers, PASS or FAIL per row
     and the count; the exit code is 0 only if every LS quantity passes."""
     out = tmp_path / "val"
-    r = _cli(["validate", "en50318", "--out", str(out), "--spans", "4", "--speed", "250"],
-             fmus, tmp_path)
+    r = _cli(
+        ["validate", "en50318", "--out", str(out), "--spans", "4", "--speed", "250"], fmus, tmp_path
+    )
     res = json.loads((out / "en50318.json").read_text())
     assert set(res["250"]) == {"LS", "SS"}
     tables = _parse_tables(r.stdout)
@@ -120,7 +135,8 @@ def test_validate_schema(fmus, tmp_path):
     assert r.returncode == (0 if ls_pass else 1), r.stderr
     assert tables["verdict"] == (
         ("every LS quantity passes" if ls_pass else "some LS quantities fail")
-        + f"; results in {out}/en50318.json")
+        + f"; results in {out}/en50318.json"
+    )
     # the mean contact force of the reference model is its 120 N static force, within 5%
     assert res["250"]["LS"]["mean"]["value"] == pytest.approx(120.0, rel=0.05)
 
@@ -141,11 +157,18 @@ def test_report_thesis_quick(fmus, tmp_path):
     r = _cli(["report", "thesis", "--quick", "--out", str(out)], fmus, tmp_path)
     assert r.returncode == 0, r.stderr
     md = (out / "report.md").read_text()
-    for text in ("mean contact force", "fit SS vs LS, head displacement",
-                 "fit SS vs LS, contact force 0-20 Hz", "PSD peak, span passing",
-                 "PSD peak, droppers", "runtime of the run (10 s simulated), SS",
-                 "runtime of the run (10 s simulated), LS",
-                 "TC3", "crossover", "Why ours differs"):
+    for text in (
+        "mean contact force",
+        "fit SS vs LS, head displacement",
+        "fit SS vs LS, contact force 0-20 Hz",
+        "PSD peak, span passing",
+        "PSD peak, droppers",
+        "runtime of the run (10 s simulated), SS",
+        "runtime of the run (10 s simulated), LS",
+        "TC3",
+        "crossover",
+        "Why ours differs",
+    ):
         assert text in md, text
     for link in ("tc1/head_displacement.png", "tc2/contact_wire_fit.png", "runtime_vs_spans.png"):
         assert (out / link).stat().st_size > 0

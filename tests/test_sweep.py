@@ -37,13 +37,17 @@ def test_ranges():
     """Ranges: {start, stop, step} includes stop when it lies on the grid (no round-off like
     0.30000000000000004), integers stay integers; {start, stop, num} has num values with both
     ends."""
-    assert expand_values("k", {"start": 200, "stop": 300, "step": 25}) == [200, 225, 250, 275,
-                                                                           300]
+    assert expand_values("k", {"start": 200, "stop": 300, "step": 25}) == [200, 225, 250, 275, 300]
     assert expand_values("k", {"start": 200, "stop": 290, "step": 25}) == [200, 225, 250, 275]
     assert expand_values("k", {"start": 0.1, "stop": 0.3, "step": 0.1}) == [0.1, 0.2, 0.3]
     assert expand_values("k", {"start": 300, "stop": 200, "step": -50}) == [300, 250, 200]
-    assert expand_values("k", {"start": 200.0, "stop": 300.0, "num": 5}) == [200.0, 225.0,
-                                                                             250.0, 275.0, 300.0]
+    assert expand_values("k", {"start": 200.0, "stop": 300.0, "num": 5}) == [
+        200.0,
+        225.0,
+        250.0,
+        275.0,
+        300.0,
+    ]
     assert expand_values("k", {"start": 1.0, "stop": 2.0, "num": 1}) == [1.0]
     assert expand_values("k", ["a", "b"]) == ["a", "b"]
 
@@ -51,48 +55,94 @@ def test_ranges():
 def test_grid_and_zip():
     """A grid is every combination, the first parameter slowest; a zip pairs the i-th values;
     each run's --set items are the overrides, then its parameter values."""
-    data = {"base": "thesis-tc2", "parameters": {"catenary": {"speed_kmh": [250.0, 300.0]},
-                                                 "pantograph.static_uplift": [260.0, 300.0,
-                                                                              340.0]},
-            "overrides": {"simulation": {"t_end": 1.0}}}
+    data = {
+        "base": "thesis-tc2",
+        "parameters": {
+            "catenary": {"speed_kmh": [250.0, 300.0]},
+            "pantograph.static_uplift": [260.0, 300.0, 340.0],
+        },
+        "overrides": {"simulation": {"t_end": 1.0}},
+    }
     grid = parse_sweep(data).runs()
     assert len(grid) == 6
     assert [r.params["catenary.speed_kmh"] for r in grid] == [250.0] * 3 + [300.0] * 3
-    assert grid[4].sets == ("simulation.t_end=1.0", "catenary.speed_kmh=300.0",
-                            "pantograph.static_uplift=300.0")
+    assert grid[4].sets == (
+        "simulation.t_end=1.0",
+        "catenary.speed_kmh=300.0",
+        "pantograph.static_uplift=300.0",
+    )
     assert [r.run_id for r in grid[:2]] == ["run-0000", "run-0001"]
     data["mode"] = "zip"
     data["parameters"]["pantograph.static_uplift"] = [260.0, 340.0]
     z = parse_sweep(data).runs()
-    assert [(r.params["catenary.speed_kmh"], r.params["pantograph.static_uplift"]) for r in z] \
-        == [(250.0, 260.0), (300.0, 340.0)]
+    assert [(r.params["catenary.speed_kmh"], r.params["pantograph.static_uplift"]) for r in z] == [
+        (250.0, 260.0),
+        (300.0, 340.0),
+    ]
 
 
-@pytest.mark.parametrize("data, words", [
-    ({"base": "thesis-tc2", "paramters": {}}, ["paramters", "valid keys"]),
-    ({"parameters": {"catenary.speed_kmh": [250.0]}}, ["base", 'base = "en50318"']),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": []}},
-     ["catenary.speed_kmh", "empty list"]),
-    ({"base": "thesis-tc2", "mode": "zip",
-      "parameters": {"catenary.speed_kmh": [250.0, 300.0], "pantograph.static_uplift": [1.0]}},
-     ["catenary.speed_kmh has 2", "pantograph.static_uplift has 1", 'mode = "grid"']),
-    ({"base": "thesis-tc2", "mode": "all", "parameters": {"catenary.speed_kmh": [250.0]}},
-     ["mode", "grid", "zip"]),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": 250.0}},
-     ["catenary.speed_kmh", "[overrides]"]),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": {"start": 1, "end": 2}}},
-     ["catenary.speed_kmh", "start, stop and step"]),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": {"start": 300, "stop": 200,
-                                                                  "step": 10}}},
-     ["catenary.speed_kmh", "step"]),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": [250.0]},
-      "overrides": {"catenary.speed_kmh": 300.0}}, ["catenary.speed_kmh", "both"]),
-    ({"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": [250.0]},
-      "outputs": ["contact_force.avg"]}, ["contact_force.avg", "contact_force.mean"]),
-    ({"base": "thesis-tc2", "parameters": {"simulation.t_edn": [1.0]}}, ["t_edn", "t_end"]),
-    ({"base": "no-such-case", "parameters": {"catenary.speed_kmh": [250.0]}},
-     ["no-such-case", "built-in cases"]),
-])
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"base": "thesis-tc2", "paramters": {}}, ["paramters", "valid keys"]),
+        ({"parameters": {"catenary.speed_kmh": [250.0]}}, ["base", 'base = "en50318"']),
+        (
+            {"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": []}},
+            ["catenary.speed_kmh", "empty list"],
+        ),
+        (
+            {
+                "base": "thesis-tc2",
+                "mode": "zip",
+                "parameters": {
+                    "catenary.speed_kmh": [250.0, 300.0],
+                    "pantograph.static_uplift": [1.0],
+                },
+            },
+            ["catenary.speed_kmh has 2", "pantograph.static_uplift has 1", 'mode = "grid"'],
+        ),
+        (
+            {"base": "thesis-tc2", "mode": "all", "parameters": {"catenary.speed_kmh": [250.0]}},
+            ["mode", "grid", "zip"],
+        ),
+        (
+            {"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": 250.0}},
+            ["catenary.speed_kmh", "[overrides]"],
+        ),
+        (
+            {"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": {"start": 1, "end": 2}}},
+            ["catenary.speed_kmh", "start, stop and step"],
+        ),
+        (
+            {
+                "base": "thesis-tc2",
+                "parameters": {"catenary.speed_kmh": {"start": 300, "stop": 200, "step": 10}},
+            },
+            ["catenary.speed_kmh", "step"],
+        ),
+        (
+            {
+                "base": "thesis-tc2",
+                "parameters": {"catenary.speed_kmh": [250.0]},
+                "overrides": {"catenary.speed_kmh": 300.0},
+            },
+            ["catenary.speed_kmh", "both"],
+        ),
+        (
+            {
+                "base": "thesis-tc2",
+                "parameters": {"catenary.speed_kmh": [250.0]},
+                "outputs": ["contact_force.avg"],
+            },
+            ["contact_force.avg", "contact_force.mean"],
+        ),
+        ({"base": "thesis-tc2", "parameters": {"simulation.t_edn": [1.0]}}, ["t_edn", "t_end"]),
+        (
+            {"base": "no-such-case", "parameters": {"catenary.speed_kmh": [250.0]}},
+            ["no-such-case", "built-in cases"],
+        ),
+    ],
+)
 def test_errors(data, words):
     """A wrong sweep file stops before any run with one line that names the key and the fix."""
     with pytest.raises(SweepError) as err:
@@ -114,7 +164,8 @@ def test_builtin_sweeps_load():
         v = run.params["catenary.speed_kmh"] / 3.6
         assert run.params["simulation.t_end"] == pytest.approx(540.0 / v, abs=1e-6)
         assert run.params["simulation.analysis_window"] == pytest.approx(
-            [210.0 / v, 330.0 / v], abs=1e-6)
+            [210.0 / v, 330.0 / v], abs=1e-6
+        )
     at250 = next(r for r in en.runs() if r.params["catenary.speed_kmh"] == 250.0)
     assert at250.params["simulation.t_end"] == 7.776
 
@@ -141,8 +192,7 @@ def swept(tmp_path_factory, all_fmus):
     (base / "small.toml").write_text(SWEEP)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))  # inherited by the worker processes
-        res = run_sweep(load_sweep(base / "small.toml"), base / "two", workers=2,
-                        progress=False)
+        res = run_sweep(load_sweep(base / "small.toml"), base / "two", workers=2, progress=False)
     return base, res
 
 
@@ -176,11 +226,13 @@ def test_sweep_table_and_failure(swept):
     assert failed["contact_force.mean"] == ""
     rec = json.loads((out / "run-0003" / "run.json").read_text())
     assert rec["status"] == "failed" and rec["exit_code"] == 2 and rec["summary"] is None
-    pids = {json.loads((out / r["run_id"] / "run.json").read_text())["worker_pid"]
-            for r in rows}
+    pids = {json.loads((out / r["run_id"] / "run.json").read_text())["worker_pid"] for r in rows}
     assert os.getpid() not in pids
-    for name in ("sweep_catenary.speed_kmh.png", "sweep_pantograph.static_uplift.png",
-                 "sweep.toml"):
+    for name in (
+        "sweep_catenary.speed_kmh.png",
+        "sweep_pantograph.static_uplift.png",
+        "sweep.toml",
+    ):
         assert (out / name).stat().st_size > 0
     pytest.importorskip("pyarrow")
     import pyarrow.parquet as pq
@@ -224,9 +276,23 @@ def test_sweep_one_worker_same_table(swept, all_fmus, tmp_path):
     base, _ = swept
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
     out = tmp_path / "one"
-    r = subprocess.run([sys.executable, "-m", "master", "sweep", str(base / "small.toml"),
-                        "--out", str(out), "--workers", "1"], cwd=tmp_path, env=env,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "master",
+            "sweep",
+            str(base / "small.toml"),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 1, r.stderr
     assert "4 runs, 3 ok, 1 failed" in r.stdout and "run-0003 failed" in r.stdout
     assert _table(out / "results.csv") == _table(base / "two" / "results.csv")
@@ -238,8 +304,9 @@ def test_sweep_misspelt_key(all_fmus, tmp_path):
     the nearest valid name, instead of failing every run."""
     from master.sweep import run_sweep
 
-    sweep = parse_sweep({"base": "thesis-tc2",
-                         "parameters": {"catenary.contact_wire.tensoin": [2.0e4, 2.2e4]}})
+    sweep = parse_sweep(
+        {"base": "thesis-tc2", "parameters": {"catenary.contact_wire.tensoin": [2.0e4, 2.2e4]}}
+    )
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
         with pytest.raises(SweepError, match="tensoin.*did you mean 'contact_wire.tension'"):
@@ -251,8 +318,12 @@ def test_cli_bad_sweep_file(tmp_path):
     """A wrong sweep file is one line on stderr with exit code 2, before any cluster starts."""
     bad = tmp_path / "bad.toml"
     bad.write_text('base = "thesis-tc2"\n[parameters]\ncatenary.speed_kmh = []\n')
-    r = subprocess.run([sys.executable, "-m", "master", "sweep", str(bad)], cwd=tmp_path,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "master", "sweep", str(bad)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     assert r.stderr.strip().startswith("error: sweep parameter 'catenary.speed_kmh' is an empty")
     assert len(r.stderr.strip().splitlines()) == 1

@@ -55,29 +55,40 @@ class CatenaryModel:
         if compiled is None:
             compiled = kernels.AVAILABLE
         if compiled and not kernels.AVAILABLE:
-            raise ValueError("compiled = True needs numba, which cannot be imported here; "
-                             "install numba or use compiled = False (numpy)")
+            raise ValueError(
+                "compiled = True needs numba, which cannot be imported here; "
+                "install numba or use compiled = False (numpy)"
+            )
         self.compiled = bool(compiled)
         self._packed: kernels.Packed | None = None  # compiled mode: set by _pack
 
     # ------------------------------------------------------------------ helpers
     def _check_dt(self, v: float):
         p = self.p
-        extra_c = p.dropper_stiffness * (
-            1 + p.carrier_wire.mass_per_length / p.contact_wire.mass_per_length) / p.dx
-        extra_w = (p.dropper_stiffness * (
-            1 + p.contact_wire.mass_per_length / p.carrier_wire.mass_per_length)
-            + p.contact_stiffness) / p.dx
-        bound = min(stability_bound(p.carrier_wire, v, p.dx, extra_c),
-                    stability_bound(p.contact_wire, v, p.dx, extra_w))
+        extra_c = (
+            p.dropper_stiffness
+            * (1 + p.carrier_wire.mass_per_length / p.contact_wire.mass_per_length)
+            / p.dx
+        )
+        extra_w = (
+            p.dropper_stiffness
+            * (1 + p.contact_wire.mass_per_length / p.carrier_wire.mass_per_length)
+            + p.contact_stiffness
+        ) / p.dx
+        bound = min(
+            stability_bound(p.carrier_wire, v, p.dx, extra_c),
+            stability_bound(p.contact_wire, v, p.dx, extra_w),
+        )
         if self.formulation == "SS":
             cmax = max(p.carrier_wire.wave_speed, p.contact_wire.wave_speed) + v
             bound = min(bound, p.dx / cmax)  # explicit absorbing boundary (3.4): (c+v)dt/dx <= 1
         self.dt_bound = bound
         if p.dt > bound:
-            raise ValueError(f"dt = {p.dt:g} s exceeds the stability bound {bound:.4g} s of the "
-                             f"{self.formulation} scheme at dx = {p.dx:g} m, v = "
-                             f"{p.speed_kmh:g} km/h; choose dt <= {bound:.4g} s")
+            raise ValueError(
+                f"dt = {p.dt:g} s exceeds the stability bound {bound:.4g} s of the "
+                f"{self.formulation} scheme at dx = {p.dx:g} m, v = "
+                f"{p.speed_kmh:g} km/h; choose dt <= {bound:.4g} s"
+            )
 
     def _prepare_matvec(self, M):
         """r = M @ [u^j | u^{j-1}] with M in CSR form (duplicates summed once, here)."""
@@ -94,14 +105,17 @@ class CatenaryModel:
             f"the {self.formulation} catenary state became non-finite at t = "
             f"{(self.j + 1) * self.dt:.6g} s (step {self.j + 1}); the scheme is unstable for "
             f"these parameters (dt = {self.dt:g} s, stability bound about "
-            f"{self.dt_bound:.4g} s) or an input was extreme")
+            f"{self.dt_bound:.4g} s) or an input was extreme"
+        )
 
     @staticmethod
     def _check_input(name: str, value: float, t: float) -> float:
         value = float(value)
         if not math.isfinite(value):
-            raise ValueError(f"{name} = {value!r} at t = {t:.6g} s is not finite; the coupled "
-                             "model upstream has diverged")
+            raise ValueError(
+                f"{name} = {value!r} at t = {t:.6g} s is not finite; the coupled "
+                "model upstream has diverged"
+            )
         return value
 
     # ------------------------------------------------------------------ public interface
@@ -159,8 +173,12 @@ class CatenaryModel:
         the present state (compiled mode: the kernel's output buffer itself, do not keep it)."""
         if self.compiled:
             return self._out
-        return np.concatenate([[self.contact_wire_at_pantograph(), self.uplift_at_support(),
-                                self.pantograph_x], self.dropper_forces()])
+        return np.concatenate(
+            [
+                [self.contact_wire_at_pantograph(), self.uplift_at_support(), self.pantograph_x],
+                self.dropper_forces(),
+            ]
+        )
 
     def contact_wire_at_pantograph(self) -> float:  # pragma: no cover - abstract
         raise NotImplementedError

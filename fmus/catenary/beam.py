@@ -64,8 +64,15 @@ class BeamOperators:
     C: sp.csr_array
 
 
-def beam_operators(wire: WireParams, v: float, dx: float, dt: float, nodes: int,
-                   boundary: str, extra_damping: np.ndarray | None = None) -> BeamOperators:
+def beam_operators(
+    wire: WireParams,
+    v: float,
+    dx: float,
+    dt: float,
+    nodes: int,
+    boundary: str,
+    extra_damping: np.ndarray | None = None,
+) -> BeamOperators:
     """Assemble the operators of one wire on ``nodes`` nodes with the given boundary rows.
 
     ``boundary``: ``'abc'`` (moving SS domain, eq. 3.4-3.5) or ``'pinned'`` (held ends).
@@ -75,8 +82,9 @@ def beam_operators(wire: WireParams, v: float, dx: float, dt: float, nodes: int,
     """
     n = nodes
     if n < 6:
-        raise ValueError(f"a wire needs at least 6 nodes, got {n}; make the domain longer or "
-                         "dx smaller")
+        raise ValueError(
+            f"a wire needs at least 6 nodes, got {n}; make the domain longer or dx smaller"
+        )
     a, b, c = interior_stencil(wire, v, dx, dt)
     ei4 = wire.bending_stiffness / dx**4
     rows, cols, vals = [], [], []
@@ -188,8 +196,14 @@ def static_stiffness(wire: WireParams, dx: float, nodes: int, periodic: bool) ->
     return K
 
 
-def amplification_radius(wire: WireParams, v: float, dx: float, dt: float,
-                         extra_stiffness: float = 0.0, samples: int = 721) -> float:
+def amplification_radius(
+    wire: WireParams,
+    v: float,
+    dx: float,
+    dt: float,
+    extra_stiffness: float = 0.0,
+    samples: int = 721,
+) -> float:
     """Largest |tau| of the interior scheme over all wavenumbers (von Neumann analysis).
 
     Inserting w_n^j = kappa^n tau^j (2.27) into (2.11), with an extra stiffness density
@@ -216,8 +230,9 @@ def stability_bound(wire: WireParams, v: float, dx: float, extra_stiffness: floa
 
     Damping is left out (it only helps), so the bound is that of the undamped scheme.
     """
-    undamped = WireParams(wire.mass_per_length, wire.tension, wire.bending_stiffness, 0.0,
-                          wire.name)
+    undamped = WireParams(
+        wire.mass_per_length, wire.tension, wire.bending_stiffness, 0.0, wire.name
+    )
 
     def stable(dt):
         return amplification_radius(undamped, v, dx, dt, extra_stiffness) <= 1.0 + 1e-9
@@ -236,8 +251,9 @@ def stability_bound(wire: WireParams, v: float, dx: float, extra_stiffness: floa
     return float(lo)
 
 
-def layer_damping_profile(wire: WireParams, x: np.ndarray, length: float, layer: float,
-                          sigma_max: float) -> np.ndarray:
+def layer_damping_profile(
+    wire: WireParams, x: np.ndarray, length: float, layer: float, sigma_max: float
+) -> np.ndarray:
     """Extra damping [N s/m^2] of absorbing layers of ``layer`` metres at both ends of a domain
     of ``length``: beta = 2 rho A sigma(d), sigma = sigma_max (d / layer)^2, d the distance into
     the layer from its inner edge (a smooth start keeps the layer's own reflection small)."""

@@ -62,14 +62,23 @@ from fmus.fastio.adapter import SteppedSlave
 
 _D = CatenaryParams()
 #: The outputs in the order of the core's monitoring vector, the contact force first.
-OUTPUTS = ["contact_force", "contact_wire_displacement", "uplift_at_support", "pantograph_x",
-           *(f"dropper[{i}].force" for i in range(1, MAX_DROPPERS + 1))]
+OUTPUTS = [
+    "contact_force",
+    "contact_wire_displacement",
+    "uplift_at_support",
+    "pantograph_x",
+    *(f"dropper[{i}].force" for i in range(1, MAX_DROPPERS + 1)),
+]
 #: (FMI name, default, unit, description) of the Real parameters; names map onto
 #: CatenaryParams fields ('carrier_wire.tension' -> carrier_wire.tension).
 PARAMETERS = [
     ("span", _D.span, "m", "span length, distance between masts"),
-    ("mast_height", _D.mast_height, "m", "carrier-wire height at the masts above the nominal "
-                                         "contact-wire height"),
+    (
+        "mast_height",
+        _D.mast_height,
+        "m",
+        "carrier-wire height at the masts above the nominal contact-wire height",
+    ),
     ("carrier_wire.mass_per_length", 1.07, "kg/m", "carrier wire mass per unit length rho A"),
     ("carrier_wire.tension", 16000.0, "N", "carrier wire tension T"),
     ("carrier_wire.bending_stiffness", 0.0, "N.m2", "carrier wire bending stiffness EI"),
@@ -83,13 +92,27 @@ PARAMETERS = [
     ("speed_kmh", _D.speed_kmh, "km/h", "train (pantograph) speed v"),
     ("dx", _D.dx, "m", "spatial step; must divide the span"),
     ("dt", _D.dt, "s", "time step of the catenary scheme"),
-    ("pantograph_position", -1.0, "m", "SS: pantograph position in the moving domain from its "
-                                       "rear end; LS: start position on the line; -1 = default "
-                                       "(SS middle of the domain, LS middle of the third span)"),
-    ("start_offset", -1.0, "m", "SS: distance the catenary has travelled at t = 0; -1 = the "
-                                "pantograph at the middle of a span"),
-    ("layer_length", -1.0, "m", "SS damping-layer: length of each absorbing layer; -1 = "
-                                "min(30 m, domain / 4)"),
+    (
+        "pantograph_position",
+        -1.0,
+        "m",
+        "SS: pantograph position in the moving domain from its "
+        "rear end; LS: start position on the line; -1 = default "
+        "(SS middle of the domain, LS middle of the third span)",
+    ),
+    (
+        "start_offset",
+        -1.0,
+        "m",
+        "SS: distance the catenary has travelled at t = 0; -1 = the "
+        "pantograph at the middle of a span",
+    ),
+    (
+        "layer_length",
+        -1.0,
+        "m",
+        "SS damping-layer: length of each absorbing layer; -1 = min(30 m, domain / 4)",
+    ),
     ("layer_damping", _D.layer_damping, "1/s", "SS damping-layer: largest damping rate"),
     ("mast_blend_width", 0.0, "m", "SS: distance over which a mast takes hold (0 = abrupt)"),
     ("blend_width", _D.blend_width, "m", "width b of the dropper-stiffness blending (3.18)"),
@@ -97,8 +120,15 @@ PARAMETERS = [
     ("fields_interval", 0.05, "s", "interval of the wire snapshots written to fields_file"),
 ]
 UNITS = {name: unit for name, _, unit, _ in PARAMETERS}
-UNITS.update({"head_displacement": "m", "contact_force": "N", "contact_wire_displacement": "m",
-              "uplift_at_support": "m", "pantograph_x": "m"})
+UNITS.update(
+    {
+        "head_displacement": "m",
+        "contact_force": "N",
+        "contact_wire_displacement": "m",
+        "uplift_at_support": "m",
+        "pantograph_x": "m",
+    }
+)
 for _i in range(1, MAX_DROPPERS + 1):
     UNITS[f"dropper[{_i}].position"] = "m"
     UNITS[f"dropper[{_i}].length"] = "m"
@@ -111,16 +141,25 @@ class Catenary(SteppedSlave, Fmi2Slave):
     model = "catenary"
     author = "pantocat contributors"
     license = "MIT"
-    description = ("Catenary (contact and carrier wire, droppers, masts): small-scale moving "
-                   "(SS) or large-scale fixed (LS) finite-difference model")
+    description = (
+        "Catenary (contact and carrier wire, droppers, masts): small-scale moving "
+        "(SS) or large-scale fixed (LS) finite-difference model"
+    )
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._v = {name: float(default) for name, default, _, _ in PARAMETERS}
-        self._v.update({"formulation": "SS", "boundary": "", "fields_file": "",
-                        "mast_constraint": "interpolated",
-                        "spans": 0, "droppers.count": len(TABLE_4_2_POSITIONS),
-                        "slack_droppers": True})
+        self._v.update(
+            {
+                "formulation": "SS",
+                "boundary": "",
+                "fields_file": "",
+                "mast_constraint": "interpolated",
+                "spans": 0,
+                "droppers.count": len(TABLE_4_2_POSITIONS),
+                "slack_droppers": True,
+            }
+        )
         for i in range(MAX_DROPPERS):
             pos = TABLE_4_2_POSITIONS[i] if i < len(TABLE_4_2_POSITIONS) else 0.0
             length = TABLE_4_2_LENGTHS[i] if i < len(TABLE_4_2_LENGTHS) else 0.0
@@ -135,17 +174,29 @@ class Catenary(SteppedSlave, Fmi2Slave):
         self._row_step = -1
 
         def param(var_type, name, description, variability=Fmi2Variability.fixed):
-            self.register_variable(var_type(
-                name, causality=Fmi2Causality.parameter, variability=variability,
-                description=description,
-                getter=lambda: self._v[name], setter=lambda value: self._v.__setitem__(name,
-                                                                                        value)))
+            self.register_variable(
+                var_type(
+                    name,
+                    causality=Fmi2Causality.parameter,
+                    variability=variability,
+                    description=description,
+                    getter=lambda: self._v[name],
+                    setter=lambda value: self._v.__setitem__(name, value),
+                )
+            )
 
         param(String, "formulation", "SS (moving small-scale domain) or LS (fixed line)")
-        param(String, "boundary", "SS boundary treatment: damping-layer (default if empty), "
-                                  "thesis-abc or thesis-abc-springs (test case 3)")
-        param(Integer, "spans", "number of spans of the domain (SS) or line (LS); 0 = default "
-                                "(SS 2, LS 16)")
+        param(
+            String,
+            "boundary",
+            "SS boundary treatment: damping-layer (default if empty), "
+            "thesis-abc or thesis-abc-springs (test case 3)",
+        )
+        param(
+            Integer,
+            "spans",
+            "number of spans of the domain (SS) or line (LS); 0 = default (SS 2, LS 16)",
+        )
         param(Boolean, "slack_droppers", "droppers carry no compression (SS and LS)")
         for name, _, unit, text in PARAMETERS:
             param(Real, name, f"{text} [{unit}]")
@@ -154,32 +205,56 @@ class Catenary(SteppedSlave, Fmi2Slave):
             param(Real, f"dropper[{i}].position", f"dropper {i}: position from the mast [m]")
             param(Real, f"dropper[{i}].length", f"dropper {i}: unstretched length [m]")
         param(String, "fields_file", "CSV file for wire snapshots; empty = none")
-        param(String, "mast_constraint", "SS: interpolated (the mast's exact position) or "
-                                         "nearest-node")
+        param(
+            String,
+            "mast_constraint",
+            "SS: interpolated (the mast's exact position) or nearest-node",
+        )
 
-        self.register_variable(Real(
-            "head_displacement", causality=Fmi2Causality.input,
-            variability=Fmi2Variability.continuous,
-            description="pantograph-head displacement, upward positive [m]"))
-        self.register_variable(Real(
-            "contact_force", causality=Fmi2Causality.output,
-            variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-            getter=self._contact_force,
-            description="contact force between head and contact wire, >= 0 [N]"))
-        for name, text in (("contact_wire_displacement", "contact wire at the pantograph [m]"),
-                           ("uplift_at_support", "contact-wire uplift at the mast nearest to "
-                                                 "the pantograph [m]"),
-                           ("pantograph_x", "pantograph position along the line [m]")):
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                initial=Fmi2Initial.exact, getter=lambda name=name: self._outputs()[name],
-                description=text))
+        self.register_variable(
+            Real(
+                "head_displacement",
+                causality=Fmi2Causality.input,
+                variability=Fmi2Variability.continuous,
+                description="pantograph-head displacement, upward positive [m]",
+            )
+        )
+        self.register_variable(
+            Real(
+                "contact_force",
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.exact,
+                getter=self._contact_force,
+                description="contact force between head and contact wire, >= 0 [N]",
+            )
+        )
+        for name, text in (
+            ("contact_wire_displacement", "contact wire at the pantograph [m]"),
+            ("uplift_at_support", "contact-wire uplift at the mast nearest to the pantograph [m]"),
+            ("pantograph_x", "pantograph position along the line [m]"),
+        ):
+            self.register_variable(
+                Real(
+                    name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.exact,
+                    getter=lambda name=name: self._outputs()[name],
+                    description=text,
+                )
+            )
         for i in range(MAX_DROPPERS):
-            self.register_variable(Real(
-                f"dropper[{i + 1}].force", causality=Fmi2Causality.output,
-                variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                getter=lambda i=i: self._outputs()[f"dropper[{i + 1}].force"],
-                description=f"tension of dropper {i + 1} of the span under the pantograph [N]"))
+            self.register_variable(
+                Real(
+                    f"dropper[{i + 1}].force",
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.exact,
+                    getter=lambda i=i: self._outputs()[f"dropper[{i + 1}].force"],
+                    description=f"tension of dropper {i + 1} of the span under the pantograph [N]",
+                )
+            )
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._slot = {by_name[name]: k for k, name in enumerate(OUTPUTS)}
         self._vr_input = by_name["head_displacement"]
@@ -217,7 +292,7 @@ class Catenary(SteppedSlave, Fmi2Slave):
             return row
         if self._row_step != core.j:
             mon = core.monitors().tolist()
-            row[1:1 + len(mon)] = mon[:len(row) - 1]
+            row[1 : 1 + len(mon)] = mon[: len(row) - 1]
             self._row_step = core.j
         row[0] = self._contact_force()
         return row
@@ -261,8 +336,11 @@ class Catenary(SteppedSlave, Fmi2Slave):
             self._fields_every = max(1, round(every))
             self._fields = open(path, "w", buffering=1)  # noqa: SIM115 - closed in terminate
             x = self._core.fields()[0]
-            head = ["time", "pantograph_x"] + [f"carrier@{xi:.6g}" for xi in x] + [
-                f"contact@{xi:.6g}" for xi in x]
+            head = (
+                ["time", "pantograph_x"]
+                + [f"carrier@{xi:.6g}" for xi in x]
+                + [f"contact@{xi:.6g}" for xi in x]
+            )
             self._fields.write(",".join(head) + "\n")
             self._write_fields()
         self._copy_outputs()
@@ -273,8 +351,10 @@ class Catenary(SteppedSlave, Fmi2Slave):
         _, wc, ww = core.fields()
         if self._fields_fmt is None:  # one format for the whole row: %.17g reads back exactly
             self._fields_fmt = ",".join(["%.17g"] * (2 + wc.size + ww.size)) + "\n"
-        self._fields.write(self._fields_fmt % (self._start_time + core.t, core.pantograph_x,
-                                               *wc.tolist(), *ww.tolist()))
+        self._fields.write(
+            self._fields_fmt
+            % (self._start_time + core.t, core.pantograph_x, *wc.tolist(), *ww.tolist())
+        )
 
     def do_step(self, current_time, step_size):
         n = self._steps_for(current_time, step_size)
@@ -306,9 +386,16 @@ class Catenary(SteppedSlave, Fmi2Slave):
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         core = self._core
-        state["_catenary_core"] = None if core is None else {
-            "j": core.j, "U": core.get_state()["U"].tolist(),
-            "last_contact_force": core.last_contact_force, "start_time": self._start_time}
+        state["_catenary_core"] = (
+            None
+            if core is None
+            else {
+                "j": core.j,
+                "U": core.get_state()["U"].tolist(),
+                "last_contact_force": core.last_contact_force,
+                "start_time": self._start_time,
+            }
+        )
         return state
 
     def _set_fmu_state(self, state):

@@ -40,8 +40,9 @@ class LargeScaleCatenary(CatenaryModel):
 
     def __init__(self, params: CatenaryParams, compiled: bool | None = None):
         if params.formulation != "LS":
-            params = params.with_changes(formulation="LS", boundary="thesis-abc",
-                                         slack_droppers=None)
+            params = params.with_changes(
+                formulation="LS", boundary="thesis-abc", slack_droppers=None
+            )
         super().__init__(params, compiled)
         p = self.p
         N = self.N
@@ -53,8 +54,10 @@ class LargeScaleCatenary(CatenaryModel):
         self.v = p.speed
         self.L = p.length
         self.x = np.arange(N) * p.dx
-        ops = [beam_operators(w, 0.0, p.dx, p.dt, N, "pinned") for w in (p.carrier_wire,
-                                                                           p.contact_wire)]
+        ops = [
+            beam_operators(w, 0.0, p.dx, p.dt, N, "pinned")
+            for w in (p.carrier_wire, p.contact_wire)
+        ]
         B = sp.block_diag([ops[0].B, ops[1].B])
         C = sp.block_diag([ops[0].C, ops[1].C])
         self._prepare_matvec(sp.hstack([B, C]))
@@ -65,11 +68,15 @@ class LargeScaleCatenary(CatenaryModel):
         ns = p.nodes_per_span
         self.mast_nodes = np.arange(p.spans + 1) * ns
         self._fixed_idx = np.concatenate([self.mast_nodes, [N, 2 * N - 1]])
-        self._fixed_val = np.concatenate([np.full(p.spans + 1, p.mast_height),
-                                          [span_sol.contact[0]] * 2])
-        self._gravity = np.concatenate([
-            np.full(N, -p.carrier_wire.mass_per_length * p.gravity),
-            np.full(N, -p.contact_wire.mass_per_length * p.gravity)])
+        self._fixed_val = np.concatenate(
+            [np.full(p.spans + 1, p.mast_height), [span_sol.contact[0]] * 2]
+        )
+        self._gravity = np.concatenate(
+            [
+                np.full(N, -p.carrier_wire.mass_per_length * p.gravity),
+                np.full(N, -p.contact_wire.mass_per_length * p.gravity),
+            ]
+        )
 
         pos = np.asarray(p.dropper_positions)
         nd = len(pos)
@@ -95,15 +102,26 @@ class LargeScaleCatenary(CatenaryModel):
         p, N = self.p, self.N
         offsets, diagonals = kernels.diagonals(self._M)
         floats = {
-            "U": self._U, "f": self._f, "r": np.zeros(2 * N), "M_diagonals": diagonals,
-            "inv_a": self._inv_a, "gravity": self._gravity, "dropper_a": self._da,
-            "l0": self._l0, "fixed_val": self._fixed_val, "static_u": self.static_u,
+            "U": self._U,
+            "f": self._f,
+            "r": np.zeros(2 * N),
+            "M_diagonals": diagonals,
+            "inv_a": self._inv_a,
+            "gravity": self._gravity,
+            "dropper_a": self._da,
+            "l0": self._l0,
+            "fixed_val": self._fixed_val,
+            "static_u": self.static_u,
             "out": np.zeros(3 + self._nd),
             "par": [p.dx, p.dt, self.v, self.xp0, self.L, p.span, self._kd],
         }
-        ints = {"M_offsets": offsets, "dropper_n": self._dn,
-                "fixed_idx": self._fixed_idx, "mast_nodes": self.mast_nodes,
-                "ipar": [N, p.spans, self._nd, int(self._slack)]}
+        ints = {
+            "M_offsets": offsets,
+            "dropper_n": self._dn,
+            "fixed_idx": self._fixed_idx,
+            "mast_nodes": self.mast_nodes,
+            "ipar": [N, p.spans, self._nd, int(self._slack)],
+        }
         assert tuple(floats) == kernels.LS_FLOATS and tuple(ints) == kernels.LS_INTS
         assert len(floats["par"]) == len(kernels.LS_PAR)
         self._packed = kernels.Packed(list(floats.items()), list(ints.items()))
@@ -120,13 +138,14 @@ class LargeScaleCatenary(CatenaryModel):
 
     def _static_solution(self, ops) -> np.ndarray:
         p, N = self.p, self.N
-        K0 = sp.block_diag([
-            sp.diags([o.a_lower, o.a_diag, o.a_upper], [-1, 0, 1]) - o.B - o.C for o in ops
-        ]).tocsr()
+        K0 = sp.block_diag(
+            [sp.diags([o.a_lower, o.a_diag, o.a_upper], [-1, 0, 1]) - o.B - o.C for o in ops]
+        ).tocsr()
         active = np.ones(len(self.dropper_x), dtype=bool)
         for _ in range(50):
-            D, load = _dropper_coupling(self.dropper_x[active], self._l0[active],
-                                        self._kd, p.dx, N, N, N, 0)
+            D, load = _dropper_coupling(
+                self.dropper_x[active], self._l0[active], self._kd, p.dx, N, N, N, 0
+            )
             K = (K0 + D).tolil()
             f = self._gravity + load
             for i, val in zip(self._fixed_idx, self._fixed_val, strict=True):
@@ -141,14 +160,17 @@ class LargeScaleCatenary(CatenaryModel):
             if np.array_equal(new_active, active):
                 return u
             active = new_active
-        raise ValueError("the static LS solution did not settle which droppers are slack "
-                         "after 50 iterations; check the dropper lengths")
+        raise ValueError(
+            "the static LS solution did not settle which droppers are slack "
+            "after 50 iterations; check the dropper lengths"
+        )
 
     def _check_position(self, x: float):
         if not self.dx <= x <= self.L - self.dx:
             raise ValueError(
                 f"the pantograph is at x = {x:.3f} m at t = {self.t:.4g} s, outside the LS line "
-                f"[{self.dx:g}, {self.L - self.dx:g}] m; use more spans or a shorter run")
+                f"[{self.dx:g}, {self.L - self.dx:g}] m; use more spans or a shorter run"
+            )
 
     def _dropper_tensions(self, u: np.ndarray, slack: bool) -> np.ndarray:
         N = self.N
@@ -165,11 +187,11 @@ class LargeScaleCatenary(CatenaryModel):
     def contact_wire_at_pantograph(self) -> float:
         if self.compiled:
             return float(self._out[0])
-        return self._interp(self._U[self.N:2 * self.N], self.pantograph_x, self.dx)
+        return self._interp(self._U[self.N : 2 * self.N], self.pantograph_x, self.dx)
 
     def fields(self):
         N = self.N
-        return self.x.copy(), self._U[:N].copy(), self._U[N:2 * N].copy()
+        return self.x.copy(), self._U[:N].copy(), self._U[N : 2 * N].copy()
 
     def uplift_at_support(self) -> float:
         """Contact-wire uplift at the mast nearest to the pantograph [m] (u - static)."""
@@ -186,8 +208,8 @@ class LargeScaleCatenary(CatenaryModel):
         if self.compiled:
             return self._out[3:].copy()
         span = min(int(self.pantograph_x // self.p.span), self._spans - 1)
-        forces = self._dropper_tensions(self._U[:2 * self.N], self._slack)
-        return forces[span * self._nd:(span + 1) * self._nd]
+        forces = self._dropper_tensions(self._U[: 2 * self.N], self._slack)
+        return forces[span * self._nd : (span + 1) * self._nd]
 
     # ------------------------------------------------------------------ time step
     def _advance_numpy(self, force: float) -> None:
@@ -217,5 +239,5 @@ class LargeScaleCatenary(CatenaryModel):
         r[self._fixed_idx] = self._fixed_val
         if not math.isfinite(r[N + n_p]) or not np.isfinite(r.sum()):
             self._fail_nonfinite()
-        U[2 * N:] = U[:2 * N]
-        U[:2 * N] = r
+        U[2 * N :] = U[: 2 * N]
+        U[: 2 * N] = r

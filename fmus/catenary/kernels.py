@@ -52,6 +52,7 @@ except Exception:  # noqa: BLE001 - any failure to import numba means: numpy pat
             return args[0]
         return lambda fn: fn
 
+
 #: Status codes returned by the step kernels.
 OK, NONFINITE, OUTSIDE = 0, 1, 2
 
@@ -72,15 +73,15 @@ class Packed:
         self._views = {}
         off = 0
         for k, ((name, a), n) in enumerate(zip(floats, f_sizes, strict=True)):
-            self.ia[2 * k:2 * k + 2] = off, n
-            self.fa[off:off + n] = np.ravel(a)
-            self._views[name] = self.fa[off:off + n]
+            self.ia[2 * k : 2 * k + 2] = off, n
+            self.fa[off : off + n] = np.ravel(a)
+            self._views[name] = self.fa[off : off + n]
             off += n
         off = header
         for k, ((name, a), n) in enumerate(zip(ints, i_sizes, strict=True), start=len(floats)):
-            self.ia[2 * k:2 * k + 2] = off, n
-            self.ia[off:off + n] = np.ravel(a)
-            self._views[name] = self.ia[off:off + n]
+            self.ia[2 * k : 2 * k + 2] = off, n
+            self.ia[off : off + n] = np.ravel(a)
+            self._views[name] = self.ia[off : off + n]
             off += n
 
     def view(self, name: str) -> np.ndarray:
@@ -100,12 +101,12 @@ def diagonals(M) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(inline="always")
 def _fslot(fa, ia, k):
-    return fa[ia[2 * k]:ia[2 * k] + ia[2 * k + 1]]
+    return fa[ia[2 * k] : ia[2 * k] + ia[2 * k + 1]]
 
 
 @njit(inline="always")
 def _islot(ia, k):
-    return ia[ia[2 * k]:ia[2 * k] + ia[2 * k + 1]]
+    return ia[ia[2 * k] : ia[2 * k] + ia[2 * k + 1]]
 
 
 # ---------------------------------------------------------------------------- building blocks
@@ -140,7 +141,7 @@ def _banded_matvec_add(offsets, diagonals, x, f, r):
         o = offsets[d]
         lo, hi = max(0, -o), min(n, nx - o)
         # slices first: indices from 0 let the loop vectorise (no negative-index wraparound)
-        rs, ds, xs = r[lo:hi], diagonals[d * n + lo:d * n + hi], x[lo + o:hi + o]
+        rs, ds, xs = r[lo:hi], diagonals[d * n + lo : d * n + hi], x[lo + o : hi + o]
         for i in range(rs.size):
             rs[i] += ds[i] * xs[i]
     for i in range(n):
@@ -270,19 +271,86 @@ def _all_finite(w):
 
 # ---------------------------------------------------------------------------- SS
 #: Slots of the SS buffers: the float arrays, then the int arrays (order of :class:`Packed`).
-SS_FLOATS = ("U", "f", "r", "M_diagonals", "lu_dl", "lu_d", "lu_du", "lu_du2", "GT", "g", "S",
-             "xm", "am", "lam", "dropper_xi", "dropper_pos", "static_forces", "spring_x",
-             "spring_k", "E", "out", "par")
+SS_FLOATS = (
+    "U",
+    "f",
+    "r",
+    "M_diagonals",
+    "lu_dl",
+    "lu_d",
+    "lu_du",
+    "lu_du2",
+    "GT",
+    "g",
+    "S",
+    "xm",
+    "am",
+    "lam",
+    "dropper_xi",
+    "dropper_pos",
+    "static_forces",
+    "spring_x",
+    "spring_k",
+    "E",
+    "out",
+    "par",
+)
 SS_INTS = ("M_offsets", "lu_ipiv", "nm", "ipar")
 # slot indices (numba compiles global ints in as constants)
-(_U, _F, _R, _M_DIAGONALS, _LU_DL, _LU_D, _LU_DU, _LU_DU2, _GT, _GM, _S, _XM, _AM, _LAM,
- _DROPPER_XI, _DROPPER_POS, _STATIC_FORCES, _SPRING_X, _SPRING_K, _E, _SS_OUT, _SS_PAR,
- _SS_M_OFFSETS, _LU_IPIV, _NM, _SS_IPAR) = range(len(SS_FLOATS) + len(SS_INTS))
+(
+    _U,
+    _F,
+    _R,
+    _M_DIAGONALS,
+    _LU_DL,
+    _LU_D,
+    _LU_DU,
+    _LU_DU2,
+    _GT,
+    _GM,
+    _S,
+    _XM,
+    _AM,
+    _LAM,
+    _DROPPER_XI,
+    _DROPPER_POS,
+    _STATIC_FORCES,
+    _SPRING_X,
+    _SPRING_K,
+    _E,
+    _SS_OUT,
+    _SS_PAR,
+    _SS_M_OFFSETS,
+    _LU_IPIV,
+    _NM,
+    _SS_IPAR,
+) = range(len(SS_FLOATS) + len(SS_INTS))
 #: Scalars in ``par`` and ``ipar`` (SmallScaleCatenary._pack fills them in this order).
-SS_PAR = ("dx", "dt", "v", "start_offset", "span", "L", "kd", "blend_width", "xp", "ap",
-          "gain_rear", "gain_front", "mast_blend_width")
-SS_IPAR = ("N", "spans", "nodes_per_span", "n_p", "springs", "two_blocks", "slack",
-           "mast_nearest_node")
+SS_PAR = (
+    "dx",
+    "dt",
+    "v",
+    "start_offset",
+    "span",
+    "L",
+    "kd",
+    "blend_width",
+    "xp",
+    "ap",
+    "gain_rear",
+    "gain_front",
+    "mast_blend_width",
+)
+SS_IPAR = (
+    "N",
+    "spans",
+    "nodes_per_span",
+    "n_p",
+    "springs",
+    "two_blocks",
+    "slack",
+    "mast_nearest_node",
+)
 
 
 @njit
@@ -341,7 +409,7 @@ def ss_outputs(fa, ia, j):
     if k >= nps:  # float round-off at a whole span
         k -= nps
     c_m, c_0, c_p = 0.5 * mu * (mu - 1.0), 1.0 - mu * mu, 0.5 * mu * (mu + 1.0)
-    e = E[E.size // 2:]  # contact-wire row of the periodic span solution
+    e = E[E.size // 2 :]  # contact-wire row of the periodic span solution
     i = n_p + k
     w_n = c_m * e[i] + c_0 * e[i + 1] + c_p * e[i + 2]
     w_n1 = c_m * e[i + 1] + c_0 * e[i + 2] + c_p * e[i + 3]
@@ -410,11 +478,24 @@ def ss_step(fa, ia, j, force):
         r[0] /= 1.0 + par[10] * k
         r[N - 1] /= 1.0 + par[11] * k
     if ipar[5]:  # the factors of the two wires do not couple: both solved together
-        _gttrs_two_blocks(_fslot(fa, ia, _LU_DL), _fslot(fa, ia, _LU_D), _fslot(fa, ia, _LU_DU),
-                          _fslot(fa, ia, _LU_DU2), _islot(ia, _LU_IPIV), r, N)
+        _gttrs_two_blocks(
+            _fslot(fa, ia, _LU_DL),
+            _fslot(fa, ia, _LU_D),
+            _fslot(fa, ia, _LU_DU),
+            _fslot(fa, ia, _LU_DU2),
+            _islot(ia, _LU_IPIV),
+            r,
+            N,
+        )
     else:
-        _gttrs(_fslot(fa, ia, _LU_DL), _fslot(fa, ia, _LU_D), _fslot(fa, ia, _LU_DU),
-               _fslot(fa, ia, _LU_DU2), _islot(ia, _LU_IPIV), r)
+        _gttrs(
+            _fslot(fa, ia, _LU_DL),
+            _fslot(fa, ia, _LU_D),
+            _fslot(fa, ia, _LU_DU),
+            _fslot(fa, ia, _LU_DU2),
+            _islot(ia, _LU_IPIV),
+            r,
+        )
     w = r
     # masts at t_{j+1}: (1 - alpha) w_n + alpha w_{n+1} = 0 by Lagrange multipliers lambda,
     # w_c += sum_b g_b lambda_b with g_b = A_c^-1 (constraint b), S lambda = -residual
@@ -460,8 +541,9 @@ def ss_step(fa, ia, j, force):
             for i in range(N):
                 acc = 0.0
                 for b in range(m):
-                    acc += (GT[nm[b] * N + i] * (1 - am[b]) + GT[(nm[b] + 1) * N + i] * am[b]) \
-                        * lam[b]
+                    acc += (
+                        GT[nm[b] * N + i] * (1 - am[b]) + GT[(nm[b] + 1) * N + i] * am[b]
+                    ) * lam[b]
                 w[i] += acc
     if not math.isfinite(w[N + n_p]) or not _all_finite(w):
         return NONFINITE
@@ -471,12 +553,40 @@ def ss_step(fa, ia, j, force):
 
 
 # ---------------------------------------------------------------------------- LS
-LS_FLOATS = ("U", "f", "r", "M_diagonals", "inv_a", "gravity", "dropper_a", "l0", "fixed_val",
-             "static_u", "out", "par")
+LS_FLOATS = (
+    "U",
+    "f",
+    "r",
+    "M_diagonals",
+    "inv_a",
+    "gravity",
+    "dropper_a",
+    "l0",
+    "fixed_val",
+    "static_u",
+    "out",
+    "par",
+)
 LS_INTS = ("M_offsets", "dropper_n", "fixed_idx", "mast_nodes", "ipar")
-(_LS_U, _LS_F, _LS_R, _LS_M_DIAGONALS, _INV_A, _GRAVITY, _DROPPER_A, _L0, _FIXED_VAL,
- _STATIC_U, _LS_OUT, _LS_PAR, _LS_M_OFFSETS, _DROPPER_N, _FIXED_IDX, _MAST_NODES,
- _LS_IPAR) = range(len(LS_FLOATS) + len(LS_INTS))
+(
+    _LS_U,
+    _LS_F,
+    _LS_R,
+    _LS_M_DIAGONALS,
+    _INV_A,
+    _GRAVITY,
+    _DROPPER_A,
+    _L0,
+    _FIXED_VAL,
+    _STATIC_U,
+    _LS_OUT,
+    _LS_PAR,
+    _LS_M_OFFSETS,
+    _DROPPER_N,
+    _FIXED_IDX,
+    _MAST_NODES,
+    _LS_IPAR,
+) = range(len(LS_FLOATS) + len(LS_INTS))
 LS_PAR = ("dx", "dt", "v", "xp0", "L", "span", "kd")
 LS_IPAR = ("N", "spans", "droppers_per_span", "slack")
 

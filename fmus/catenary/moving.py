@@ -79,7 +79,8 @@ class SmallScaleCatenary(CatenaryModel):
             raise ValueError(
                 f"speed_kmh = {p.speed_kmh:g} km/h is at or above the smaller wave speed "
                 f"{c_min * 3.6:.1f} km/h: the moving-frame scheme has no valid solution there; "
-                f"choose a speed below {c_min * 3.6:.1f} km/h or raise the wire tensions")
+                f"choose a speed below {c_min * 3.6:.1f} km/h or raise the wire tensions"
+            )
         self._check_dt(v)
         self.v = v
         self.L = p.length
@@ -87,10 +88,20 @@ class SmallScaleCatenary(CatenaryModel):
 
         # boundary = 'damping-layer': absorbing layers of graded damping at both ends
         layer = p.boundary == "damping-layer"
-        ops = [beam_operators(w, v, p.dx, p.dt, N, "abc",
-                              layer_damping_profile(w, self.x, self.L, p.layer_length,
-                                                    p.layer_damping) if layer else None)
-               for w in (p.carrier_wire, p.contact_wire)]
+        ops = [
+            beam_operators(
+                w,
+                v,
+                p.dx,
+                p.dt,
+                N,
+                "abc",
+                layer_damping_profile(w, self.x, self.L, p.layer_length, p.layer_damping)
+                if layer
+                else None,
+            )
+            for w in (p.carrier_wire, p.contact_wire)
+        ]
         zero = np.zeros(1)
         dl = np.concatenate([ops[0].a_lower, zero, ops[1].a_lower])
         d = np.concatenate([ops[0].a_diag, ops[1].a_diag])
@@ -151,27 +162,65 @@ class SmallScaleCatenary(CatenaryModel):
         n_masts = p.spans + 2
         springs = self._springs
         # the LU factors of the two wires' blocks do not couple: the kernel solves both at once
-        two_blocks = (dl[N - 1] == 0.0 and du[N - 1] == 0.0 and du2[N - 2] == 0.0
-                      and du2[N - 1] == 0.0 and ipiv[N - 1] == N)
+        two_blocks = (
+            dl[N - 1] == 0.0
+            and du[N - 1] == 0.0
+            and du2[N - 2] == 0.0
+            and du2[N - 1] == 0.0
+            and ipiv[N - 1] == N
+        )
         floats = {
-            "U": self._U, "f": self._f, "r": np.zeros(2 * N), "M_diagonals": diagonals,
-            "lu_dl": dl, "lu_d": d, "lu_du": du, "lu_du2": du2, "GT": self._G.T,
-            "g": np.zeros((n_masts, N)), "S": np.zeros((n_masts, n_masts)),
-            "xm": np.zeros(n_masts), "am": np.zeros(n_masts), "lam": np.zeros(n_masts),
-            "dropper_xi": self._dropper_xi, "dropper_pos": np.asarray(p.dropper_positions),
+            "U": self._U,
+            "f": self._f,
+            "r": np.zeros(2 * N),
+            "M_diagonals": diagonals,
+            "lu_dl": dl,
+            "lu_d": d,
+            "lu_du": du,
+            "lu_du2": du2,
+            "GT": self._G.T,
+            "g": np.zeros((n_masts, N)),
+            "S": np.zeros((n_masts, n_masts)),
+            "xm": np.zeros(n_masts),
+            "am": np.zeros(n_masts),
+            "lam": np.zeros(n_masts),
+            "dropper_xi": self._dropper_xi,
+            "dropper_pos": np.asarray(p.dropper_positions),
             "static_forces": self._static_dropper_forces,
             "spring_x": self.static.x if springs else np.zeros(2),
             "spring_k": self.k_boundary if springs else np.zeros(2),
-            "E": self._E, "out": np.zeros(3 + len(p.dropper_positions)),
-            "par": [p.dx, p.dt, self.v, p.start_offset, p.span, self.L, self._kd,
-                    p.blend_width, self.xp, self._ap,
-                    *(self._spring_gain if springs else (0.0, 0.0)), p.mast_blend_width],
+            "E": self._E,
+            "out": np.zeros(3 + len(p.dropper_positions)),
+            "par": [
+                p.dx,
+                p.dt,
+                self.v,
+                p.start_offset,
+                p.span,
+                self.L,
+                self._kd,
+                p.blend_width,
+                self.xp,
+                self._ap,
+                *(self._spring_gain if springs else (0.0, 0.0)),
+                p.mast_blend_width,
+            ],
         }
-        ints = {"M_offsets": offsets, "lu_ipiv": ipiv,
-                "nm": np.zeros(n_masts, dtype=np.int64),
-                "ipar": [N, p.spans, p.nodes_per_span, self._np, int(springs),
-                         int(two_blocks), int(self._slack),
-                         int(p.mast_constraint == "nearest-node")]}
+        ints = {
+            "M_offsets": offsets,
+            "lu_ipiv": ipiv,
+            "nm": np.zeros(n_masts, dtype=np.int64),
+            "ipar": [
+                N,
+                p.spans,
+                p.nodes_per_span,
+                self._np,
+                int(springs),
+                int(two_blocks),
+                int(self._slack),
+                int(p.mast_constraint == "nearest-node"),
+            ],
+        }
         assert tuple(floats) == kernels.SS_FLOATS and tuple(ints) == kernels.SS_INTS
         assert len(floats["par"]) == len(kernels.SS_PAR)
         self._packed = kernels.Packed(list(floats.items()), list(ints.items()))
@@ -217,7 +266,7 @@ class SmallScaleCatenary(CatenaryModel):
         c_m, c_0, c_p = 0.5 * mu * (mu - 1.0), 1.0 - mu * mu, 0.5 * mu * (mu + 1.0)
         N = self.N
         E = self._E
-        w0 = c_m * E[:, k:k + N] + c_0 * E[:, k + 1:k + 1 + N] + c_p * E[:, k + 2:k + 2 + N]
+        w0 = c_m * E[:, k : k + N] + c_0 * E[:, k + 1 : k + 1 + N] + c_p * E[:, k + 2 : k + 2 + N]
         return w0[0], w0[1]
 
     def _w0_contact_at(self, n: int, a: float) -> float:
@@ -246,11 +295,11 @@ class SmallScaleCatenary(CatenaryModel):
     def fields(self):
         w0c, w0w = self.pseudo_static()
         N = self.N
-        return self.x.copy(), self._U[:N] + w0c, self._U[N:2 * N] + w0w
+        return self.x.copy(), self._U[:N] + w0c, self._U[N : 2 * N] + w0w
 
     def dynamic_fields(self):
         N = self.N
-        return self._U[:N].copy(), self._U[N:2 * N].copy()
+        return self._U[:N].copy(), self._U[N : 2 * N].copy()
 
     def uplift_at_support(self) -> float:
         """Contact-wire uplift at the mast nearest to the pantograph [m] (the dynamic part)."""
@@ -258,7 +307,7 @@ class SmallScaleCatenary(CatenaryModel):
             return float(self._out[1])
         xm = self.mast_positions()
         x = float(xm[np.argmin(np.abs(xm - self.xp))])
-        return self._interp(self._U[self.N:2 * self.N], x, self.dx)
+        return self._interp(self._U[self.N : 2 * self.N], x, self.dx)
 
     def dropper_forces(self) -> np.ndarray:
         """Tension of the droppers of the span under the pantograph [N], static + dynamic;
@@ -325,15 +374,15 @@ class SmallScaleCatenary(CatenaryModel):
             g = G[:, nm] * (1 - am) + G[:, nm + 1] * am  # N x m
             S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
             resid = (1 - am) * w[nm] + am * w[nm + 1]
-            S[np.diag_indices(xm.size)] += [kernels._mast_compliance(x, self.L,
-                                                                     p.mast_blend_width, dx)
-                                            for x in xm]
+            S[np.diag_indices(xm.size)] += [
+                kernels._mast_compliance(x, self.L, p.mast_blend_width, dx) for x in xm
+            ]
             lam = np.linalg.solve(S, -resid) if xm.size > 1 else -resid / S[0]
             w[:N] += g @ lam
         if not math.isfinite(w[N + self._np]) or not np.isfinite(w.sum()):
             self._fail_nonfinite()
-        U[2 * N:] = U[:2 * N]
-        U[:2 * N] = w
+        U[2 * N :] = U[: 2 * N]
+        U[: 2 * N] = w
 
 
 def make_catenary(params: CatenaryParams, compiled: bool | None = None):

@@ -71,15 +71,19 @@ class WireParams:
 
     def __post_init__(self):
         object.__setattr__(
-            self, "mass_per_length",
-            _positive(f"{self.name}.mass_per_length", self.mass_per_length, "kg/m"))
+            self,
+            "mass_per_length",
+            _positive(f"{self.name}.mass_per_length", self.mass_per_length, "kg/m"),
+        )
+        object.__setattr__(self, "tension", _positive(f"{self.name}.tension", self.tension, "N"))
         object.__setattr__(
-            self, "tension", _positive(f"{self.name}.tension", self.tension, "N"))
+            self,
+            "bending_stiffness",
+            _non_negative(f"{self.name}.bending_stiffness", self.bending_stiffness, "N m^2"),
+        )
         object.__setattr__(
-            self, "bending_stiffness",
-            _non_negative(f"{self.name}.bending_stiffness", self.bending_stiffness, "N m^2"))
-        object.__setattr__(
-            self, "damping", _non_negative(f"{self.name}.damping", self.damping, "N s/m^2"))
+            self, "damping", _non_negative(f"{self.name}.damping", self.damping, "N s/m^2")
+        )
 
     @property
     def wave_speed(self) -> float:
@@ -144,14 +148,22 @@ class CatenaryParams:
     def __post_init__(self):
         if self.formulation not in FORMULATIONS:
             raise ValueError(
-                f"formulation = {self.formulation!r} is not known; use one of {FORMULATIONS}")
+                f"formulation = {self.formulation!r} is not known; use one of {FORMULATIONS}"
+            )
         if self.boundary is None:
-            object.__setattr__(self, "boundary",
-                               "damping-layer" if self.formulation == "SS" else "thesis-abc")
+            object.__setattr__(
+                self, "boundary", "damping-layer" if self.formulation == "SS" else "thesis-abc"
+            )
         if self.boundary not in BOUNDARIES:
             raise ValueError(f"boundary = {self.boundary!r} is not known; use one of {BOUNDARIES}")
-        for name, unit in (("span", "m"), ("dropper_stiffness", "N/m"), ("dx", "m"),
-                           ("dt", "s"), ("contact_stiffness", "N/m"), ("blend_width", "m")):
+        for name, unit in (
+            ("span", "m"),
+            ("dropper_stiffness", "N/m"),
+            ("dx", "m"),
+            ("dt", "s"),
+            ("contact_stiffness", "N/m"),
+            ("blend_width", "m"),
+        ):
             object.__setattr__(self, name, _positive(name, getattr(self, name), unit))
         object.__setattr__(self, "mast_height", _finite("mast_height", self.mast_height))
         object.__setattr__(self, "gravity", _non_negative("gravity", self.gravity, "m/s^2"))
@@ -165,49 +177,68 @@ class CatenaryParams:
         object.__setattr__(self, "spans", spans)
         slack = True if self.slack_droppers is None else self.slack_droppers
         object.__setattr__(self, "slack_droppers", bool(slack))
-        layer = min(30.0, spans * self.span / 4) if self.layer_length is None \
-            else self.layer_length
+        layer = min(30.0, spans * self.span / 4) if self.layer_length is None else self.layer_length
         object.__setattr__(self, "layer_length", _non_negative("layer_length", layer, "m"))
-        object.__setattr__(self, "layer_damping",
-                           _non_negative("layer_damping", self.layer_damping, "1/s"))
-        object.__setattr__(self, "mast_blend_width",
-                           _non_negative("mast_blend_width", self.mast_blend_width, "m"))
+        object.__setattr__(
+            self, "layer_damping", _non_negative("layer_damping", self.layer_damping, "1/s")
+        )
+        object.__setattr__(
+            self, "mast_blend_width", _non_negative("mast_blend_width", self.mast_blend_width, "m")
+        )
         if self.mast_constraint not in ("interpolated", "nearest-node"):
-            raise ValueError(f"mast_constraint = {self.mast_constraint!r}; use 'interpolated' or "
-                             "'nearest-node'")
+            raise ValueError(
+                f"mast_constraint = {self.mast_constraint!r}; use 'interpolated' or 'nearest-node'"
+            )
         if self.boundary == "damping-layer" and not (
-                0 < self.layer_length < self.spans * self.span / 2 - self.dx):
-            raise ValueError(f"layer_length = {self.layer_length:g} m must be > 0 and leave "
-                             f"the pantograph outside both layers: < half the domain "
-                             f"({self.spans * self.span / 2:g} m) - dx")
+            0 < self.layer_length < self.spans * self.span / 2 - self.dx
+        ):
+            raise ValueError(
+                f"layer_length = {self.layer_length:g} m must be > 0 and leave "
+                f"the pantograph outside both layers: < half the domain "
+                f"({self.spans * self.span / 2:g} m) - dx"
+            )
         if self.formulation == "LS" and self.boundary != "thesis-abc":
-            raise ValueError(f"boundary = {self.boundary!r} applies to the SS formulation only; "
-                             "the LS line is held at its ends")
+            raise ValueError(
+                f"boundary = {self.boundary!r} applies to the SS formulation only; "
+                "the LS line is held at its ends"
+            )
         self._check_droppers()
         self._check_grid()
         length = self.spans * self.span
         if self.pantograph_position is None:
-            pos = (length / 2 + self.dx / 2 if self.formulation == "SS"
-                   else min(2.5 * self.span, length / 2))
+            pos = (
+                length / 2 + self.dx / 2
+                if self.formulation == "SS"
+                else min(2.5 * self.span, length / 2)
+            )
         else:
             pos = _finite("pantograph_position", self.pantograph_position)
         if not 0.0 <= pos <= length:
-            raise ValueError(f"pantograph_position = {pos:g} m is outside the line/domain "
-                             f"[0, {length:g}] m; give a position inside it")
+            raise ValueError(
+                f"pantograph_position = {pos:g} m is outside the line/domain "
+                f"[0, {length:g}] m; give a position inside it"
+            )
         if self.formulation == "SS" and not self.dx <= pos <= length - self.dx:
-            raise ValueError(f"pantograph_position = {pos:g} m must lie at least dx = {self.dx:g} m"
-                             f" inside the SS domain [0, {length:g}] m, away from the boundaries")
+            raise ValueError(
+                f"pantograph_position = {pos:g} m must lie at least dx = {self.dx:g} m"
+                f" inside the SS domain [0, {length:g}] m, away from the boundaries"
+            )
         object.__setattr__(self, "pantograph_position", pos)
-        offset = (self.span / 2 - pos) % self.span if self.start_offset is None \
-            else self.start_offset
+        offset = (
+            (self.span / 2 - pos) % self.span if self.start_offset is None else self.start_offset
+        )
         object.__setattr__(self, "start_offset", _finite("start_offset", offset))
 
     @classmethod
     def thesis_ss(cls, **changes: Any) -> CatenaryParams:
         """The thesis's small-scale system (chapter 4): one span, first-order absorbing
         boundaries, no slackening, the pantograph on the middle node at the middle of a span."""
-        base: dict[str, Any] = {"formulation": "SS", "spans": 1, "boundary": "thesis-abc",
-                                "slack_droppers": False}
+        base: dict[str, Any] = {
+            "formulation": "SS",
+            "spans": 1,
+            "boundary": "thesis-abc",
+            "slack_droppers": False,
+        }
         base.update(changes)
         spans = base["spans"]
         span = base.get("span", 60.0)
@@ -220,30 +251,38 @@ class CatenaryParams:
         if len(pos) == 0:
             raise ValueError("dropper_positions is empty; a catenary needs at least one dropper")
         if len(pos) != len(lengths):
-            raise ValueError(f"dropper_positions has {len(pos)} entries but dropper_lengths has "
-                             f"{len(lengths)}; give one unstretched length per dropper")
+            raise ValueError(
+                f"dropper_positions has {len(pos)} entries but dropper_lengths has "
+                f"{len(lengths)}; give one unstretched length per dropper"
+            )
         if any(b <= a for a, b in zip(pos, pos[1:], strict=False)):
             raise ValueError(f"dropper_positions = {pos} must be strictly increasing")
         for p in pos:
             if not 0.0 < p < self.span:
-                raise ValueError(f"dropper position {p:g} m is outside the span or on a mast; "
-                                 f"droppers must lie strictly inside (0, {self.span:g}) m")
+                raise ValueError(
+                    f"dropper position {p:g} m is outside the span or on a mast; "
+                    f"droppers must lie strictly inside (0, {self.span:g}) m"
+                )
         object.__setattr__(self, "dropper_positions", pos)
         object.__setattr__(self, "dropper_lengths", lengths)
         # spacing including the one across the mast (last dropper to the next span's first)
         spacing = [b - a for a, b in zip(pos, pos[1:], strict=False)]
         spacing.append(pos[0] + self.span - pos[-1])
         if self.blend_width > min(spacing) + 1e-12:
-            raise ValueError(f"blend_width = {self.blend_width:g} m is wider than the smallest "
-                             f"dropper spacing {min(spacing):g} m; choose blend_width <= "
-                             f"{min(spacing):g} m")
+            raise ValueError(
+                f"blend_width = {self.blend_width:g} m is wider than the smallest "
+                f"dropper spacing {min(spacing):g} m; choose blend_width <= "
+                f"{min(spacing):g} m"
+            )
 
     def _check_grid(self):
         n = self.span / self.dx
         if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 4:
-            raise ValueError(f"dx = {self.dx:g} m does not divide the span {self.span:g} m into a "
-                             f"whole number (>= 4) of steps; use dx = span / n, e.g. "
-                             f"{self.span / max(4, round(n)):g} m")
+            raise ValueError(
+                f"dx = {self.dx:g} m does not divide the span {self.span:g} m into a "
+                f"whole number (>= 4) of steps; use dx = span / n, e.g. "
+                f"{self.span / max(4, round(n)):g} m"
+            )
 
     # ----------------------------------------------------------------- derived quantities
     @property
@@ -288,35 +327,56 @@ def params_from_values(v: dict) -> CatenaryParams:
     count = int(get("droppers.count", len(d.dropper_positions)))
     if not 1 <= count <= MAX_DROPPERS:
         raise ValueError(f"droppers.count = {count} must be between 1 and {MAX_DROPPERS}")
-    positions = tuple(get(f"dropper[{i}].position", d.dropper_positions[i - 1]
-                          if i <= len(d.dropper_positions) else 0.0) for i in range(1, count + 1))
-    lengths = tuple(get(f"dropper[{i}].length", d.dropper_lengths[i - 1]
-                        if i <= len(d.dropper_lengths) else 0.0) for i in range(1, count + 1))
+    positions = tuple(
+        get(
+            f"dropper[{i}].position",
+            d.dropper_positions[i - 1] if i <= len(d.dropper_positions) else 0.0,
+        )
+        for i in range(1, count + 1)
+    )
+    lengths = tuple(
+        get(
+            f"dropper[{i}].length", d.dropper_lengths[i - 1] if i <= len(d.dropper_lengths) else 0.0
+        )
+        for i in range(1, count + 1)
+    )
     wires = {}
     for name, w in (("carrier_wire", cw), ("contact_wire", kw)):
-        wires[name] = WireParams(get(f"{name}.mass_per_length", w.mass_per_length),
-                                 get(f"{name}.tension", w.tension),
-                                 get(f"{name}.bending_stiffness", w.bending_stiffness),
-                                 get(f"{name}.damping", w.damping), name=name)
+        wires[name] = WireParams(
+            get(f"{name}.mass_per_length", w.mass_per_length),
+            get(f"{name}.tension", w.tension),
+            get(f"{name}.bending_stiffness", w.bending_stiffness),
+            get(f"{name}.damping", w.damping),
+            name=name,
+        )
     formulation = str(get("formulation", d.formulation)).upper()
     pos = get("pantograph_position", -1.0)
     spans = int(get("spans", 0))
     layer = float(get("layer_length", -1.0))
     offset = get("start_offset", None)
     return CatenaryParams(
-        formulation=formulation, boundary=str(get("boundary", "")) or None,
-        spans=spans or None, slack_droppers=bool(get("slack_droppers", True)),
+        formulation=formulation,
+        boundary=str(get("boundary", "")) or None,
+        spans=spans or None,
+        slack_droppers=bool(get("slack_droppers", True)),
         layer_length=None if layer < 0 else layer,
         layer_damping=get("layer_damping", d.layer_damping),
         mast_blend_width=get("mast_blend_width", d.mast_blend_width),
         mast_constraint=str(get("mast_constraint", d.mast_constraint)),
-        span=get("span", d.span), mast_height=get("mast_height", d.mast_height),
+        span=get("span", d.span),
+        mast_height=get("mast_height", d.mast_height),
         dropper_stiffness=get("dropper_stiffness", d.dropper_stiffness),
-        gravity=get("gravity", d.gravity), speed_kmh=get("speed_kmh", d.speed_kmh),
-        dx=get("dx", d.dx), dt=get("dt", d.dt),
+        gravity=get("gravity", d.gravity),
+        speed_kmh=get("speed_kmh", d.speed_kmh),
+        dx=get("dx", d.dx),
+        dt=get("dt", d.dt),
         pantograph_position=None if pos is None or float(pos) < 0 else pos,
-        start_offset=None if offset is None or (isinstance(offset, float | int)
-                                                and float(offset) < 0) else offset,
+        start_offset=None
+        if offset is None or (isinstance(offset, float | int) and float(offset) < 0)
+        else offset,
         blend_width=get("blend_width", d.blend_width),
         contact_stiffness=get("contact_stiffness", d.contact_stiffness),
-        dropper_positions=positions, dropper_lengths=lengths, **wires)
+        dropper_positions=positions,
+        dropper_lengths=lengths,
+        **wires,
+    )

@@ -91,26 +91,28 @@ def span_static(p: CatenaryParams) -> SpanStatic:
     g = p.gravity
     Kc = static_stiffness(p.carrier_wire, dx, ns + 1, periodic=False).tolil()
     Kw = static_stiffness(p.contact_wire, dx, ns, periodic=True)
-    D, load = _dropper_coupling(p.dropper_positions, p.dropper_lengths, p.dropper_stiffness,
-                                dx, ns + 1, ns, ns + 1, ns)
+    D, load = _dropper_coupling(
+        p.dropper_positions, p.dropper_lengths, p.dropper_stiffness, dx, ns + 1, ns, ns + 1, ns
+    )
     K = (sp.block_diag([Kc, Kw], format="csr") + D).tolil()
     f = load.copy()
     f[: ns + 1] -= p.carrier_wire.mass_per_length * g
-    f[ns + 1:] -= p.contact_wire.mass_per_length * g
+    f[ns + 1 :] -= p.contact_wire.mass_per_length * g
     for r in (0, ns):  # carrier wire at mast height at both masts (Dirichlet)
         K[r, :] = 0.0
         K[r, r] = 1.0
         f[r] = p.mast_height
     w = spla.spsolve(K.tocsc(), f)
     wc = w[: ns + 1]
-    ww = np.append(w[ns + 1:], w[ns + 1])
-    forces = dropper_forces(wc, ww, p.dropper_positions, p.dropper_lengths, p.dropper_stiffness,
-                            dx)
+    ww = np.append(w[ns + 1 :], w[ns + 1])
+    forces = dropper_forces(wc, ww, p.dropper_positions, p.dropper_lengths, p.dropper_stiffness, dx)
     if np.any(forces < 0):
         bad = [f"{x:g} m" for x, f_ in zip(p.dropper_positions, forces, strict=True) if f_ < 0]
-        raise ValueError(f"the static solution compresses the droppers at {', '.join(bad)}: "
-                         "their unstretched lengths are too long for this catenary; compute "
-                         "lengths with design_dropper_lengths()")
+        raise ValueError(
+            f"the static solution compresses the droppers at {', '.join(bad)}: "
+            "their unstretched lengths are too long for this catenary; compute "
+            "lengths with design_dropper_lengths()"
+        )
     return SpanStatic(np.arange(ns + 1) * dx, wc, ww, forces)
 
 
@@ -144,8 +146,10 @@ def design_dropper_lengths(p: CatenaryParams, presag: float = 0.0) -> np.ndarray
     sol = np.linalg.solve(M, rhs)
     forces = sol[ns:]
     if np.any(forces <= 0):
-        raise ValueError(f"presag = {presag:g} m needs compressive droppers; choose a smaller "
-                         "presag or more droppers")
+        raise ValueError(
+            f"presag = {presag:g} m needs compressive droppers; choose a smaller "
+            "presag or more droppers"
+        )
     Kc = static_stiffness(p.carrier_wire, dx, ns + 1, periodic=False).toarray()
     Phic = np.zeros((ns + 1, nd))
     for i, (ni, a) in enumerate(zip(n, al, strict=True)):

@@ -20,8 +20,10 @@ def warm_up() -> None:
     from .moving import SmallScaleCatenary
     from .params import CatenaryParams
 
-    for model in (SmallScaleCatenary(CatenaryParams(formulation="SS")),
-                  SmallScaleCatenary(CatenaryParams(boundary="thesis-abc-springs")),
-                  LargeScaleCatenary(CatenaryParams(formulation="LS", spans=3))):
+    for model in (
+        SmallScaleCatenary(CatenaryParams(formulation="SS")),
+        SmallScaleCatenary(CatenaryParams(boundary="thesis-abc-springs")),
+        LargeScaleCatenary(CatenaryParams(formulation="LS", spans=3)),
+    ):
         for _ in range(3):
             model.step(model.contact_wire_at_pantograph() + 1e-3)

@@ -18,8 +18,17 @@ from .params import WireParams
 class FreeWire:
     """One wire on ``nodes`` nodes, boundary 'abc' or 'pinned', time-stepped with (2.15)."""
 
-    def __init__(self, wire: WireParams, v: float, dx: float, dt: float, nodes: int,
-                 boundary: str = "abc", layer: float = 30.0, sigma_max: float = 20.0):
+    def __init__(
+        self,
+        wire: WireParams,
+        v: float,
+        dx: float,
+        dt: float,
+        nodes: int,
+        boundary: str = "abc",
+        layer: float = 30.0,
+        sigma_max: float = 20.0,
+    ):
         extra = None
         if boundary == "damping-layer":
             x = np.arange(nodes) * dx
@@ -48,8 +57,9 @@ class FreeWire:
         return self.w
 
 
-def dispersion_theta_t(wire: WireParams, v: float, dx: float, dt: float, theta_x: float,
-                       branch: int = +1) -> float:
+def dispersion_theta_t(
+    wire: WireParams, v: float, dx: float, dt: float, theta_x: float, branch: int = +1
+) -> float:
     """Solve the discrete dispersion relation (2.34) for theta_t = omega_t dt, damping neglected.
 
     ``branch`` +1 / -1 picks the root with phase velocity -omega_t/omega_x of that sign
@@ -70,15 +80,24 @@ def dispersion_theta_t(wire: WireParams, v: float, dx: float, dt: float, theta_x
     return brentq(g, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
 
 
-def gaussian_pulse(wire: WireParams, v: float, dx: float, dt: float, x: np.ndarray, x0: float,
-                   half_width: float, direction: int, amplitude: float = 1.0):
+def gaussian_pulse(
+    wire: WireParams,
+    v: float,
+    dx: float,
+    dt: float,
+    x: np.ndarray,
+    x0: float,
+    half_width: float,
+    direction: int,
+    amplitude: float = 1.0,
+):
     """w^0 and w^{-1} of a Gaussian pulse moving towards +x^ (direction +1) or -x^ (-1) at the
     long-wave speed c - v (resp. c + v) of the moving frame."""
     c = wire.wave_speed
     speed = (c - v) if direction > 0 else -(c + v)
 
     def f(xx):
-        return amplitude * np.exp(-((xx - x0) / half_width) ** 2)
+        return amplitude * np.exp(-(((xx - x0) / half_width) ** 2))
 
     return f(x), f(x + speed * dt)
 
@@ -95,15 +114,23 @@ def wave_packet(wire, v, dx, dt, nodes, n0, theta_x, width_nodes, direction):
     n = np.arange(nodes)
 
     def w(j):
-        env = np.exp(-((n - n0 - vg_nodes_per_step * j) / width_nodes) ** 2)
+        env = np.exp(-(((n - n0 - vg_nodes_per_step * j) / width_nodes) ** 2))
         return np.real(env * np.exp(1j * (theta_x * n + tt * j)))
 
     return w(0), w(-1), vg_nodes_per_step
 
 
-def reflection_coefficient(wire: WireParams, v: float, dx: float, dt: float, theta_x: float,
-                           side: str = "right", boundary: str = "abc", width_nodes: float = 25.0,
-                           nodes: int = 800) -> float:
+def reflection_coefficient(
+    wire: WireParams,
+    v: float,
+    dx: float,
+    dt: float,
+    theta_x: float,
+    side: str = "right",
+    boundary: str = "abc",
+    width_nodes: float = 25.0,
+    nodes: int = 800,
+) -> float:
     """Amplitude reflection coefficient of a boundary for a packet of wavenumber theta_x.
 
     A packet starts in the middle of a long free wire, travels to the ``side`` boundary and
@@ -123,13 +150,21 @@ def reflection_coefficient(wire: WireParams, v: float, dx: float, dt: float, the
     return float(np.abs(fw.w).max() / amp0)
 
 
-def reflection_table(wire: WireParams, v: float, dx: float, dt: float, thetas,
-                     nodes: int = 600, width_nodes: float = 20.0) -> dict:
+def reflection_table(
+    wire: WireParams,
+    v: float,
+    dx: float,
+    dt: float,
+    thetas,
+    nodes: int = 600,
+    width_nodes: float = 20.0,
+) -> dict:
     """Reflection coefficients against wavenumber for both ends, absorbing and held."""
     out = {"theta": [float(t) for t in thetas]}
     for side in ("left", "right"):
         for boundary in ("abc", "pinned"):
             out[f"{side}_{boundary}"] = [
                 reflection_coefficient(wire, v, dx, dt, th, side, boundary, width_nodes, nodes)
-                for th in thetas]
+                for th in thetas
+            ]
     return out

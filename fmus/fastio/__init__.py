@@ -45,10 +45,16 @@ _PD = ctypes.POINTER(ctypes.c_double)
 class Spec(ctypes.Structure):
     """``struct pantocat_fast`` of the C loader (same field order and types)."""
 
-    _fields_ = [("active", ctypes.c_int), ("n", ctypes.c_int),
-                ("vr", ctypes.c_uint * MAX_VARS), ("kind", ctypes.c_int * MAX_VARS),
-                ("ptr", _PD * MAX_VARS), ("spring_head", _PD), ("spring_wire", _PD),
-                ("spring_gain", ctypes.c_double)]
+    _fields_ = [
+        ("active", ctypes.c_int),
+        ("n", ctypes.c_int),
+        ("vr", ctypes.c_uint * MAX_VARS),
+        ("kind", ctypes.c_int * MAX_VARS),
+        ("ptr", _PD * MAX_VARS),
+        ("spring_head", _PD),
+        ("spring_wire", _PD),
+        ("spring_gain", ctypes.c_double),
+    ]
 
 
 def _loader(resources: str):

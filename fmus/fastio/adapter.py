@@ -97,17 +97,22 @@ class SteppedSlave:
         if step_size != self._step_size:
             n = round(step_size / core.dt) if math.isfinite(step_size) else 0
             if n < 1 or abs(n * core.dt - step_size) > 1e-9 * step_size:
-                self.log(f"communication step {step_size!r} s is not a positive whole multiple "
-                         f"of the {self.model}'s dt = {core.dt!r} s (relative 1e-9); use a "
-                         "multiple of dt or change the parameter dt", Fmi2Status.discard)
+                self.log(
+                    f"communication step {step_size!r} s is not a positive whole multiple "
+                    f"of the {self.model}'s dt = {core.dt!r} s (relative 1e-9); use a "
+                    "multiple of dt or change the parameter dt",
+                    Fmi2Status.discard,
+                )
                 return 0
             self._step_size, self._steps_per_call = step_size, n
         if current_time != self._t_next:
             expected = self._start_time + core.t
             if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
-                self.log(f"doStep at t = {current_time!r} s, but the {self.model} is at "
-                         f"t = {expected!r} s (start {self._start_time!r} s + {core.t!r} s): a "
-                         "step was skipped or repeated without restoring the FMU state",
-                         Fmi2Status.discard)
+                self.log(
+                    f"doStep at t = {current_time!r} s, but the {self.model} is at "
+                    f"t = {expected!r} s (start {self._start_time!r} s + {core.t!r} s): a "
+                    "step was skipped or repeated without restoring the FMU state",
+                    Fmi2Status.discard,
+                )
                 return 0
         return self._steps_per_call

@@ -165,21 +165,28 @@ class TwoMassParams(_ChainParams):
 
     head_mass: float = _param(7.2, "head.mass", "kg", "head mass m1", "positive")
     head_stiffness: float = _param(
-        4200.0, "head.stiffness", "N/m", "spring c1 between head and frame", "positive")
+        4200.0, "head.stiffness", "N/m", "spring c1 between head and frame", "positive"
+    )
     head_damping: float = _param(
-        10.0, "head.damping", "N.s/m", "damper d1 between head and frame", "non-negative")
+        10.0, "head.damping", "N.s/m", "damper d1 between head and frame", "non-negative"
+    )
     frame_mass: float = _param(15.0, "frame.mass", "kg", "frame mass m2", "positive")
     frame_stiffness: float = _param(
-        50.0, "frame.stiffness", "N/m", "spring c2 between frame and ground", "positive")
+        50.0, "frame.stiffness", "N/m", "spring c2 between frame and ground", "positive"
+    )
     frame_damping: float = _param(
-        90.0, "frame.damping", "N.s/m", "damper d2 between frame and ground", "non-negative")
+        90.0, "frame.damping", "N.s/m", "damper d2 between frame and ground", "non-negative"
+    )
     static_uplift: float = _param(
-        340.0, "static_uplift", "N", "static uplift force F0 on the frame, upward")
-    gravity: float = _param(9.81, "gravity", "m/s2", "gravitational acceleration g",
-                            "non-negative")
+        340.0, "static_uplift", "N", "static uplift force F0 on the frame, upward"
+    )
+    gravity: float = _param(9.81, "gravity", "m/s2", "gravitational acceleration g", "non-negative")
     initial_head_displacement: float = _param(
-        0.0, "initial_head_displacement", "m",
-        "head position at the initial static equilibrium, upward, datum of the wires")
+        0.0,
+        "initial_head_displacement",
+        "m",
+        "head position at the initial static equilibrium, upward, datum of the wires",
+    )
 
     @property
     def masses(self) -> tuple[float, float]:
@@ -212,33 +219,54 @@ class ThreeMassParams(_ChainParams):
 
     head_mass: float = _param(7.12, "head.mass", "kg", "head mass m1", "positive")
     head_stiffness: float = _param(
-        9430.0, "head.stiffness", "N/m", "spring c1 between head and upper frame", "positive")
+        9430.0, "head.stiffness", "N/m", "spring c1 between head and upper frame", "positive"
+    )
     head_damping: float = _param(
-        0.0, "head.damping", "N.s/m", "damper d1 between head and upper frame", "non-negative")
+        0.0, "head.damping", "N.s/m", "damper d1 between head and upper frame", "non-negative"
+    )
     upper_frame_mass: float = _param(
-        6.0, "upper_frame.mass", "kg", "upper frame mass m2", "positive")
+        6.0, "upper_frame.mass", "kg", "upper frame mass m2", "positive"
+    )
     upper_frame_stiffness: float = _param(
-        14100.0, "upper_frame.stiffness", "N/m", "spring c2 between upper and lower frame",
-        "positive")
+        14100.0,
+        "upper_frame.stiffness",
+        "N/m",
+        "spring c2 between upper and lower frame",
+        "positive",
+    )
     upper_frame_damping: float = _param(
-        0.0, "upper_frame.damping", "N.s/m", "damper d2 between upper and lower frame",
-        "non-negative")
+        0.0,
+        "upper_frame.damping",
+        "N.s/m",
+        "damper d2 between upper and lower frame",
+        "non-negative",
+    )
     lower_frame_mass: float = _param(
-        5.8, "lower_frame.mass", "kg", "lower frame mass m3", "positive")
+        5.8, "lower_frame.mass", "kg", "lower frame mass m3", "positive"
+    )
     lower_frame_stiffness: float = _param(
-        0.1, "lower_frame.stiffness", "N/m", "spring c3 between lower frame and ground",
-        "positive")
+        0.1, "lower_frame.stiffness", "N/m", "spring c3 between lower frame and ground", "positive"
+    )
     lower_frame_damping: float = _param(
-        70.0, "lower_frame.damping", "N.s/m", "damper d3 between lower frame and ground",
-        "non-negative")
+        70.0,
+        "lower_frame.damping",
+        "N.s/m",
+        "damper d3 between lower frame and ground",
+        "non-negative",
+    )
     static_uplift: float = _param(
-        120.0 + (7.12 + 6.0 + 5.8) * 9.81, "static_uplift", "N",
-        "static uplift force F0 on the lower frame, upward")
-    gravity: float = _param(9.81, "gravity", "m/s2", "gravitational acceleration g",
-                            "non-negative")
+        120.0 + (7.12 + 6.0 + 5.8) * 9.81,
+        "static_uplift",
+        "N",
+        "static uplift force F0 on the lower frame, upward",
+    )
+    gravity: float = _param(9.81, "gravity", "m/s2", "gravitational acceleration g", "non-negative")
     initial_head_displacement: float = _param(
-        0.0, "initial_head_displacement", "m",
-        "head position at the initial static equilibrium, upward, datum of the wires")
+        0.0,
+        "initial_head_displacement",
+        "m",
+        "head position at the initial static equilibrium, upward, datum of the wires",
+    )
 
     @property
     def masses(self) -> tuple[float, float, float]:
@@ -257,8 +285,12 @@ class ThreeMassParams(_ChainParams):
 PARAMETER_SETS: dict[str, TwoMassParams | ThreeMassParams] = {
     "en50318": TwoMassParams(),
     "thesis-table": TwoMassParams(
-        head_mass=15.0, head_stiffness=50.0, head_damping=90.0,
-        frame_mass=7.2, frame_stiffness=4200.0, frame_damping=10.0,
+        head_mass=15.0,
+        head_stiffness=50.0,
+        head_damping=90.0,
+        frame_mass=7.2,
+        frame_stiffness=4200.0,
+        frame_damping=10.0,
     ),
     "dsa380": ThreeMassParams(),
 }
@@ -368,17 +400,17 @@ class LumpedPantograph:
         m_inv = 1.0 / np.asarray(params.masses)
         # Augmented matrix [[A, B], [0, 0]] of x' = A x + B u, x = (z, z'), u = F_static - F.
         aug = np.zeros((2 * n + 1, 2 * n + 1))
-        aug[:n, n:2 * n] = np.eye(n)
-        aug[n:2 * n, :n] = -m_inv[:, None] * self.stiffness_matrix
-        aug[n:2 * n, n:2 * n] = -m_inv[:, None] * self.damping_matrix
+        aug[:n, n : 2 * n] = np.eye(n)
+        aug[n : 2 * n, :n] = -m_inv[:, None] * self.stiffness_matrix
+        aug[n : 2 * n, n : 2 * n] = -m_inv[:, None] * self.damping_matrix
         aug[n, 2 * n] = m_inv[0]
         #: [Ad | Bd]: one step of eq. (3.19) is x_{n+1} = G @ (x_n, u_n).
-        self._G = np.ascontiguousarray(expm(aug * self.dt)[:2 * n, :])
-        self.Ad = self._G[:, :2 * n]
+        self._G = np.ascontiguousarray(expm(aug * self.dt)[: 2 * n, :])
+        self.Ad = self._G[:, : 2 * n]
         self.Bd = self._G[:, 2 * n]
         self._f_static = params.static_contact_force
         self._xu = np.zeros(2 * n + 1)  # (x, u): the state and the held input
-        self._x = self._xu[:2 * n]  # view on the state part
+        self._x = self._xu[: 2 * n]  # view on the state part
         self._next = np.zeros(2 * n)
         self._steps = 0
         self.reset()
@@ -392,7 +424,8 @@ class LumpedPantograph:
             if not math.isfinite(h0):
                 raise ValueError(
                     f"initial_head_displacement = {initial_head_displacement!r} m is not "
-                    f"finite; give the head's initial height in metres")
+                    f"finite; give the head's initial height in metres"
+                )
         self._h0 = h0
         self._xu[:] = 0.0
         self._steps = 0
@@ -403,7 +436,8 @@ class LumpedPantograph:
         if not math.isfinite(f):
             raise ValueError(
                 f"contact_force = {contact_force!r} N at step {self._steps} "
-                f"(t = {self.t:.6g} s) is not finite; check the contact model and the catenary")
+                f"(t = {self.t:.6g} s) is not finite; check the contact model and the catenary"
+            )
         xu = self._xu
         xu[-1] = self._f_static - f
         np.dot(self._G, xu, out=self._next)
@@ -449,8 +483,7 @@ class LumpedPantograph:
         """Set the deviation state (and, if given, the time [s], rounded to whole steps)."""
         x = np.asarray(x, dtype=float)
         if x.shape != self._x.shape or not np.all(np.isfinite(x)):
-            raise ValueError(
-                f"state must be {self._x.shape[0]} finite values (z, z'), got {x!r}")
+            raise ValueError(f"state must be {self._x.shape[0]} finite values (z, z'), got {x!r}")
         if t is not None:
             steps = round(float(t) / self.dt)
             if steps < 0 or abs(steps * self.dt - t) > 1e-9 * max(1.0, abs(t)):

@@ -56,15 +56,22 @@ from fmus.fastio.adapter import SteppedSlave
 from fmus.pantograph.core import DEFAULT_DT
 
 #: Units of the variables every pantograph FMU has besides its core parameters.
-INTERFACE_UNITS = {"contact_force": "N", "head_displacement": "m", "head_velocity": "m/s",
-                   "dt": "s"}
+INTERFACE_UNITS = {
+    "contact_force": "N",
+    "head_displacement": "m",
+    "head_velocity": "m/s",
+    "dt": "s",
+}
 
 _CORE_STATE = "_pantograph_core"  # key of the core's data in the saved FMU state
 
+
 def units_for(params_type) -> dict[str, str]:
     """FMI variable name -> unit for an adapter over ``params_type`` (used by fmus.build)."""
-    return {**INTERFACE_UNITS, **{f.metadata["name"]: f.metadata["unit"]
-                                  for f in fields(params_type)}}
+    return {
+        **INTERFACE_UNITS,
+        **{f.metadata["name"]: f.metadata["unit"] for f in fields(params_type)},
+    }
 
 
 class PantographSlave(SteppedSlave, Fmi2Slave):
@@ -90,18 +97,32 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         self.dt = DEFAULT_DT
         self._core = None
 
-        self.register_variable(Real(
-            "contact_force", causality=Fmi2Causality.input,
-            variability=Fmi2Variability.continuous,
-            description="contact force on the head, positive pushing the head down [N]"))
-        self.register_variable(Real(
-            "head_displacement", causality=Fmi2Causality.output,
-            variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-            description="pantograph head displacement, upward positive, datum of the wires [m]"))
-        self.register_variable(Real(
-            "head_velocity", causality=Fmi2Causality.output,
-            variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-            description="pantograph head velocity, upward positive [m/s]"))
+        self.register_variable(
+            Real(
+                "contact_force",
+                causality=Fmi2Causality.input,
+                variability=Fmi2Variability.continuous,
+                description="contact force on the head, positive pushing the head down [N]",
+            )
+        )
+        self.register_variable(
+            Real(
+                "head_displacement",
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.exact,
+                description="pantograph head displacement, upward positive, datum of the wires [m]",
+            )
+        )
+        self.register_variable(
+            Real(
+                "head_velocity",
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.exact,
+                description="pantograph head velocity, upward positive [m/s]",
+            )
+        )
         for f in fields(defaults):
             name, unit = f.metadata["name"], f.metadata["unit"]
             group, _, local = name.rpartition(".")
@@ -109,15 +130,26 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
             if group:  # "head.mass" lives at self.head.mass (pythonfmu's nested names)
                 owner = self.__dict__.setdefault(group, SimpleNamespace())
             setattr(owner, local, getattr(defaults, f.name))
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                description=f"{f.metadata['description']} [{unit}]"))
-        self.register_variable(Real(
-            "dt", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-            description="internal time step of the pantograph core [s]"))
+            self.register_variable(
+                Real(
+                    name,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=f"{f.metadata['description']} [{unit}]",
+                )
+            )
+        self.register_variable(
+            Real(
+                "dt",
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+                description="internal time step of the pantograph core [s]",
+            )
+        )
         by_name = {v.name: vr for vr, v in self.vars.items()}
-        self._fast_get = {by_name[n]: n for n in ("head_displacement", "head_velocity",
-                                                  "contact_force")}
+        self._fast_get = {
+            by_name[n]: n for n in ("head_displacement", "head_velocity", "contact_force")
+        }
         self._vr_input = by_name["contact_force"]
         io = self._io
         io.input(self._vr_input, 0)
@@ -125,12 +157,15 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         io.output(by_name["head_velocity"], io.value_ptr(2))
 
     # the exchange variables live in the values block
-    contact_force = property(lambda self: self._io.values[0],
-                             lambda self, v: self._io.values.__setitem__(0, v))
-    head_displacement = property(lambda self: self._io.values[1],
-                                 lambda self, v: self._io.values.__setitem__(1, v))
-    head_velocity = property(lambda self: self._io.values[2],
-                             lambda self, v: self._io.values.__setitem__(2, v))
+    contact_force = property(
+        lambda self: self._io.values[0], lambda self, v: self._io.values.__setitem__(0, v)
+    )
+    head_displacement = property(
+        lambda self: self._io.values[1], lambda self, v: self._io.values.__setitem__(1, v)
+    )
+    head_velocity = property(
+        lambda self: self._io.values[2], lambda self, v: self._io.values.__setitem__(2, v)
+    )
 
     def _params(self):
         values = {}
@@ -181,9 +216,16 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         core = self._core
-        state[_CORE_STATE] = None if core is None else {
-            "x": core.state.tolist(), "t": core.t, "h0": core.initial_head_displacement,
-            "start_time": self._start_time}
+        state[_CORE_STATE] = (
+            None
+            if core is None
+            else {
+                "x": core.state.tolist(),
+                "t": core.t,
+                "h0": core.initial_head_displacement,
+                "start_time": self._start_time,
+            }
+        )
         return state
 
     def _set_fmu_state(self, state):

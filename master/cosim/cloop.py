@@ -27,9 +27,14 @@ from master.paths import native_dirs
 
 SOURCE = Path(__file__).with_name("_loop.c")
 #: fail_call codes of _loop.c -> (which unit, which FMI function)
-CALLS = {1: ("pantograph", "fmi2GetReal"), 2: ("catenary", "fmi2SetReal"),
-         3: ("catenary", "fmi2GetReal"), 4: ("pantograph", "fmi2SetReal"),
-         5: ("pantograph", "fmi2DoStep"), 6: ("catenary", "fmi2DoStep")}
+CALLS = {
+    1: ("pantograph", "fmi2GetReal"),
+    2: ("catenary", "fmi2SetReal"),
+    3: ("catenary", "fmi2GetReal"),
+    4: ("pantograph", "fmi2SetReal"),
+    5: ("pantograph", "fmi2DoStep"),
+    6: ("catenary", "fmi2DoStep"),
+}
 _P = ctypes.c_void_p
 _PD = ctypes.POINTER(ctypes.c_double)
 _PU = ctypes.POINTER(ctypes.c_uint)
@@ -38,14 +43,33 @@ _PU = ctypes.POINTER(ctypes.c_uint)
 class Loop(ctypes.Structure):
     """``pantocat_loop`` of _loop.c (same fields, same order)."""
 
-    _fields_ = [("cc", _P), ("pc", _P), ("c_get", _P), ("c_set", _P), ("c_do", _P),
-                ("p_get", _P), ("p_set", _P), ("p_do", _P), ("c_out_vr", _PU),
-                ("c_in_vr", _PU), ("p_out_vr", _PU), ("p_in_vr", _PU), ("n_rec", ctypes.c_long),
-                ("n_pout", ctypes.c_long), ("h", ctypes.c_double), ("n_steps", ctypes.c_long),
-                ("every", ctypes.c_long), ("gauss_seidel", ctypes.c_int),
-                ("with_velocity", ctypes.c_int), ("k", ctypes.c_long), ("c_out", _PD),
-                ("p_out", _PD), ("fail_call", ctypes.c_int), ("fail_status", ctypes.c_int),
-                ("fail_t", ctypes.c_double)]
+    _fields_ = [
+        ("cc", _P),
+        ("pc", _P),
+        ("c_get", _P),
+        ("c_set", _P),
+        ("c_do", _P),
+        ("p_get", _P),
+        ("p_set", _P),
+        ("p_do", _P),
+        ("c_out_vr", _PU),
+        ("c_in_vr", _PU),
+        ("p_out_vr", _PU),
+        ("p_in_vr", _PU),
+        ("n_rec", ctypes.c_long),
+        ("n_pout", ctypes.c_long),
+        ("h", ctypes.c_double),
+        ("n_steps", ctypes.c_long),
+        ("every", ctypes.c_long),
+        ("gauss_seidel", ctypes.c_int),
+        ("with_velocity", ctypes.c_int),
+        ("k", ctypes.c_long),
+        ("c_out", _PD),
+        ("p_out", _PD),
+        ("fail_call", ctypes.c_int),
+        ("fail_status", ctypes.c_int),
+        ("fail_t", ctypes.c_double),
+    ]
 
 
 _LIB: list = []  # [library or None], once per process
@@ -65,8 +89,11 @@ def library():
             try:
                 folder.mkdir(parents=True, exist_ok=True)
                 tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                done = subprocess.run([gcc, "-O2", "-shared", "-fPIC", "-o", str(tmp),
-                                       str(SOURCE), "-lm"], capture_output=True, text=True)
+                done = subprocess.run(
+                    [gcc, "-O2", "-shared", "-fPIC", "-o", str(tmp), str(SOURCE), "-lm"],
+                    capture_output=True,
+                    text=True,
+                )
                 if done.returncode != 0:
                     break  # the compiler refuses the source: it will elsewhere too
                 tmp.replace(path)

@@ -45,8 +45,10 @@ from master.errors import CoSimError
 #: the coupling (thesis section 3.2), in the interface's names: (from unit, its output, to
 #: unit, its input). A foreign pantograph's own names replace the pantograph's side
 #: (``CoSimSetup.head_name`` / ``force_name``; a case's ``[pantograph.variables]``).
-CONNECTIONS = (("pantograph", "head_displacement", "catenary", "head_displacement"),
-               ("catenary", "contact_force", "pantograph", "contact_force"))
+CONNECTIONS = (
+    ("pantograph", "head_displacement", "catenary", "head_displacement"),
+    ("catenary", "contact_force", "pantograph", "contact_force"),
+)
 #: the catenary's side of the coupling: its input (head) and its output (force)
 CATENARY_HEAD_INPUT = CONNECTIONS[0][3]
 CATENARY_FORCE_OUTPUT = CONNECTIONS[1][1]
@@ -84,19 +86,25 @@ class Unit:
         unit = cls(role, path, md)
         unit.variables = {v.name: v for v in md.modelVariables}
         unzip = extract(str(path))
-        unit.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=role)
+        unit.slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzip,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=role,
+        )
         return unit
 
     def require(self, names, what):
-        missing = [n for n in names
-                   if n not in self.variables or self.variables[n].causality != what]
+        missing = [
+            n for n in names if n not in self.variables or self.variables[n].causality != what
+        ]
         if missing:
             have = [n for n, v in self.variables.items() if v.causality in ("input", "output")]
-            raise CoSimError(f"{self.role} FMU {self.path.name} lacks the {what}(s) "
-                             f"{', '.join(missing)}; its inputs/outputs are: {', '.join(have)} "
-                             "(map other names in [pantograph.variables])")
+            raise CoSimError(
+                f"{self.role} FMU {self.path.name} lacks the {what}(s) "
+                f"{', '.join(missing)}; its inputs/outputs are: {', '.join(have)} "
+                "(map other names in [pantograph.variables])"
+            )
 
     def instantiate(self):
         from fmpy.fmi2 import defaultCallbacks as dc
@@ -112,8 +120,9 @@ class Unit:
         cb.allocateMemory = dc.allocateMemory
         cb.freeMemory = dc.freeMemory
         self._callbacks = cb
-        self.call("fmi2Instantiate", lambda: self.slave.instantiate(callbacks=cb,
-                                                                    loggingOn=True), None)
+        self.call(
+            "fmi2Instantiate", lambda: self.slave.instantiate(callbacks=cb, loggingOn=True), None
+        )
 
     def reason(self) -> str:
         bad = [m for s, m in self.messages if s != "OK"] or [m for _, m in self.messages]
@@ -142,14 +151,20 @@ class Unit:
 
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
-        return (self.raw("fmi2GetReal", typed=False), self.raw("fmi2SetReal", typed=False),
-                ctypes.c_void_p(self.slave.component),
-                (fmi2ValueReference * len(vrs))(*vrs), (fmi2Real * len(vrs))())
+        return (
+            self.raw("fmi2GetReal", typed=False),
+            self.raw("fmi2SetReal", typed=False),
+            ctypes.c_void_p(self.slave.component),
+            (fmi2ValueReference * len(vrs))(*vrs),
+            (fmi2Real * len(vrs))(),
+        )
 
     def _error(self, what: str, err: Exception, t: float | None) -> CoSimError:
         when = "" if t is None else f" at t = {t:.6g} s"
-        return CoSimError(f"{self.role} FMU {self.path.name}: {what} failed{when} ({err}); "
-                          f"the FMU says: {self.reason()}")
+        return CoSimError(
+            f"{self.role} FMU {self.path.name}: {what} failed{when} ({err}); "
+            f"the FMU says: {self.reason()}"
+        )
 
     def fail(self, what: str, status: int, t: float | None):
         """Raise the error of the raw call ``what`` that returned ``status`` (as fmpy would)."""
@@ -169,8 +184,10 @@ class Unit:
     def set_value(self, name: str, value):
         if name not in self.variables:
             params = [n for n, v in self.variables.items() if v.causality == "parameter"]
-            raise CoSimError(f"{self.role} FMU {self.path.name} has no variable {name!r}; its "
-                             f"parameters: {', '.join(params)}")
+            raise CoSimError(
+                f"{self.role} FMU {self.path.name} has no variable {name!r}; its "
+                f"parameters: {', '.join(params)}"
+            )
         var = self.variables[name]
         vr = [var.valueReference]
         kind = var.type
@@ -184,11 +201,14 @@ class Unit:
             elif kind == "String":
                 self.slave.setString(vr, [str(value)])
         except (TypeError, ValueError) as err:
-            raise CoSimError(f"{self.role}.{name} = {value!r} is not a valid {kind}: {err}") \
-                from None
+            raise CoSimError(
+                f"{self.role}.{name} = {value!r} is not a valid {kind}: {err}"
+            ) from None
         except Exception as err:
-            raise CoSimError(f"{self.role} FMU {self.path.name}: setting {name} = {value!r} "
-                             f"failed ({err}); the FMU says: {self.reason()}") from None
+            raise CoSimError(
+                f"{self.role} FMU {self.path.name}: setting {name} = {value!r} "
+                f"failed ({err}); the FMU says: {self.reason()}"
+            ) from None
 
     def close(self):
         try:
@@ -224,9 +244,12 @@ class CoSimSetup:
     loop: str = "auto"
 
 
-def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
-             progress: Callable[[int], None] | None = None,
-             record_block: Callable[[np.ndarray], None] | None = None) -> dict:
+def run_fmus(
+    setup: CoSimSetup,
+    record: Callable[[list], None],
+    progress: Callable[[int], None] | None = None,
+    record_block: Callable[[np.ndarray], None] | None = None,
+) -> dict:
     """Run the coupled FMUs; call ``record(row)`` at each recorded point. Returns timing info.
 
     Row layout: time, contact_force, head_displacement, head_velocity, the catenary monitors,
@@ -249,8 +272,11 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
     try:
         for u in units:
             u.instantiate()
-            u.call("fmi2SetupExperiment",
-                   lambda u=u: u.slave.setupExperiment(startTime=0.0, stopTime=setup.t_end), 0.0)
+            u.call(
+                "fmi2SetupExperiment",
+                lambda u=u: u.slave.setupExperiment(startTime=0.0, stopTime=setup.t_end),
+                0.0,
+            )
             u.call("fmi2EnterInitializationMode", u.slave.enterInitializationMode, 0.0)
         for k, v in setup.catenary_values.items():
             cat.set_value(k, v)
@@ -264,8 +290,11 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         pan.call("fmi2ExitInitializationMode", pan.slave.exitInitializationMode, 0.0)
 
         mon = [cat.vr(n) for n in CATENARY_MONITORS]
-        mon += [cat.vr(f"dropper[{i}].force") for i in range(1, setup.dropper_count + 1)
-                if f"dropper[{i}].force" in cat.variables]
+        mon += [
+            cat.vr(f"dropper[{i}].force")
+            for i in range(1, setup.dropper_count + 1)
+            if f"dropper[{i}].force" in cat.variables
+        ]
         p_out = [pan.vr(setup.head_name)]
         with_velocity = bool(setup.velocity_name and setup.velocity_name in pan.variables)
         if with_velocity:
@@ -274,27 +303,57 @@ def run_fmus(setup: CoSimSetup, record: Callable[[list], None],
         if setup.loop not in ("auto", "python"):
             raise ValueError(f"CoSimSetup.loop = {setup.loop!r}; valid: auto, python")
         run_c = cloop.library() if setup.loop == "auto" else None  # the loop in C, or None
-        vrs = ([cat.vr(CATENARY_FORCE_OUTPUT), *mon], [cat.vr(CATENARY_HEAD_INPUT)], p_out,
-               [pan.vr(setup.force_name)])
+        vrs = (
+            [cat.vr(CATENARY_FORCE_OUTPUT), *mon],
+            [cat.vr(CATENARY_HEAD_INPUT)],
+            p_out,
+            [pan.vr(setup.force_name)],
+        )
         t_loop = time.perf_counter()
         if run_c is not None:
-            _c_loop(run_c, cat, pan, vrs, h, n_steps, setup.record_every,
-                    setup.coupling == "gauss-seidel", with_velocity, record, record_block,
-                    progress)
+            _c_loop(
+                run_c,
+                cat,
+                pan,
+                vrs,
+                h,
+                n_steps,
+                setup.record_every,
+                setup.coupling == "gauss-seidel",
+                with_velocity,
+                record,
+                record_block,
+                progress,
+            )
         else:
-            _python_loop(cat, pan, vrs, h, n_steps, setup.record_every,
-                         setup.coupling == "gauss-seidel", with_velocity, record, progress)
+            _python_loop(
+                cat,
+                pan,
+                vrs,
+                h,
+                n_steps,
+                setup.record_every,
+                setup.coupling == "gauss-seidel",
+                with_velocity,
+                record,
+                progress,
+            )
         t_done = time.perf_counter()
     finally:
         for u in units:
             u.close()
     t_end_wall = time.perf_counter()
-    return {"wall_time_s": t_end_wall - t0_wall, "loop_time_s": t_done - t_loop,
-            "steps": n_steps, "loop": "python" if run_c is None else "c"}
+    return {
+        "wall_time_s": t_end_wall - t0_wall,
+        "loop_time_s": t_done - t_loop,
+        "steps": n_steps,
+        "loop": "python" if run_c is None else "c",
+    }
 
 
-def _python_loop(cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity,
-                 record, progress):
+def _python_loop(
+    cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity, record, progress
+):
     """run_fmus's loop: fmpy's raw FMI calls, arrays allocated once; ``vrs`` = (catenary
     outputs read, the contact force first; catenary input; pantograph outputs; pantograph
     input). A status above fmi2Warning (1) fails."""
@@ -344,8 +403,20 @@ def _python_loop(cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, wit
                 pan.fail("fmi2DoStep", st, t)
 
 
-def _c_loop(run_c, cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity,
-            record, record_block, progress):
+def _c_loop(
+    run_c,
+    cat: Unit,
+    pan: Unit,
+    vrs,
+    h,
+    n_steps,
+    every,
+    gauss_seidel,
+    with_velocity,
+    record,
+    record_block,
+    progress,
+):
     """:func:`_python_loop` in C (``_loop.c``), a block of rows per call."""
     import ctypes
 
@@ -361,14 +432,29 @@ def _c_loop(run_c, cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, w
         return ctypes.cast(a, kind)
 
     loop = cloop.Loop(
-        cc=cc.value, pc=pc.value, c_get=fn(cat, "fmi2GetReal"), c_set=fn(cat, "fmi2SetReal"),
-        c_do=fn(cat, "fmi2DoStep"), p_get=fn(pan, "fmi2GetReal"), p_set=fn(pan, "fmi2SetReal"),
-        p_do=fn(pan, "fmi2DoStep"), c_out_vr=arr(c_out_vr, cloop._PU),
-        c_in_vr=arr(c_in_vr, cloop._PU), p_out_vr=arr(p_out_vr, cloop._PU),
-        p_in_vr=arr(p_in_vr, cloop._PU), n_rec=len(c_out_vr), n_pout=len(p_out_v), h=h,
-        n_steps=n_steps, every=every, gauss_seidel=int(gauss_seidel),
-        with_velocity=int(with_velocity), k=0, c_out=arr(c_out, cloop._PD),
-        p_out=arr(p_out_v, cloop._PD))
+        cc=cc.value,
+        pc=pc.value,
+        c_get=fn(cat, "fmi2GetReal"),
+        c_set=fn(cat, "fmi2SetReal"),
+        c_do=fn(cat, "fmi2DoStep"),
+        p_get=fn(pan, "fmi2GetReal"),
+        p_set=fn(pan, "fmi2SetReal"),
+        p_do=fn(pan, "fmi2DoStep"),
+        c_out_vr=arr(c_out_vr, cloop._PU),
+        c_in_vr=arr(c_in_vr, cloop._PU),
+        p_out_vr=arr(p_out_vr, cloop._PU),
+        p_in_vr=arr(p_in_vr, cloop._PU),
+        n_rec=len(c_out_vr),
+        n_pout=len(p_out_v),
+        h=h,
+        n_steps=n_steps,
+        every=every,
+        gauss_seidel=int(gauss_seidel),
+        with_velocity=int(with_velocity),
+        k=0,
+        c_out=arr(c_out, cloop._PD),
+        p_out=arr(p_out_v, cloop._PD),
+    )
     ncols = 3 + len(c_out_vr)
     block_rows, max_points = 256, 4096
     rows = np.zeros((block_rows, ncols))
@@ -389,8 +475,15 @@ def _c_loop(run_c, cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, w
             progress(loop.k - 1)
 
 
-def run_in_process(catenary, pantograph, t_end: float, step: float, coupling: str = "jacobi",
-                   record_every: int = 1, droppers: int = 0) -> np.ndarray:
+def run_in_process(
+    catenary,
+    pantograph,
+    t_end: float,
+    step: float,
+    coupling: str = "jacobi",
+    record_every: int = 1,
+    droppers: int = 0,
+) -> np.ndarray:
     """The same loop on the numerical cores (no FMI): rows time, force, head, head velocity,
     contact-wire displacement, uplift, pantograph_x, then the first ``droppers`` dropper
     forces (as run_fmus records them). One communication step = one core step."""
@@ -402,12 +495,27 @@ def run_in_process(catenary, pantograph, t_end: float, step: float, coupling: st
         force = catenary.contact_force(w)
         if k % record_every == 0:
             if droppers:
-                rows.append([t, force, w, pantograph.head_velocity,
-                             *catenary.monitors()[:3 + droppers].tolist()])
+                rows.append(
+                    [
+                        t,
+                        force,
+                        w,
+                        pantograph.head_velocity,
+                        *catenary.monitors()[: 3 + droppers].tolist(),
+                    ]
+                )
             else:
-                rows.append([t, force, w, pantograph.head_velocity,
-                             catenary.contact_wire_at_pantograph(),
-                             catenary.uplift_at_support(), catenary.pantograph_x])
+                rows.append(
+                    [
+                        t,
+                        force,
+                        w,
+                        pantograph.head_velocity,
+                        catenary.contact_wire_at_pantograph(),
+                        catenary.uplift_at_support(),
+                        catenary.pantograph_x,
+                    ]
+                )
         if k == n_steps:
             break
         if coupling == "gauss-seidel":

@@ -79,8 +79,9 @@ LOG_ROWS = 5000
 
 
 # ------------------------------------------------------------------ the jobs
-def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop=None,
-               log_every: int = LOG_ROWS) -> dict:
+def stream_csv(
+    csv_path: str, names: list[str], raw_path: str, should_stop=None, log_every: int = LOG_ROWS
+) -> dict:
     """Write the raw file's rows to ``csv_path`` as they arrive, until ``should_stop()`` (None:
     in a writer worker, the master closed the raw file or is gone); then read what is left and
     close the CSV. Returns ``{"rows": rows written, "t_last": the last row's time or None}``.
@@ -91,8 +92,11 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop=None,
     fmt = ",".join([FLOAT_FMT] * ncols) + "\n"
     rows, t_last, logged = 0, None, 0
     pending = b""
-    with open(raw_path, "rb") as raw, open(csv_path, "w", encoding="utf-8",
-                                           newline="\n") as csv, _STREAMING:
+    with (
+        open(raw_path, "rb") as raw,
+        open(csv_path, "w", encoding="utf-8", newline="\n") as csv,
+        _STREAMING,
+    ):
         csv.write(",".join(check_names(names)) + "\n")
         csv.flush()
         stopping = False
@@ -110,7 +114,7 @@ def stream_csv(csv_path: str, names: list[str], raw_path: str, should_stop=None,
                 if rows - logged >= log_every:
                     log.debug("timeseries.csv: %d rows (t = %.4g s)", rows, t_last)
                     logged = rows
-            pending = data[n * row_bytes:]
+            pending = data[n * row_bytes :]
             if n == BLOCK_ROWS * 20:
                 continue  # more is waiting
             if stopping:
@@ -133,8 +137,9 @@ class Stats:
     peak_rss_mib: float
 
 
-def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float,
-              filtered_path: str) -> Stats:
+def summarize(
+    raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float, filtered_path: str
+) -> Stats:
     """Statistics of a finished run from its raw file (columns 0 time, 1 contact force, 2 head
     displacement, 5 uplift): the summary's numbers and the plot data (the curves, or for a
     long record their range per bin; the PSD of the filtered force in the window). The whole
@@ -146,22 +151,33 @@ def summarize(raw_path: str, ncols: int, window, dt_rec: float, cutoff_hz: float
     del cols
     filtered = post.lowpass(force, dt_rec, cutoff_hz)
     filtered.tofile(filtered_path)
-    stats = post.contact_statistics(force, t, dt_rec, window, cutoff_hz=cutoff_hz,
-                                    filtered=filtered)
+    stats = post.contact_statistics(
+        force, t, dt_rec, window, cutoff_hz=cutoff_hz, filtered=filtered
+    )
     sel = post.window_mask(t, dt_rec, window)
     w = head[sel]
     numbers = {
         "contact_force": stats["contact_force"],
         "contact_force_raw": stats["contact_force_raw"],
-        "head_displacement": {"mean": float(np.mean(w)), "std": float(np.std(w)),
-                              "max": float(np.max(w)), "min": float(np.min(w))},
+        "head_displacement": {
+            "mean": float(np.mean(w)),
+            "std": float(np.std(w)),
+            "max": float(np.max(w)),
+            "min": float(np.min(w)),
+        },
         "uplift_at_support_max_mm": float(np.max(uplift[sel]) * 1e3),
     }
     f, pxx = post.psd(filtered[sel], dt_rec)
     k = max(1, len(t) // PLOT_SAMPLES)
-    plot = {"every": k, "t": t[::k].copy(), "force": force[::k].copy(),
-                      "filtered": filtered[::k].copy(), "psd_f": f, "psd": pxx,
-                      "band": None}
+    plot = {
+        "every": k,
+        "t": t[::k].copy(),
+        "force": force[::k].copy(),
+        "filtered": filtered[::k].copy(),
+        "psd_f": f,
+        "psd": pxx,
+        "band": None,
+    }
     if k > 1:  # long records as their range per bin: every peak and loss shows, and the
         # drawing costs the same memory for any length (a dense zigzag does not)
         bins = PLOT_SAMPLES // 10
@@ -182,25 +198,37 @@ def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
 
 
 # ------------------------------------------------------------------ the writer's plots
-def plot_head_and_wires(out: str, t, head, fields: str | None, snapshot_time: float,
-                        name: str, band=None) -> None:
+def plot_head_and_wires(
+    out: str, t, head, fields: str | None, snapshot_time: float, name: str, band=None
+) -> None:
     """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
     width)``: its range per bin), and wires.png from the fields.csv snapshot nearest
     ``snapshot_time`` (when there is a fields file)."""
     from master.post import plots
 
     if band is None:
-        plots.plot_overlay(Path(out) / "head_displacement.png", [(name, t, head)],
-                          "head displacement [m]", f"{name}: pantograph-head displacement")
+        plots.plot_overlay(
+            Path(out) / "head_displacement.png",
+            [(name, t, head)],
+            "head displacement [m]",
+            f"{name}: pantograph-head displacement",
+        )
     else:
         mid, lo, hi, width = band
-        plots.plot_overlay(Path(out) / "head_displacement.png", [], "head displacement [m]",
-                          f"{name}: pantograph-head displacement",
-                          bands=[(f"{name}, range per {width:.3g} s", mid, lo, hi)])
+        plots.plot_overlay(
+            Path(out) / "head_displacement.png",
+            [],
+            "head displacement [m]",
+            f"{name}: pantograph-head displacement",
+            bands=[(f"{name}, range per {width:.3g} s", mid, lo, hi)],
+        )
     if fields and Path(fields).exists():
         ts, xp, x, wc, ww = read_snapshot(Path(fields), snapshot_time)
-        plots.plot_wires(Path(out) / "wires.png", [(f"t = {ts:.2f} s", x, wc, ww)],
-                        title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)")
+        plots.plot_wires(
+            Path(out) / "wires.png",
+            [(f"t = {ts:.2f} s", x, wc, ww)],
+            title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)",
+        )
 
 
 def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
@@ -208,14 +236,22 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
     process's peak RSS [MiB]."""
     from master import post
 
-    post.plot_contact_force(Path(out) / "contact_force.png", plot["t"], plot["force"],
-                            plot["filtered"], window=window, title=f"{name}: contact force",
-                            raw_band=plot["band"], filtered_band=plot.get("band_filtered"))
-    post.plot_psd(Path(out) / "psd.png", [(name, plot["psd_f"], plot["psd"])],
-                  marks=[("span passing", 1.16), ("droppers", 10.4)])
+    post.plot_contact_force(
+        Path(out) / "contact_force.png",
+        plot["t"],
+        plot["force"],
+        plot["filtered"],
+        window=window,
+        title=f"{name}: contact force",
+        raw_band=plot["band"],
+        filtered_band=plot.get("band_filtered"),
+    )
+    post.plot_psd(
+        Path(out) / "psd.png",
+        [(name, plot["psd_f"], plot["psd"])],
+        marks=[("span passing", 1.16), ("droppers", 10.4)],
+    )
     return peak_rss_mib()
-
-
 
 
 # ------------------------------------------------------------------ in a worker process
@@ -249,8 +285,7 @@ def _watch_master() -> None:
         os._exit(0)
 
 
-def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
-                 run_over) -> None:
+def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue, run_over) -> None:
     """A pool worker's initializer: Ctrl-C left to the master (it ends the run and the CSV
     stays whole), the lowest priority, its name (in log records), logging to the master at
     the master's level, the watch on the master, then the imports."""
@@ -272,8 +307,14 @@ def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
     t0 = time.perf_counter()
     for m in modules:
         importlib.import_module(m)
-    log.info("%s worker (pid %d) ready: imported %s in %.2f s (peak RSS %.0f MiB)", name,
-             os.getpid(), ", ".join(modules), time.perf_counter() - t0, peak_rss_mib())
+    log.info(
+        "%s worker (pid %d) ready: imported %s in %.2f s (peak RSS %.0f MiB)",
+        name,
+        os.getpid(),
+        ", ".join(modules),
+        time.perf_counter() - t0,
+        peak_rss_mib(),
+    )
 
 
 # ------------------------------------------------------------------ in the master
@@ -314,11 +355,16 @@ class PostWorkers:
         self._listener.start()
         level = logging.getLogger(__name__).getEffectiveLevel()
         self._pools = {}
-        for name, modules, run_over in (("stats", STATS_MODULES, None),
-                                        ("writer", WRITER_MODULES, self._run_over)):
+        for name, modules, run_over in (
+            ("stats", STATS_MODULES, None),
+            ("writer", WRITER_MODULES, self._run_over),
+        ):
             self._pools[name] = ProcessPoolExecutor(
-                1, mp_context=ctx, initializer=_init_worker,
-                initargs=(name, modules, level, self._log_queue, run_over))
+                1,
+                mp_context=ctx,
+                initializer=_init_worker,
+                initargs=(name, modules, level, self._log_queue, run_over),
+            )
         # the workers start on a first job: start them now, so that the imports overlap
         self._worker_of: dict[Future, str] = {}
         self._pids = {name: self.submit(name, os.getpid) for name in self._pools}
@@ -331,11 +377,13 @@ class PostWorkers:
         self._worker_of[future] = worker
         return future
 
-    def start_stream(self, csv_path: str, names: list[str], raw_path: str,
-                     log_every: int = LOG_ROWS) -> None:
+    def start_stream(
+        self, csv_path: str, names: list[str], raw_path: str, log_every: int = LOG_ROWS
+    ) -> None:
         """The writer follows the raw file into the CSV until :meth:`end_stream`."""
-        self._stream = self.submit("writer", stream_csv, csv_path, names, raw_path,
-                                   log_every=log_every)
+        self._stream = self.submit(
+            "writer", stream_csv, csv_path, names, raw_path, log_every=log_every
+        )
 
     def end_stream(self) -> Future:
         """The raw file is closed: the writer converts what is left and closes the CSV (the
@@ -353,8 +401,10 @@ class PostWorkers:
             name = self._worker_of.get(future, "?")
             pid = self._pids.get(name)
             pid = pid.result() if pid is not None and pid.done() and not pid.exception() else "?"
-            raise WorkerError(f"the {name} worker process (pid {pid}) ended before its job did "
-                              f"(killed, or out of memory?)") from err
+            raise WorkerError(
+                f"the {name} worker process (pid {pid}) ended before its job did "
+                f"(killed, or out of memory?)"
+            ) from err
 
     def close(self) -> None:
         self._run_over.set()  # a stream job still following (the run raised) ends
@@ -387,15 +437,23 @@ class InProcess:
             future.set_exception(err)
         return future
 
-    def start_stream(self, csv_path: str, names: list[str], raw_path: str,
-                     log_every: int = LOG_ROWS) -> None:
+    def start_stream(
+        self, csv_path: str, names: list[str], raw_path: str, log_every: int = LOG_ROWS
+    ) -> None:
         self._stream = (csv_path, names, raw_path, log_every)
 
     def end_stream(self) -> Future:
         assert self._stream is not None, "end_stream() before start_stream()"
         csv_path, names, raw_path, log_every = self._stream
-        return self.submit("writer", stream_csv, csv_path, names, raw_path,
-                           should_stop=lambda: True, log_every=log_every)
+        return self.submit(
+            "writer",
+            stream_csv,
+            csv_path,
+            names,
+            raw_path,
+            should_stop=lambda: True,
+            log_every=log_every,
+        )
 
     def result(self, future: Future):
         return future.result()

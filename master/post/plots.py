@@ -18,8 +18,9 @@ from numpy.typing import ArrayLike
 PathLike = str | os.PathLike[str]
 
 
-def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int = 1,
-             sharex: bool = False):
+def new_axes(
+    figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int = 1, sharex: bool = False
+):
     """A figure with ``rows x cols`` axes on an Agg canvas: ``(fig, ax)`` for one axes,
     ``(fig, [ax, ...])`` (row by row) for several."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -32,8 +33,15 @@ def new_axes(figsize: tuple[float, float] = (8.0, 4.5), rows: int = 1, cols: int
     return fig, list(fig.subplots(rows, cols, sharex=sharex, squeeze=False).ravel())
 
 
-def save(fig, ax, path: PathLike, legend: str | None = "best", tight: bool = False,
-         grid: str = "major", legend_size: str | float = "small") -> Path:
+def save(
+    fig,
+    ax,
+    path: PathLike,
+    legend: str | None = "best",
+    tight: bool = False,
+    grid: str = "major",
+    legend_size: str | float = "small",
+) -> Path:
     """Grid, legend (where there are labels; ``legend=None``: none added here) and the PNG at
     ``path`` (120 dpi).
 
@@ -58,6 +66,7 @@ def save(fig, ax, path: PathLike, legend: str | None = "best", tight: bool = Fal
     # fast zlib level: the default (6) costs noticeably more per figure for ~10 % smaller files
     fig.savefig(out, dpi=120, format="png", pil_kwargs={"compress_level": 1})
     return out
+
 
 def plot_contact_force(
     path: PathLike,
@@ -84,14 +93,30 @@ def plot_contact_force(
         ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
     else:
         tb, lo, hi, width = raw_band
-        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.5, color="tab:gray",
-                        label=f"{prefix}raw, range per {width:.3g} s")
+        ax.fill_between(
+            tb,
+            lo,
+            hi,
+            step="mid",
+            lw=0.0,
+            alpha=0.5,
+            color="tab:gray",
+            label=f"{prefix}raw, range per {width:.3g} s",
+        )
     if filtered_band is None:
         ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
     else:
         tb, lo, hi, width = filtered_band
-        ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=0.6, color="tab:blue",
-                        label=f"{prefix}filtered, range per {width:.3g} s")
+        ax.fill_between(
+            tb,
+            lo,
+            hi,
+            step="mid",
+            lw=0.0,
+            alpha=0.6,
+            color="tab:blue",
+            label=f"{prefix}filtered, range per {width:.3g} s",
+        )
     ax.axhline(0.0, color="k", lw=0.8)
     if window is not None:
         ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")
@@ -210,5 +235,3 @@ def plot_fit_over_time(
     ax.set_ylabel("fit [-]")
     ax.set_title(title)
     return save(fig, ax, path)
-
-

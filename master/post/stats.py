@@ -320,7 +320,10 @@ def fit(x: ArrayLike, x_ref: ArrayLike) -> float:
 # 4. Power spectral density
 # --------------------------------------------------------------------------------------------
 def psd(
-    signal: ArrayLike, dt: float, fmax: float | None = None, segment_s: float = 10.0,
+    signal: ArrayLike,
+    dt: float,
+    fmax: float | None = None,
+    segment_s: float = 10.0,
     pad: int = 1,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """One-sided power spectral density by Welch's method.
@@ -351,10 +354,18 @@ def psd(
     nperseg = max(2, min(x.size, round(segment_s / dt)))
     if int(pad) < 1:
         raise ValueError(f"psd: pad must be a whole number >= 1, got {pad}")
+
     def welch_of(part):
-        return welch(part, fs=1.0 / dt, window="hann", nperseg=nperseg,
-                     nfft=nperseg * int(pad), noverlap=nperseg // 2, detrend="constant",
-                     scaling="density")
+        return welch(
+            part,
+            fs=1.0 / dt,
+            window="hann",
+            nperseg=nperseg,
+            nfft=nperseg * int(pad),
+            noverlap=nperseg // 2,
+            detrend="constant",
+            scaling="density",
+        )
 
     # Welch's estimate is the mean of the segments' periodograms: a long record is taken in
     # batches of whole segments (welch holds every segment and its FFT at once, ~4 times the
@@ -369,7 +380,7 @@ def psd(
         for first in range(0, n_seg, batch):
             count = min(batch, n_seg - first)
             start = first * step
-            f, p = welch_of(x[start:start + (count - 1) * step + nperseg])
+            f, p = welch_of(x[start : start + (count - 1) * step + nperseg])
             pxx = p * count if pxx is None else pxx + p * count
         pxx /= n_seg
     if fmax is not None:
@@ -438,7 +449,8 @@ EN50318_RANGES: dict[str, dict[str, tuple[float, float]]] = {
 
 #: One quantity of an ``en50318_assess`` result ("pass" is a keyword: the functional form).
 EN50318Quantity = TypedDict(
-    "EN50318Quantity", {"value": float, "range": tuple[float, float], "pass": bool})
+    "EN50318Quantity", {"value": float, "range": tuple[float, float], "pass": bool}
+)
 
 _EN50318_UNITS = {
     "mean": "N",
@@ -526,5 +538,3 @@ def format_assessment_table(assessment: Mapping[str, EN50318Quantity]) -> str:
     lines += [line(r) for r in rows]
     lines.append(f"overall: {overall} ({n_pass}/{len(rows)} pass)")
     return "\n".join(lines) + "\n"
-
-

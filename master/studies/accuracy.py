@@ -51,6 +51,8 @@ def _default(n):
     from fmus.catenary import CatenaryParams
 
     return CatenaryParams(formulation="SS", spans=n)
+
+
 SPANS = (1, 2, 3)
 DT = 7e-4
 
@@ -61,9 +63,14 @@ def _run(cat_params, uplift, t_end):
     from master.cosim import run_in_process
 
     cat = make_catenary(cat_params)
-    pan = TwoMassPantograph(parameter_set("en50318", static_uplift=uplift,
-                                          initial_head_displacement=cat.
-                                          contact_wire_at_pantograph()), cat_params.dt)
+    pan = TwoMassPantograph(
+        parameter_set(
+            "en50318",
+            static_uplift=uplift,
+            initial_head_displacement=cat.contact_wire_at_pantograph(),
+        ),
+        cat_params.dt,
+    )
     return run_in_process(cat, pan, t_end, cat_params.dt)
 
 
@@ -80,16 +87,18 @@ def step_cost(cat_params, steps=1500, repeat=3) -> float:
     return best * 1e6
 
 
-def accuracy_study(out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPANS,
-                   treatments=None, cases=None) -> dict:
+def accuracy_study(
+    out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPANS, treatments=None, cases=None
+) -> dict:
     from fmus.catenary import CatenaryParams
 
     treatments = treatments or TREATMENTS
     cases = cases or CASES
     rows = []
     for case, uplift in cases.items():
-        ref = _run(CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0),
-                   uplift, t_end)
+        ref = _run(
+            CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0), uplift, t_end
+        )
         t = ref[:, 0]
         sel = post.window_mask(t, t[1] - t[0], window)
         f_ref = post.lowpass(ref[:, 1], DT)
@@ -99,26 +108,37 @@ def accuracy_study(out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPA
                 p = make(n)
                 ss = _run(p, uplift, t_end)
                 f_ss = post.lowpass(ss[:, 1], DT)
-                rows.append({
-                    "case": case, "boundary": boundary, "spans": n,
-                    "slack_droppers": bool(p.slack_droppers),
-                    "fit_head_displacement": post.fit(ss[:, 2], ref[:, 2]),
-                    "fit_contact_force": post.fit(f_ss, f_ref),
-                    "contact_wire_max_error_mm": float(
-                        np.abs(ss[sel, 4] - ref[sel, 4]).max() * 1e3),
-                    "spurious_contact_loss_percent": max(
-                        0.0, 100.0 * np.mean(ss[sel, 1] <= 0.0) - loss_ref),
-                    "us_per_step": step_cost(p),
-                })
-    base = next((r["us_per_step"] for r in rows
-                 if r["boundary"] == "thesis-abc" and r["spans"] == 1), None)
+                rows.append(
+                    {
+                        "case": case,
+                        "boundary": boundary,
+                        "spans": n,
+                        "slack_droppers": bool(p.slack_droppers),
+                        "fit_head_displacement": post.fit(ss[:, 2], ref[:, 2]),
+                        "fit_contact_force": post.fit(f_ss, f_ref),
+                        "contact_wire_max_error_mm": float(
+                            np.abs(ss[sel, 4] - ref[sel, 4]).max() * 1e3
+                        ),
+                        "spurious_contact_loss_percent": max(
+                            0.0, 100.0 * np.mean(ss[sel, 1] <= 0.0) - loss_ref
+                        ),
+                        "us_per_step": step_cost(p),
+                    }
+                )
+    base = next(
+        (r["us_per_step"] for r in rows if r["boundary"] == "thesis-abc" and r["spans"] == 1), None
+    )
     if base is None:
         base = step_cost(CatenaryParams.thesis_ss())
     for r in rows:
         r["cost_ratio_to_thesis_ss"] = r["us_per_step"] / base
     out.mkdir(parents=True, exist_ok=True)
-    result = {"t_end_s": t_end, "analysis_window_s": list(window),
-              "reference": "LS, 16 spans, slackening droppers", "rows": rows}
+    result = {
+        "t_end_s": t_end,
+        "analysis_window_s": list(window),
+        "reference": "LS, 16 spans, slackening droppers",
+        "rows": rows,
+    }
     write_json(out / "accuracy.json", result)
     (out / "accuracy.md").write_text(_table(rows))
     _plot_frontier(out / "frontier.png", rows)
@@ -127,33 +147,45 @@ def accuracy_study(out: Path, t_end: float = 10.0, window=(2.0, 10.0), spans=SPA
 
 
 def _table(rows) -> str:
-    head = ("| case | boundary | spans | fit head | fit force | max contact-wire error [mm] | "
-            "spurious loss [%] | us/step | cost / thesis SS |")
+    head = (
+        "| case | boundary | spans | fit head | fit force | max contact-wire error [mm] | "
+        "spurious loss [%] | us/step | cost / thesis SS |"
+    )
     lines = [head, "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['case']} | {r['boundary']} | {r['spans']} | "
-                     f"{r['fit_head_displacement']:.3f} | {r['fit_contact_force']:.3f} | "
-                     f"{r['contact_wire_max_error_mm']:.1f} | "
-                     f"{r['spurious_contact_loss_percent']:.2f} | {r['us_per_step']:.1f} | "
-                     f"{r['cost_ratio_to_thesis_ss']:.2f} |")
+        lines.append(
+            f"| {r['case']} | {r['boundary']} | {r['spans']} | "
+            f"{r['fit_head_displacement']:.3f} | {r['fit_contact_force']:.3f} | "
+            f"{r['contact_wire_max_error_mm']:.1f} | "
+            f"{r['spurious_contact_loss_percent']:.2f} | {r['us_per_step']:.1f} | "
+            f"{r['cost_ratio_to_thesis_ss']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def _plot_frontier(path: Path, rows):
     fig, axes = plots.new_axes((9, 4.5), rows=1, cols=2)
-    for ax, key, title in zip(axes, ("fit_head_displacement", "fit_contact_force"),
-                              ("head displacement", "filtered contact force"), strict=True):
+    for ax, key, title in zip(
+        axes,
+        ("fit_head_displacement", "fit_contact_force"),
+        ("head displacement", "filtered contact force"),
+        strict=True,
+    ):
         for case, marker in (("TC1", "o"), ("TC2", "s")):
             for k, boundary in enumerate(sorted({r["boundary"] for r in rows})):
-                pts = [(r["us_per_step"], r[key], r["spans"]) for r in rows
-                       if r["case"] == case and r["boundary"] == boundary]
+                pts = [
+                    (r["us_per_step"], r[key], r["spans"])
+                    for r in rows
+                    if r["case"] == case and r["boundary"] == boundary
+                ]
                 if not pts:
                     continue
                 x, y, n = zip(*pts, strict=True)
                 ax.plot(x, y, marker=marker, color=f"C{k}", label=f"{case} {boundary}")
                 for xi, yi, ni in pts:
-                    ax.annotate(f"{ni}", (xi, yi), fontsize=7, xytext=(3, 3),
-                                textcoords="offset points")
+                    ax.annotate(
+                        f"{ni}", (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                    )
         if key == "fit_head_displacement":
             base = [r for r in rows if r["boundary"] == "thesis-abc" and r["spans"] == 1]
             for case, fit in THESIS_FITS.items():
@@ -163,8 +195,7 @@ def _plot_frontier(path: Path, rows):
                     ax.annotate(f"thesis {case}", (cost, fit), fontsize=7)
         ax.set_xlabel("catenary cost per step [us]")
         ax.set_ylabel(f"fit, {title} [-]")
-        ax.axhline(0.95 if key == "fit_head_displacement" else 0.9, color="k", lw=0.5,
-                   ls="--")
+        ax.axhline(0.95 if key == "fit_head_displacement" else 0.9, color="k", lw=0.5, ls="--")
     axes[0].legend(fontsize=6)
     fig.suptitle("Accuracy against cost (numbers: domain length in spans)")
     plots.save(fig, axes, path, legend=None, tight=True)
@@ -180,10 +211,21 @@ def _plot_reflection(path: Path, treatments):
     fig, ax = plots.new_axes((8, 4.5))
     for k, boundary in enumerate(treatments):
         for side, ls in (("left", "-"), ("right", "--")):
-            r = [reflection_coefficient(wire, 250 / 3.6, 0.4, DT, th, side,
-                                        boundary=_wave_boundary(boundary)) for th in thetas]
-            ax.semilogy(thetas, r, ls, color=f"C{k}", marker="o", ms=3,
-                        label=f"{boundary}, {'rear' if side == 'left' else 'front'}")
+            r = [
+                reflection_coefficient(
+                    wire, 250 / 3.6, 0.4, DT, th, side, boundary=_wave_boundary(boundary)
+                )
+                for th in thetas
+            ]
+            ax.semilogy(
+                thetas,
+                r,
+                ls,
+                color=f"C{k}",
+                marker="o",
+                ms=3,
+                label=f"{boundary}, {'rear' if side == 'left' else 'front'}",
+            )
     ax.set_xlabel(r"wavenumber $\omega_x \Delta x$ [rad]")
     ax.set_ylabel("reflection coefficient |R| [-]")
     ax.set_title("Boundary treatments, contact wire (undamped), 250 km/h")

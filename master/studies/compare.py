@@ -52,8 +52,15 @@ def ls_case(eff: Case) -> Case:
     cat["formulation"] = "LS"
     cat["spans"] = LS_SPANS
     # the LS reference is the thesis's: held line ends, slackening droppers
-    for key in ("boundary", "start_offset", "pantograph_position", "slack_droppers",
-                "layer_length", "layer_damping", "mast_blend_width"):
+    for key in (
+        "boundary",
+        "start_offset",
+        "pantograph_position",
+        "slack_droppers",
+        "layer_length",
+        "layer_damping",
+        "mast_blend_width",
+    ):
         cat.pop(key, None)
     ss_params = _params(eff)
     # the LS pantograph starts at the same position relative to the masts as in the SS
@@ -90,13 +97,16 @@ def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = F
     win = eff.window
     sel = post.window_mask(t, t[1] - t[0], win)
     fits = {}
-    for key, col in (("head_displacement", "head_displacement"),
-                     ("contact_force", "contact_force_filtered")):
+    for key, col in (
+        ("head_displacement", "head_displacement"),
+        ("contact_force", "contact_force_filtered"),
+    ):
         fits[key] = post.fit(ss[col][:n], ls[col][:n])
         fits[f"{key}_window"] = post.fit(ss[col][:n][sel], ls[col][:n][sel])
     xp_domain = _params(eff).pantograph_position
-    tf, cw_fit = contact_wire_fit_over_time(out / "SS" / "fields.csv", reference / "fields.csv",
-                                            xp_domain)
+    tf, cw_fit = contact_wire_fit_over_time(
+        out / "SS" / "fields.csv", reference / "fields.csv", xp_domain
+    )
     dt = t[1] - t[0]
     peaks = {}
     curves = []
@@ -109,8 +119,11 @@ def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = F
         "ls_spans": LS_SPANS,
         "fit": fits,
         "fit_definition": "1 - ||x - x_ref||^2 / ||x_ref - mean(x_ref)||^2, x = SS, x_ref = LS",
-        "contact_wire_fit": {"mean": float(np.mean(cw_fit)), "min": float(np.min(cw_fit)),
-                             "time_of_min_s": float(tf[np.argmin(cw_fit)])},
+        "contact_wire_fit": {
+            "mean": float(np.mean(cw_fit)),
+            "min": float(np.min(cw_fit)),
+            "time_of_min_s": float(tf[np.argmin(cw_fit)]),
+        },
         "wall_time_s": {"SS": ss_sum["wall_time_s"], "LS": ls_sum["wall_time_s"]},
         "analysis_window_s": list(win),
         "psd_peaks_hz": peaks,
@@ -118,20 +131,25 @@ def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = F
     }
     write_json(out / "compare.json", result)
     name = eff.name
-    post.plot_overlay(out / "head_displacement.png",
-                      [("LS", t, ls["head_displacement"][:n]),
-                       ("SS", t, ss["head_displacement"][:n])],
-                      "head displacement [m]", f"{name}: pantograph-head displacement "
-                      f"(fit {fits['head_displacement']:.2f})")
-    post.plot_overlay(out / "contact_force.png",
-                      [("LS", t, ls["contact_force_filtered"][:n]),
-                       ("SS", t, ss["contact_force_filtered"][:n])],
-                      "contact force, 0-20 Hz [N]", f"{name}: filtered contact force "
-                      f"(fit {fits['contact_force']:.2f})")
+    post.plot_overlay(
+        out / "head_displacement.png",
+        [("LS", t, ls["head_displacement"][:n]), ("SS", t, ss["head_displacement"][:n])],
+        "head displacement [m]",
+        f"{name}: pantograph-head displacement (fit {fits['head_displacement']:.2f})",
+    )
+    post.plot_overlay(
+        out / "contact_force.png",
+        [("LS", t, ls["contact_force_filtered"][:n]), ("SS", t, ss["contact_force_filtered"][:n])],
+        "contact force, 0-20 Hz [N]",
+        f"{name}: filtered contact force (fit {fits['contact_force']:.2f})",
+    )
     post.plot_psd(out / "psd.png", curves, marks=[("span passing", 1.16), ("droppers", 10.4)])
-    post.plot_fit_over_time(out / "contact_wire_fit.png", tf, [("contact wire, SS vs LS",
-                                                                cw_fit)],
-                            title=f"{name}: fit of the contact wire over time")
+    post.plot_fit_over_time(
+        out / "contact_wire_fit.png",
+        tf,
+        [("contact wire, SS vs LS", cw_fit)],
+        title=f"{name}: fit of the contact wire over time",
+    )
     _snapshot(out, reference, xp_domain, sim.snapshot_time, name)
     return result
 
@@ -140,10 +158,14 @@ def _snapshot(out: Path, reference: Path, xp_domain: float, when: float, name: s
     ts, _, x_s, c_s, w_s = read_snapshot(out / "SS" / "fields.csv", when)
     tl, xp_l, x_l, c_l, w_l = read_snapshot(reference / "fields.csv", when)
     x_cut = x_s - xp_domain + xp_l
-    post.plot_wires(out / "wires.png", [
-        ("LS", x_s, np.interp(x_cut, x_l, c_l), np.interp(x_cut, x_l, w_l)),
-        ("SS", x_s, c_s, w_s)],
-        title=f"{name}: LS (cut-out) and SS at t = {ts:.2f} s, moving-frame coordinate")
+    post.plot_wires(
+        out / "wires.png",
+        [
+            ("LS", x_s, np.interp(x_cut, x_l, c_l), np.interp(x_cut, x_l, w_l)),
+            ("SS", x_s, c_s, w_s),
+        ],
+        title=f"{name}: LS (cut-out) and SS at t = {ts:.2f} s, moving-frame coordinate",
+    )
 
 
 def compare_command(case: str, out: Path | None, overrides: list[str]) -> dict:

@@ -18,8 +18,9 @@ from master.files import write_json
 from master.post import plots
 
 
-def reflection_study(out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: float = 7e-4,
-                     thetas=None) -> dict:
+def reflection_study(
+    out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: float = 7e-4, thetas=None
+) -> dict:
     from fmus.catenary.params import WireParams, carrier_wire_default, contact_wire_default
     from fmus.catenary.waves import reflection_table
 
@@ -40,12 +41,21 @@ def _plot(path: Path, result: dict):
     styles = {"carrier_wire": "-", "contact_wire": "--"}
     for name, tab in result["wires"].items():
         for key, color in (("left_abc", "C0"), ("right_abc", "C1"), ("right_pinned", "C7")):
-            ax.plot(tab["theta"], tab[key], styles[name], color=color, marker="o", ms=3,
-                    label=f"{name}, {key.replace('_', ' ')}")
+            ax.plot(
+                tab["theta"],
+                tab[key],
+                styles[name],
+                color=color,
+                marker="o",
+                ms=3,
+                label=f"{name}, {key.replace('_', ' ')}",
+            )
     ax.set_xlabel(r"wavenumber $\omega_x \Delta x$ [rad]")
     ax.set_ylabel("reflection coefficient |R| [-]")
-    ax.set_title(f"SS boundaries at {result['speed_kmh']:g} km/h, dx = {result['dx']:g} m, "
-                 f"dt = {result['dt']:g} s")
+    ax.set_title(
+        f"SS boundaries at {result['speed_kmh']:g} km/h, dx = {result['dx']:g} m, "
+        f"dt = {result['dt']:g} s"
+    )
     ax.set_yscale("log")
     ax.legend(fontsize=7, ncol=2)
     plots.save(fig, ax, path, legend=None, tight=True, grid="both")

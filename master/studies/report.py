@@ -20,9 +20,16 @@ from master.post import plots
 from master.studies.compare import compare
 
 THESIS = {
-    "tc1_mean": 42.0, "tc1_fit_head": 0.86, "tc1_fit_force": 0.66, "tc1_psd": (1.2, 10.4),
-    "tc1_runtime_ls": 90.1, "tc1_runtime_ss": 14.9, "tc2_mean": 121.0, "tc2_fit_head": 0.6,
-    "tc3_fit_head": 0.35, "crossover_spans": 2,
+    "tc1_mean": 42.0,
+    "tc1_fit_head": 0.86,
+    "tc1_fit_force": 0.66,
+    "tc1_psd": (1.2, 10.4),
+    "tc1_runtime_ls": 90.1,
+    "tc1_runtime_ss": 14.9,
+    "tc2_mean": 121.0,
+    "tc2_fit_head": 0.6,
+    "tc3_fit_head": 0.35,
+    "crossover_spans": 2,
 }
 
 
@@ -65,27 +72,42 @@ def thesis_report(out: Path, quick: bool = False) -> dict:
     res = {}
     for case in ("thesis-tc1", "thesis-tc2"):
         res[case] = compare(load_case(case, over), out / case.split("-")[1], quiet=True)
-    res["thesis-tc3"] = compare(load_case("thesis-tc3", over), out / "tc3",
-                                reference=out / "tc2" / "LS", quiet=True)
+    res["thesis-tc3"] = compare(
+        load_case("thesis-tc3", over), out / "tc3", reference=out / "tc2" / "LS", quiet=True
+    )
     # the same with the literal reading of Table 4.3 (docs/model.md)
     literal = over + ['pantograph.parameter_set="thesis-table"']
-    alt = {case: compare(load_case(case, literal), out / f"{case.split('-')[1]}-thesis-table",
-                         quiet=True)["fit"] for case in ("thesis-tc1", "thesis-tc2")}
+    alt = {
+        case: compare(
+            load_case(case, literal), out / f"{case.split('-')[1]}-thesis-table", quiet=True
+        )["fit"]
+        for case in ("thesis-tc1", "thesis-tc2")
+    }
     # the masts held at the nearest node instead of their exact position (TC2 against TC2's LS)
     alt["thesis-tc2-nearest-node"] = compare(
         load_case("thesis-tc2", over + ['catenary.mast_constraint="nearest-node"']),
-        out / "tc2-nearest-node", reference=out / "tc2" / "LS", quiet=True)["fit"]
+        out / "tc2-nearest-node",
+        reference=out / "tc2" / "LS",
+        quiet=True,
+    )["fit"]
     study = step_cost_study(range(1, 17), steps=300 if quick else 1500, repeat=1 if quick else 3)
     _plot_study(out / "runtime_vs_spans.png", study)
     win = res["thesis-tc1"]["analysis_window_s"]
     peaks = {f: _psd_peaks(out / "tc1" / f, win) for f in ("SS", "LS")}
     rows = _table(res, study, peaks)
-    report = {"cases": {k: {kk: v[kk] for kk in ("fit", "contact_wire_fit", "wall_time_s",
-                                                 "psd_peaks_hz")} for k, v in res.items()},
-              "fits_thesis_table_pantograph": alt, "runtime_study": study, "table": rows}
+    report = {
+        "cases": {
+            k: {kk: v[kk] for kk in ("fit", "contact_wire_fit", "wall_time_s", "psd_peaks_hz")}
+            for k, v in res.items()
+        },
+        "fits_thesis_table_pantograph": alt,
+        "runtime_study": study,
+        "table": rows,
+    }
     write_json(out / "report.json", report)
-    (out / "report.md").write_text(_markdown(rows, res, study, quick, notes(res, alt, study,
-                                                                             peaks)))
+    (out / "report.md").write_text(
+        _markdown(rows, res, study, quick, notes(res, alt, study, peaks))
+    )
     return report
 
 
@@ -99,28 +121,77 @@ def _table(res, study, peaks):
         return s[form]["contact_force"]["mean"]
 
     return [
-        ["TC1", "mean contact force [N] (static F0 - mg = %.1f)" % (260 - m * g),
-         THESIS["tc1_mean"], mean(s1, "SS"), mean(s1, "LS")],
-        ["TC1", "fit SS vs LS, head displacement", THESIS["tc1_fit_head"],
-         f1["head_displacement"], None],
-        ["TC1", "fit SS vs LS, contact force 0-20 Hz", THESIS["tc1_fit_force"],
-         f1["contact_force"], None],
-        ["TC1", "PSD peak, span passing [Hz]", THESIS["tc1_psd"][0], peaks["SS"][0],
-         peaks["LS"][0]],
-        ["TC1", "PSD peak, droppers [Hz]", THESIS["tc1_psd"][1], peaks["SS"][1],
-         peaks["LS"][1]],
-        ["TC1", "runtime of the run (10 s simulated), SS [s]", THESIS["tc1_runtime_ss"],
-         res["thesis-tc1"]["wall_time_s"]["SS"], None],
-        ["TC1", "runtime of the run (10 s simulated), LS [s]", THESIS["tc1_runtime_ls"], None,
-         res["thesis-tc1"]["wall_time_s"]["LS"]],
-        ["TC2", "mean contact force [N] (static F0 - mg = %.1f)" % (340 - m * g),
-         THESIS["tc2_mean"], mean(s2, "SS"), mean(s2, "LS")],
-        ["TC2", "fit SS vs LS, head displacement", THESIS["tc2_fit_head"],
-         f2["head_displacement"], None],
-        ["TC3", "fit SS vs LS, head displacement", THESIS["tc3_fit_head"],
-         f3["head_displacement"], None],
-        ["Fig. 5.1", "crossover: LS slower per step than SS from [spans]",
-         THESIS["crossover_spans"], study["crossover_spans"], None],
+        [
+            "TC1",
+            "mean contact force [N] (static F0 - mg = %.1f)" % (260 - m * g),
+            THESIS["tc1_mean"],
+            mean(s1, "SS"),
+            mean(s1, "LS"),
+        ],
+        [
+            "TC1",
+            "fit SS vs LS, head displacement",
+            THESIS["tc1_fit_head"],
+            f1["head_displacement"],
+            None,
+        ],
+        [
+            "TC1",
+            "fit SS vs LS, contact force 0-20 Hz",
+            THESIS["tc1_fit_force"],
+            f1["contact_force"],
+            None,
+        ],
+        [
+            "TC1",
+            "PSD peak, span passing [Hz]",
+            THESIS["tc1_psd"][0],
+            peaks["SS"][0],
+            peaks["LS"][0],
+        ],
+        ["TC1", "PSD peak, droppers [Hz]", THESIS["tc1_psd"][1], peaks["SS"][1], peaks["LS"][1]],
+        [
+            "TC1",
+            "runtime of the run (10 s simulated), SS [s]",
+            THESIS["tc1_runtime_ss"],
+            res["thesis-tc1"]["wall_time_s"]["SS"],
+            None,
+        ],
+        [
+            "TC1",
+            "runtime of the run (10 s simulated), LS [s]",
+            THESIS["tc1_runtime_ls"],
+            None,
+            res["thesis-tc1"]["wall_time_s"]["LS"],
+        ],
+        [
+            "TC2",
+            "mean contact force [N] (static F0 - mg = %.1f)" % (340 - m * g),
+            THESIS["tc2_mean"],
+            mean(s2, "SS"),
+            mean(s2, "LS"),
+        ],
+        [
+            "TC2",
+            "fit SS vs LS, head displacement",
+            THESIS["tc2_fit_head"],
+            f2["head_displacement"],
+            None,
+        ],
+        [
+            "TC3",
+            "fit SS vs LS, head displacement",
+            THESIS["tc3_fit_head"],
+            f3["head_displacement"],
+            None,
+        ],
+        [
+            "Fig. 5.1",
+            "crossover: LS slower per step than SS from [spans]",
+            THESIS["crossover_spans"],
+            study["crossover_spans"],
+            None,
+        ],
     ]
 
 
@@ -146,35 +217,53 @@ def _plot_study(path: Path, study: dict):
 def _markdown(rows, res, study, quick, note_lines):
     lines = ["# The thesis's chapter 4, regenerated", ""]
     if quick:
-        lines += ["**Quick mode: 3 s runs; the numbers below are not comparable with the "
-                  "thesis.**", ""]
+        lines += [
+            "**Quick mode: 3 s runs; the numbers below are not comparable with the thesis.**",
+            "",
+        ]
     lines += [
         "Generated by `python -m master report thesis`. Set-up: Tables 4.1-4.3 (pantograph: the "
         "EN 50318 reading, see docs/model.md), 250 km/h, dx = 0.4 m, dt = 7e-4 s, 10 s; "
         "SS = one span, "
         "thesis boundaries; LS = 16 spans, slackening droppers. Fits: 1 - ||x - x_ref||^2 / "
-        "||x_ref - mean(x_ref)||^2 over the whole run, x = SS, x_ref = LS.", "",
-        "| case | quantity | thesis | ours, SS | ours, LS |", "|---|---|---|---|---|"]
+        "||x_ref - mean(x_ref)||^2 over the whole run, x = SS, x_ref = LS.",
+        "",
+        "| case | quantity | thesis | ours, SS | ours, LS |",
+        "|---|---|---|---|---|",
+    ]
     for case, what, thesis, ss, ls in rows:
         lines.append(f"| {case} | {what} | {_fmt(thesis)} | {_fmt(ss)} | {_fmt(ls)} |")
     lines += ["", "## Why ours differs where it does", ""]
     lines += note_lines
     for case in ("tc1", "tc2", "tc3"):
         r = res[f"thesis-{case}"]
-        lines += ["", f"## {case.upper()}", "",
-                  f"Fit head displacement {r['fit']['head_displacement']:.3f}, filtered contact "
-                  f"force {r['fit']['contact_force']:.3f}; contact-wire fit over time: mean "
-                  f"{r['contact_wire_fit']['mean']:.3f}, lowest "
-                  f"{r['contact_wire_fit']['min']:.3f} at t = "
-                  f"{r['contact_wire_fit']['time_of_min_s']:.2f} s.", "",
-                  f"![head displacement]({case}/head_displacement.png)",
-                  f"![filtered contact force]({case}/contact_force.png)",
-                  f"![PSD]({case}/psd.png)", f"![contact-wire fit]({case}/contact_wire_fit.png)",
-                  f"![wires at 0.7 s]({case}/wires.png)"]
-    lines += ["", "## Runtime per step against line length (Fig. 5.1)", "",
-              f"SS: {study['ss_us']:.1f} us per step; LS: "
-              + ", ".join(f"{s} spans {c:.1f}" for s, c in study["ls_us"].items()) + " us.",
-              "", "![runtime vs spans](runtime_vs_spans.png)", ""]
+        lines += [
+            "",
+            f"## {case.upper()}",
+            "",
+            f"Fit head displacement {r['fit']['head_displacement']:.3f}, filtered contact "
+            f"force {r['fit']['contact_force']:.3f}; contact-wire fit over time: mean "
+            f"{r['contact_wire_fit']['mean']:.3f}, lowest "
+            f"{r['contact_wire_fit']['min']:.3f} at t = "
+            f"{r['contact_wire_fit']['time_of_min_s']:.2f} s.",
+            "",
+            f"![head displacement]({case}/head_displacement.png)",
+            f"![filtered contact force]({case}/contact_force.png)",
+            f"![PSD]({case}/psd.png)",
+            f"![contact-wire fit]({case}/contact_wire_fit.png)",
+            f"![wires at 0.7 s]({case}/wires.png)",
+        ]
+    lines += [
+        "",
+        "## Runtime per step against line length (Fig. 5.1)",
+        "",
+        f"SS: {study['ss_us']:.1f} us per step; LS: "
+        + ", ".join(f"{s} spans {c:.1f}" for s, c in study["ls_us"].items())
+        + " us.",
+        "",
+        "![runtime vs spans](runtime_vs_spans.png)",
+        "",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -197,7 +286,7 @@ def notes(res, alt, study, peaks) -> list[str]:
         f"{f1['contact_force']:.2f} (thesis 0.66), with the SS overshooting the LS between the "
         "droppers as in the thesis's Fig. 4.3. The thesis does not say which pantograph "
         "reading it used: with the literal reading of Table 4.3 (`parameter_set = "
-        f"\"thesis-table\"`) the fits are {alt['thesis-tc1']['head_displacement']:.2f} and "
+        f'"thesis-table"`) the fits are {alt["thesis-tc1"]["head_displacement"]:.2f} and '
         f"{alt['thesis-tc1']['contact_force']:.2f}. Both readings give fits of the thesis's "
         "size; the remaining few hundredths depend on choices the thesis leaves open (the "
         "blending width b, 5 m here; where the LS pantograph starts relative to the masts, the "
@@ -211,8 +300,8 @@ def notes(res, alt, study, peaks) -> list[str]:
         f"{res['thesis-tc2']['contact_wire_fit']['time_of_min_s']:.2f} s. Our mast is held at "
         "its exact position between nodes (a Lagrange multiplier on the interpolated "
         "displacement), so it moves continuously through the domain; the thesis applies a "
-        "Dirichlet condition \"for the mast position\" without saying how between nodes. Held "
-        "at the nearest node instead (`mast_constraint = \"nearest-node\"`), our TC2 fit is "
+        'Dirichlet condition "for the mast position" without saying how between nodes. Held '
+        'at the nearest node instead (`mast_constraint = "nearest-node"`), our TC2 fit is '
         f"{alt['thesis-tc2-nearest-node']['head_displacement']:.2f}: not the cause either. We "
         "have not found which unstated choice of the thesis gives 0.6.",
         f"- **TC3.** Ours is {f3['head_displacement']:.2f}, close to TC2's, not 0.35: the "

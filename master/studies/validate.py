@@ -26,16 +26,24 @@ from master.run import run_case
 
 SPEEDS = (250.0, 300.0)
 QUANTITY_LABELS = {
-    "mean": "mean contact force Fm [N]", "std": "standard deviation [N]",
+    "mean": "mean contact force Fm [N]",
+    "std": "standard deviation [N]",
     "stat_max": "statistical maximum Fm + 3 sigma [N]",
-    "stat_min": "statistical minimum Fm - 3 sigma [N]", "max": "actual maximum [N]",
-    "min": "actual minimum [N]", "uplift_mm": "maximum uplift at support [mm]",
+    "stat_min": "statistical minimum Fm - 3 sigma [N]",
+    "max": "actual maximum [N]",
+    "min": "actual minimum [N]",
+    "uplift_mm": "maximum uplift at support [mm]",
     "loss_percent": "loss of contact [%]",
 }
 
 
-def reference_case(speed_kmh: float, formulation: str, spans: int = 10,
-                   analysis_spans=(5, 6), overrides: list[str] | None = None) -> Case:
+def reference_case(
+    speed_kmh: float,
+    formulation: str,
+    spans: int = 10,
+    analysis_spans=(5, 6),
+    overrides: list[str] | None = None,
+) -> Case:
     """The effective case of the reference model at one speed and formulation."""
     eff = load_case("en50318", overrides)
     span = float(eff.catenary.get("span", 60.0))
@@ -59,9 +67,14 @@ def reference_case(speed_kmh: float, formulation: str, spans: int = 10,
     return eff
 
 
-def validate_en50318(out: Path, speeds=SPEEDS, formulations=("LS", "SS"),
-                     overrides: list[str] | None = None, quiet: bool = False,
-                     spans: int = 10) -> dict:
+def validate_en50318(
+    out: Path,
+    speeds=SPEEDS,
+    formulations=("LS", "SS"),
+    overrides: list[str] | None = None,
+    quiet: bool = False,
+    spans: int = 10,
+) -> dict:
     """Run the reference model and assess it; writes ``en50318.json`` into ``out``.
 
     ``spans``: length of the LS line (10 for the standard's model; fewer only to test the
@@ -74,24 +87,35 @@ def validate_en50318(out: Path, speeds=SPEEDS, formulations=("LS", "SS"),
         "standard": "EN 50318:2002 reference model (as circulated; see docs/validation.md)",
         "spans": spans,
         "analysis_section": f"spans {central[0]} and {central[1]} of {spans} "
-                            f"(x = {(central[0] - 1) * span:g}-{central[1] * span:g} m)"}
+        f"(x = {(central[0] - 1) * span:g}-{central[1] * span:g} m)",
+    }
     for speed in speeds:
         key = f"{speed:g}"
         result[key] = {}
         for form in formulations:
-            eff = reference_case(speed, form, spans=spans, analysis_spans=central,
-                                 overrides=overrides)
+            eff = reference_case(
+                speed, form, spans=spans, analysis_spans=central, overrides=overrides
+            )
             summary = run_case(eff, out / f"{form}-{key}", quiet=quiet)
             stats = summary["contact_force"]
             assessment = post.en50318_assess(stats, summary["uplift_at_support_max_mm"], speed)
-            result[key][form] = {q: {"value": a["value"], "range": list(a["range"]),
-                                     "pass": a["pass"]} for q, a in assessment.items()}
-            result[key][form]["_run"] = {"analysis_window_s": summary["analysis_window_s"],
-                                         "wall_time_s": summary["wall_time_s"]}
+            result[key][form] = {
+                q: {"value": a["value"], "range": list(a["range"]), "pass": a["pass"]}
+                for q, a in assessment.items()
+            }
+            result[key][form]["_run"] = {
+                "analysis_window_s": summary["analysis_window_s"],
+                "wall_time_s": summary["wall_time_s"],
+            }
     result["all_ls_pass"] = all(
-        q["pass"] for k in result if k in {f"{s:g}" for s in speeds}
-        for name, quantities in result[k].items() if name == "LS"
-        for qn, q in quantities.items() if not qn.startswith("_"))
+        q["pass"]
+        for k in result
+        if k in {f"{s:g}" for s in speeds}
+        for name, quantities in result[k].items()
+        if name == "LS"
+        for qn, q in quantities.items()
+        if not qn.startswith("_")
+    )
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "en50318.json", result)
     return result
@@ -105,9 +129,14 @@ def format_tables(result: dict) -> str:
         for form, quantities in per_form.items():
             lines.append(f"{key} km/h, {form}:")
             rows = {q: v for q, v in quantities.items() if not q.startswith("_")}
-            lines.append(post.format_assessment_table(
-                {q: {"value": v["value"], "range": tuple(v["range"]), "pass": v["pass"]}
-                 for q, v in rows.items()}))
+            lines.append(
+                post.format_assessment_table(
+                    {
+                        q: {"value": v["value"], "range": tuple(v["range"]), "pass": v["pass"]}
+                        for q, v in rows.items()
+                    }
+                )
+            )
             lines.append("")
     return "\n".join(lines)
 
@@ -136,16 +165,25 @@ def sensitivity_study(out: Path, speeds=SPEEDS, spans: int = 10, quiet: bool = T
         key = f"{speed:g}"
         result[key] = {}
         runs = [(name, ov, central) for name, ov in variants.items()]
-        runs.append((f"analysis spans {central[0] - 1}-{central[1] + 1}", [],
-                     (central[0] - 1, central[1] + 1)))
+        runs.append(
+            (
+                f"analysis spans {central[0] - 1}-{central[1] + 1}",
+                [],
+                (central[0] - 1, central[1] + 1),
+            )
+        )
         for name, ov, section in runs:
-            eff = reference_case(speed, "LS", spans=spans, analysis_spans=section,
-                                 overrides=ov + ["simulation.fields_interval=0"])
+            eff = reference_case(
+                speed,
+                "LS",
+                spans=spans,
+                analysis_spans=section,
+                overrides=ov + ["simulation.fields_interval=0"],
+            )
             folder = out / "sensitivity" / f"{key}-{len(result[key])}"
             s = run_case(eff, folder, quiet=quiet)
             a = post.en50318_assess(s["contact_force"], s["uplift_at_support_max_mm"], speed)
-            result[key][name] = {q: {"value": v["value"], "pass": v["pass"]}
-                                 for q, v in a.items()}
+            result[key][name] = {q: {"value": v["value"], "pass": v["pass"]} for q, v in a.items()}
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "en50318_sensitivity.json", result)
     (out / "en50318_sensitivity.md").write_text(_sensitivity_markdown(result))
@@ -157,14 +195,15 @@ def _sensitivity_markdown(result: dict) -> str:
     lines = ["# EN 50318 reference model (LS): sensitivity to modelling choices", ""]
     for key, rows in result.items():
         ranges = post.EN50318_RANGES[key]
-        lines += [f"## {key} km/h", "",
-                  "| variant | " + " | ".join(qs) + " |",
-                  "|---|" + "---|" * len(qs),
-                  "| *range* | " + " | ".join(f"{ranges[q][0]:g}-{ranges[q][1]:g}"
-                                             for q in qs) + " |"]
+        lines += [
+            f"## {key} km/h",
+            "",
+            "| variant | " + " | ".join(qs) + " |",
+            "|---|" + "---|" * len(qs),
+            "| *range* | " + " | ".join(f"{ranges[q][0]:g}-{ranges[q][1]:g}" for q in qs) + " |",
+        ]
         for name, vals in rows.items():
-            cells = [f"{vals[q]['value']:.2f}" + ("" if vals[q]["pass"] else " **x**")
-                     for q in qs]
+            cells = [f"{vals[q]['value']:.2f}" + ("" if vals[q]["pass"] else " **x**") for q in qs]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     lines.append("**x** = outside the acceptance range.")

@@ -62,25 +62,43 @@ from master.errors import CaseError
 from master.files import parse_toml, read_toml, write_json
 
 SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
-SWEEP_KEYS = ("name", "description", "base", "mode", "parameters", "overrides", "outputs",
-              "plots", "plot_against")
+SWEEP_KEYS = (
+    "name",
+    "description",
+    "base",
+    "mode",
+    "parameters",
+    "overrides",
+    "outputs",
+    "plots",
+    "plot_against",
+)
 MODES = ("grid", "zip")
 RANGE_KEYS = {"start", "stop", "step", "num"}
 
 _FORCE = ("mean", "std", "stat_max", "stat_min", "max", "min", "loss_percent")
-DEFAULT_OUTPUTS = tuple(f"contact_force.{q}" for q in _FORCE) + (
-    "uplift_at_support_max_mm",) + tuple(f"head_displacement.{q}"
-                                         for q in ("mean", "std", "max", "min"))
+DEFAULT_OUTPUTS = (
+    tuple(f"contact_force.{q}" for q in _FORCE)
+    + ("uplift_at_support_max_mm",)
+    + tuple(f"head_displacement.{q}" for q in ("mean", "std", "max", "min"))
+)
 #: every summary.json quantity a sweep can collect (wall_time_s is a column of its own)
-KNOWN_OUTPUTS = DEFAULT_OUTPUTS + tuple(f"contact_force_raw.{q}" for q in _FORCE) + (
-    "realtime_factor", "steps", "dt", "t_end", "speed_kmh", "formulation", "pantograph")
-DEFAULT_PLOTS = ("contact_force.mean", "contact_force.std", "contact_force.stat_max",
-                 "contact_force.stat_min", "uplift_at_support_max_mm")
+KNOWN_OUTPUTS = (
+    DEFAULT_OUTPUTS
+    + tuple(f"contact_force_raw.{q}" for q in _FORCE)
+    + ("realtime_factor", "steps", "dt", "t_end", "speed_kmh", "formulation", "pantograph")
+)
+DEFAULT_PLOTS = (
+    "contact_force.mean",
+    "contact_force.std",
+    "contact_force.stat_max",
+    "contact_force.stat_min",
+    "uplift_at_support_max_mm",
+)
 #: columns that differ between two executions of the same sweep
 WALL_COLUMNS = ("wall_time_s", "process_wall_time_s")
 #: output -> key of master.post.EN50318_RANGES
-EN50318_KEYS = {f"contact_force.{q}": q for q in _FORCE} | {"uplift_at_support_max_mm":
-                                                             "uplift_mm"}
+EN50318_KEYS = {f"contact_force.{q}": q for q in _FORCE} | {"uplift_at_support_max_mm": "uplift_mm"}
 # exit codes of a run that was stopped from outside (Ctrl-C, a worker shutting down): not a
 # result, the run is done again on the next invocation
 _INTERRUPTED = {130, -signal.SIGINT, -signal.SIGTERM, -signal.SIGHUP}
@@ -94,8 +112,8 @@ class SweepError(CaseError):
 class Run:
     index: int
     run_id: str
-    params: dict      # swept key -> value, in the sweep file's order
-    sets: tuple       # every "table.key=value" item: the overrides, then the parameters
+    params: dict  # swept key -> value, in the sweep file's order
+    sets: tuple  # every "table.key=value" item: the overrides, then the parameters
 
 
 @dataclass(frozen=True)
@@ -109,7 +127,7 @@ class Sweep:
     outputs: tuple
     plots: tuple
     plot_against: tuple
-    text: str         # the sweep file, copied into the output folder
+    text: str  # the sweep file, copied into the output folder
 
     def runs(self) -> list[Run]:
         keys = list(self.parameters)
@@ -120,10 +138,15 @@ class Sweep:
             combos = list(zip(*columns, strict=True))
         width = max(4, len(str(len(combos) - 1)))
         fixed = tuple(f"{k}={toml_value(v)}" for k, v in self.overrides.items())
-        return [Run(i, f"run-{i:0{width}d}", dict(zip(keys, combo, strict=True)),
-                    fixed + tuple(f"{k}={toml_value(v)}" for k, v in zip(keys, combo,
-                                                                          strict=True)))
-                for i, combo in enumerate(combos)]
+        return [
+            Run(
+                i,
+                f"run-{i:0{width}d}",
+                dict(zip(keys, combo, strict=True)),
+                fixed + tuple(f"{k}={toml_value(v)}" for k, v in zip(keys, combo, strict=True)),
+            )
+            for i, combo in enumerate(combos)
+        ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -140,8 +163,10 @@ def toml_value(value) -> str:
 
 def builtin_sweeps() -> dict[str, str]:
     """Built-in sweep name -> its one-line description."""
-    return {p.stem: read_toml(p, "built-in sweep", SweepError).get("description", "")
-            for p in sorted(SWEEPS_DIR.glob("*.toml"))}
+    return {
+        p.stem: read_toml(p, "built-in sweep", SweepError).get("description", "")
+        for p in sorted(SWEEPS_DIR.glob("*.toml"))
+    }
 
 
 def load_sweep(sweep: str | Path) -> Sweep:
@@ -150,8 +175,10 @@ def load_sweep(sweep: str | Path) -> Sweep:
     if not path.exists() and path.suffix != ".toml" and (SWEEPS_DIR / f"{sweep}.toml").exists():
         path = SWEEPS_DIR / f"{sweep}.toml"
     if not path.exists():
-        raise SweepError(f"sweep file {str(sweep)!r} does not exist (built-in sweeps: "
-                         f"{', '.join(builtin_sweeps()) or 'none'})")
+        raise SweepError(
+            f"sweep file {str(sweep)!r} does not exist (built-in sweeps: "
+            f"{', '.join(builtin_sweeps()) or 'none'})"
+        )
     text = path.read_text()
     data = parse_toml(text, f"sweep file {str(path)!r}", SweepError)
     return parse_sweep(data, name=path.stem, base_dir=path.parent, text=text)
@@ -178,22 +205,27 @@ def expand_values(key: str, spec) -> list:
     included)."""
     if isinstance(spec, list):
         if not spec:
-            raise SweepError(f"sweep parameter {key!r} is an empty list; give at least one value "
-                             "or a range {start, stop, step}")
+            raise SweepError(
+                f"sweep parameter {key!r} is an empty list; give at least one value "
+                "or a range {start, stop, step}"
+            )
         return spec
     if not isinstance(spec, dict):
-        raise SweepError(f"sweep parameter {key!r} = {spec!r} is one value; give a list "
-                         "[a, b, ...] or a range {start, stop, step} (a value for every run "
-                         "belongs in [overrides])")
+        raise SweepError(
+            f"sweep parameter {key!r} = {spec!r} is one value; give a list "
+            "[a, b, ...] or a range {start, stop, step} (a value for every run "
+            "belongs in [overrides])"
+        )
     keys = set(spec)
     if keys not in ({"start", "stop", "step"}, {"start", "stop", "num"}):
-        raise SweepError(f"sweep parameter {key!r}: a range takes start, stop and step (or num),"
-                         f" got {', '.join(sorted(keys))}")
+        raise SweepError(
+            f"sweep parameter {key!r}: a range takes start, stop and step (or num),"
+            f" got {', '.join(sorted(keys))}"
+        )
     start, stop = spec["start"], spec["stop"]
     for k in keys:
         if not _is_number(spec[k]):
-            raise SweepError(f"sweep parameter {key!r}: {k} = {spec[k]!r} must be a finite "
-                             "number")
+            raise SweepError(f"sweep parameter {key!r}: {k} = {spec[k]!r} must be a finite number")
     integers = all(isinstance(spec[k], int) for k in keys)
     if "num" in spec:
         num = spec["num"]
@@ -206,8 +238,10 @@ def expand_values(key: str, spec) -> list:
     else:
         step = spec["step"]
         if step == 0 or (stop - start) * step < 0:
-            raise SweepError(f"sweep parameter {key!r}: step = {step!r} must be non-zero and "
-                             f"lead from start = {start!r} to stop = {stop!r}")
+            raise SweepError(
+                f"sweep parameter {key!r}: step = {step!r} must be non-zero and "
+                f"lead from start = {start!r} to stop = {stop!r}"
+            )
         count = math.floor((stop - start) / step + 1e-9) + 1
         values = [start + i * step for i in range(count)]
     if integers:
@@ -215,53 +249,77 @@ def expand_values(key: str, spec) -> list:
     return [float(f"{v:.12g}") for v in values]  # 200.00000000000003 -> 200.0
 
 
-def parse_sweep(data: dict, name: str = "sweep", base_dir: Path | None = None,
-                text: str = "") -> Sweep:
+def parse_sweep(
+    data: dict, name: str = "sweep", base_dir: Path | None = None, text: str = ""
+) -> Sweep:
     """Validate a sweep table (the parsed TOML); every error is one line naming key and fix."""
     unknown = sorted(set(data) - set(SWEEP_KEYS))
     if unknown:
-        raise SweepError(f"unknown sweep key(s) {', '.join(unknown)}; valid keys: "
-                         f"{', '.join(SWEEP_KEYS)}")
+        raise SweepError(
+            f"unknown sweep key(s) {', '.join(unknown)}; valid keys: {', '.join(SWEEP_KEYS)}"
+        )
     base = data.get("base")
     if not isinstance(base, str) or not base:
-        raise SweepError('the sweep has no base case; add base = "en50318" (a built-in case '
-                         "name, see `python -m master cases`, or a .toml case file)")
+        raise SweepError(
+            'the sweep has no base case; add base = "en50318" (a built-in case '
+            "name, see `python -m master cases`, or a .toml case file)"
+        )
     if base.endswith(".toml") and base_dir is not None and not Path(base).is_absolute():
         candidate = base_dir / base
         base = str(candidate if candidate.exists() else Path(base))
     mode = data.get("mode", "grid")
     if mode not in MODES:
-        raise SweepError(f'mode = {mode!r}; valid: "grid" (every combination) or "zip" (the '
-                         "i-th values together)")
+        raise SweepError(
+            f'mode = {mode!r}; valid: "grid" (every combination) or "zip" (the '
+            "i-th values together)"
+        )
     params_table = data.get("parameters")
     if not isinstance(params_table, dict) or not params_table:
-        raise SweepError("the sweep has no [parameters]; add e.g. [parameters] "
-                         "catenary.speed_kmh = [250.0, 300.0]")
-    parameters = {k: expand_values(k, v)
-                  for k, v in _flatten(params_table, stop_at_ranges=True).items()}
+        raise SweepError(
+            "the sweep has no [parameters]; add e.g. [parameters] "
+            "catenary.speed_kmh = [250.0, 300.0]"
+        )
+    parameters = {
+        k: expand_values(k, v) for k, v in _flatten(params_table, stop_at_ranges=True).items()
+    }
     overrides_table = data.get("overrides", {})
     if not isinstance(overrides_table, dict):
         raise SweepError("overrides must be a table: [overrides] simulation.t_end = 2.0")
     overrides = _flatten(overrides_table)
     both = sorted(set(parameters) & set(overrides))
     if both:
-        raise SweepError(f"{', '.join(both)} is both swept and in [overrides]; remove it from "
-                         "one of them")
+        raise SweepError(
+            f"{', '.join(both)} is both swept and in [overrides]; remove it from one of them"
+        )
     if mode == "zip":
         lengths = {k: len(v) for k, v in parameters.items()}
         if len(set(lengths.values())) > 1:
             listed = ", ".join(f"{k} has {n}" for k, n in lengths.items())
-            raise SweepError(f'mode = "zip" needs value lists of one length, but {listed}; make'
-                             ' them equal or use mode = "grid"')
+            raise SweepError(
+                f'mode = "zip" needs value lists of one length, but {listed}; make'
+                ' them equal or use mode = "grid"'
+            )
     outputs = _names(data, "outputs", DEFAULT_OUTPUTS, KNOWN_OUTPUTS)
     default_plots = tuple(p for p in DEFAULT_PLOTS if p in outputs) or outputs[:4]
     plots = _names(data, "plots", default_plots, outputs)
     plain = tuple(k for k, v in parameters.items() if not any(isinstance(x, list) for x in v))
-    plot_against = _names(data, "plot_against", plain, tuple(parameters)) if (
-        plain or "plot_against" in data) else ()
-    sweep = Sweep(name=str(data.get("name", name)), description=str(data.get("description", "")),
-                  base=base, mode=mode, parameters=parameters, overrides=overrides,
-                  outputs=outputs, plots=plots, plot_against=plot_against, text=text)
+    plot_against = (
+        _names(data, "plot_against", plain, tuple(parameters))
+        if (plain or "plot_against" in data)
+        else ()
+    )
+    sweep = Sweep(
+        name=str(data.get("name", name)),
+        description=str(data.get("description", "")),
+        base=base,
+        mode=mode,
+        parameters=parameters,
+        overrides=overrides,
+        outputs=outputs,
+        plots=plots,
+        plot_against=plot_against,
+        text=text,
+    )
     # the keys and values in the case's own terms, once for the first run's combination
     # (the same keys for every run; the catenary and pantograph keys are checked against the
     # FMUs' variables by check_keys)
@@ -275,8 +333,9 @@ def parse_sweep(data: dict, name: str = "sweep", base_dir: Path | None = None,
 def _names(data, key, default, valid) -> tuple:
     names = data.get(key, list(default))
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise SweepError(f"{key} must be a non-empty list of names, e.g. "
-                         f'{key} = ["contact_force.mean"]')
+        raise SweepError(
+            f'{key} must be a non-empty list of names, e.g. {key} = ["contact_force.mean"]'
+        )
     bad = [n for n in names if n not in valid]
     if bad:
         raise SweepError(f"unknown {key} {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
@@ -298,8 +357,10 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
     models = {e.pantograph.model for e in effs}
     pantograph = None
     if models <= set(BUILTIN_PANTOGRAPHS):
-        pantograph = set.intersection(*(names(fmu_paths[BUILTIN_PANTOGRAPHS[m]])
-                                        for m in models)) | {"model", "parameter_set"}
+        pantograph = set.intersection(
+            *(names(fmu_paths[BUILTIN_PANTOGRAPHS[m]]) for m in models)
+        ) | {"model", "parameter_set"}
+
     def hint(sub, valid):
         close = difflib.get_close_matches(sub, sorted(valid), n=1)
         return f"did you mean {close[0]!r}? " if close else ""
@@ -307,13 +368,21 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
     for key in keys:
         table, _, sub = key.partition(".")
         if table == "catenary" and sub not in catenary:
-            raise SweepError(f"sweep key {key!r}: the catenary FMU has no parameter {sub!r}; "
-                             f"{hint(sub, catenary)}(`fmpy info {fmu_paths['catenary.fmu']}` "
-                             "lists them)")
-        if (table == "pantograph" and pantograph is not None and sub not in pantograph
-                and not sub.startswith("variables.")):
-            raise SweepError(f"sweep key {key!r}: the pantograph FMU has no parameter {sub!r}; "
-                             f"{hint(sub, pantograph)}valid: {', '.join(sorted(pantograph))}")
+            raise SweepError(
+                f"sweep key {key!r}: the catenary FMU has no parameter {sub!r}; "
+                f"{hint(sub, catenary)}(`fmpy info {fmu_paths['catenary.fmu']}` "
+                "lists them)"
+            )
+        if (
+            table == "pantograph"
+            and pantograph is not None
+            and sub not in pantograph
+            and not sub.startswith("variables.")
+        ):
+            raise SweepError(
+                f"sweep key {key!r}: the pantograph FMU has no parameter {sub!r}; "
+                f"{hint(sub, pantograph)}valid: {', '.join(sorted(pantograph))}"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -322,12 +391,14 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
 # The run's interpreter: ``python -m master`` that first asks Linux for SIGTERM when the worker
 # thread that started it ends (PR_SET_PDEATHSIG), so that no orphan goes on writing into a run
 # folder after its worker has gone; elsewhere plain ``python -m master``.
-_CHILD = ("import ctypes, runpy, signal, sys\n"
-          "if sys.platform.startswith('linux'):\n"
-          "    try: ctypes.CDLL(None).prctl(1, signal.SIGTERM)\n"
-          "    except (OSError, AttributeError): pass\n"
-          "sys.argv[0] = 'python -m master'\n"
-          "runpy.run_module('master', run_name='__main__', alter_sys=True)\n")
+_CHILD = (
+    "import ctypes, runpy, signal, sys\n"
+    "if sys.platform.startswith('linux'):\n"
+    "    try: ctypes.CDLL(None).prctl(1, signal.SIGTERM)\n"
+    "    except (OSError, AttributeError): pass\n"
+    "sys.argv[0] = 'python -m master'\n"
+    "runpy.run_module('master', run_name='__main__', alter_sys=True)\n"
+)
 
 
 def run_one(task: dict) -> dict:
@@ -344,8 +415,20 @@ def run_one(task: dict) -> dict:
     t0 = time.perf_counter()
     # the sweep's runs fill the cores already: each post-processes in its own process, without
     # the two worker processes a single run starts (master/post/pipeline.py)
-    proc = subprocess.run([sys.executable, "-c", _CHILD, "run", str(case), "--out",
-                           str(run_dir), "--no-post-workers"], capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _CHILD,
+            "run",
+            str(case),
+            "--out",
+            str(run_dir),
+            "--no-post-workers",
+        ],
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - t0
     (run_dir / "run.log").write_text(proc.stdout + proc.stderr)
     summary = None
@@ -360,10 +443,18 @@ def run_one(task: dict) -> dict:
         error = error.removeprefix("error: ")
         if proc.returncode < 0:
             error = f"killed by {signal.Signals(-proc.returncode).name}: {error}"
-    return {"index": task["index"], "run_id": task["run_id"], "params": task["params"],
-            "spec": task["spec"], "status": status, "error": error,
-            "exit_code": proc.returncode, "process_wall_time_s": wall,
-            "worker_pid": os.getpid(), "summary": summary}
+    return {
+        "index": task["index"],
+        "run_id": task["run_id"],
+        "params": task["params"],
+        "spec": task["spec"],
+        "status": status,
+        "error": error,
+        "exit_code": proc.returncode,
+        "process_wall_time_s": wall,
+        "worker_pid": os.getpid(),
+        "summary": summary,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -398,8 +489,13 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def run_sweep(sweep: Sweep, out: Path, scheduler: str | None = None,
-              workers: int | None = None, progress: bool = True) -> dict:
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict:
     """Run the sweep's unfinished runs on Dask (a local cluster of ``workers`` processes, or
     the cluster at ``scheduler``), then write the results table and the plots.
 
@@ -423,11 +519,16 @@ def run_sweep(sweep: Sweep, out: Path, scheduler: str | None = None,
         effs.append(eff)
     models = {e.pantograph.model for e in effs}
     # the FMUs before any worker starts (built in a subprocess if missing or stale)
-    paths = ensure_fmus(["catenary.fmu"] + sorted({BUILTIN_PANTOGRAPHS[m] for m in models
-                                                   if m in BUILTIN_PANTOGRAPHS}))
+    paths = ensure_fmus(
+        ["catenary.fmu"]
+        + sorted({BUILTIN_PANTOGRAPHS[m] for m in models if m in BUILTIN_PANTOGRAPHS})
+    )
     check_keys(sweep, effs, paths)
-    todo = [(run, eff) for run, eff in zip(runs, effs, strict=True)
-            if finished_record(out, sweep, run) is None]
+    todo = [
+        (run, eff)
+        for run, eff in zip(runs, effs, strict=True)
+        if finished_record(out, sweep, run) is None
+    ]
     ran, n_workers = 0, 0
     try:
         if todo:
@@ -435,8 +536,15 @@ def run_sweep(sweep: Sweep, out: Path, scheduler: str | None = None,
     finally:
         rows = write_results(sweep, out)
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "pending")}
-    return {"out": out, "rows": rows, "ran": ran, "skipped": len(runs) - len(todo),
-            "workers": n_workers, "wall_time_s": time.perf_counter() - t0, **counts}
+    return {
+        "out": out,
+        "rows": rows,
+        "ran": ran,
+        "skipped": len(runs) - len(todo),
+        "workers": n_workers,
+        "wall_time_s": time.perf_counter() - t0,
+        **counts,
+    }
 
 
 def local_cluster(n: int):
@@ -446,9 +554,14 @@ def local_cluster(n: int):
 
     from dask.distributed import LocalCluster
 
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                        dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
-                        silence_logs=logging.ERROR)
+    return LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": ":0"},
+        silence_logs=logging.ERROR,
+    )
 
 
 def _execute(sweep, out, todo, total, scheduler, workers, progress) -> tuple[int, int]:
@@ -474,26 +587,42 @@ def _execute(sweep, out, todo, total, scheduler, workers, progress) -> tuple[int
     n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
     token = uuid.uuid4().hex[:8]
     ran = 0
-    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc=sweep.name,
-               disable=not progress or not sys.stderr.isatty())
+    bar = tqdm(
+        total=total,
+        initial=total - len(todo),
+        unit="run",
+        desc=sweep.name,
+        disable=not progress or not sys.stderr.isatty(),
+    )
     try:
         futures = {}
         for run, eff in todo:
-            task = {"index": run.index, "run_id": run.run_id, "params": run.params,
-                    "spec": _spec(sweep, run), "eff": eff,
-                    "run_dir": str(out / run.run_id)}
-            fut = client.submit(run_one, task, key=f"{sweep.name}-{run.run_id}-{token}",
-                                pure=False)
+            task = {
+                "index": run.index,
+                "run_id": run.run_id,
+                "params": run.params,
+                "spec": _spec(sweep, run),
+                "eff": eff,
+                "run_dir": str(out / run.run_id),
+            }
+            fut = client.submit(run_one, task, key=f"{sweep.name}-{run.run_id}-{token}", pure=False)
             futures[fut] = (run, task)
         for fut in as_completed(futures):
             run, task = futures[fut]
             try:
                 rec = fut.result()
             except Exception as err:  # the worker died running it (memory, a crash)
-                rec = {"index": run.index, "run_id": run.run_id, "params": run.params,
-                       "spec": task["spec"], "status": "failed",
-                       "error": f"{type(err).__name__}: {err}".splitlines()[0],
-                       "exit_code": None, "process_wall_time_s": None, "summary": None}
+                rec = {
+                    "index": run.index,
+                    "run_id": run.run_id,
+                    "params": run.params,
+                    "spec": task["spec"],
+                    "status": "failed",
+                    "error": f"{type(err).__name__}: {err}".splitlines()[0],
+                    "exit_code": None,
+                    "process_wall_time_s": None,
+                    "summary": None,
+                }
             if rec["status"] in ("ok", "failed"):
                 (out / run.run_id).mkdir(parents=True, exist_ok=True)
                 write_json(_record_path(out, run), rec)  # whole or not at all
@@ -521,8 +650,13 @@ def _lookup(summary: dict | None, dotted: str):
 
 
 def table_columns(sweep: Sweep) -> list[str]:
-    return (["run", "run_id"] + list(sweep.parameters) + list(sweep.outputs)
-            + list(WALL_COLUMNS) + ["status", "error"])
+    return (
+        ["run", "run_id"]
+        + list(sweep.parameters)
+        + list(sweep.outputs)
+        + list(WALL_COLUMNS)
+        + ["status", "error"]
+    )
 
 
 def collect(sweep: Sweep, out: Path) -> list[dict]:
@@ -624,8 +758,9 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
         groups: dict[tuple, list[dict]] = {}
         for r in done:
             groups.setdefault(tuple(_cell(r[k]) for k in others), []).append(r)
-        fig, axes = plots.new_axes((8.0, 2.2 * len(sweep.plots) + 0.8),
-                                   rows=len(sweep.plots), cols=1, sharex=True)
+        fig, axes = plots.new_axes(
+            (8.0, 2.2 * len(sweep.plots) + 0.8), rows=len(sweep.plots), cols=1, sharex=True
+        )
         axes = axes if isinstance(axes, list) else [axes]
         xs_all = [xpos(r[key]) for r in done]
         en_drawn = False
@@ -634,15 +769,29 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
                 pts = sorted((xpos(r[key]), r[name]) for r in group if _is_number(r[name]))
                 if pts:
                     legend = ", ".join(f"{k} = {v}" for k, v in zip(others, label, strict=True))
-                    ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", ms=4, lw=1.2,
-                            label=legend or None)
+                    ax.plot(
+                        [p[0] for p in pts],
+                        [p[1] for p in pts],
+                        "o-",
+                        ms=4,
+                        lw=1.2,
+                        label=legend or None,
+                    )
             if key == "catenary.speed_kmh" and name in EN50318_KEYS:
                 for speed, ranges in EN50318_RANGES.items():
                     s = float(speed)
                     if min(xs_all) - 1.0 <= s <= max(xs_all) + 1.0:
                         lo, hi = ranges[EN50318_KEYS[name]]
-                        ax.errorbar([s], [(lo + hi) / 2], yerr=[[(hi - lo) / 2]], fmt="none",
-                                    ecolor="tab:red", elinewidth=6, alpha=0.35, capsize=0)
+                        ax.errorbar(
+                            [s],
+                            [(lo + hi) / 2],
+                            yerr=[[(hi - lo) / 2]],
+                            fmt="none",
+                            ecolor="tab:red",
+                            elinewidth=6,
+                            alpha=0.35,
+                            capsize=0,
+                        )
                         en_drawn = True
             ax.margins(x=0.06)
             unit = _unit(name)
@@ -650,10 +799,11 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
         if categories:
             axes[-1].set_xticks(range(len(categories)), categories)
         axes[-1].set_xlabel(key)
-        axes[0].set_title(f"{sweep.name}: {len(done)} runs against {key}"
-                          + ("\n(red bars: EN 50318:2002 reference-model ranges)"
-                             if en_drawn else ""), fontsize="medium")
-        path = plots.save(fig, axes, out / f"sweep_{key}.png", tight=True,
-                          legend_size="x-small")
+        axes[0].set_title(
+            f"{sweep.name}: {len(done)} runs against {key}"
+            + ("\n(red bars: EN 50318:2002 reference-model ranges)" if en_drawn else ""),
+            fontsize="medium",
+        )
+        path = plots.save(fig, axes, out / f"sweep_{key}.png", tight=True, legend_size="x-small")
         paths.append(path)
     return paths
