@@ -67,6 +67,7 @@ def worker(case: str, repeat: int) -> dict:
     from fmus.pantograph.core import TwoMassPantograph
     from master.case import load_case
     from master.cosim import CoSimSetup, run_fmus, run_in_process
+    from master.cosim.engine import row_names
     from master.files import RawRecorder
     from master.registry import catenary_values, ensure_fmus, pantograph_values
 
@@ -78,15 +79,7 @@ def worker(case: str, repeat: int) -> dict:
     paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
     n_drop = len(cat_params.dropper_positions)
     tmp = Path(tempfile.mkdtemp(prefix="e2e_"))
-    names = [
-        "time",
-        "contact_force",
-        "head_displacement",
-        "head_velocity",
-        "contact_wire_displacement",
-        "uplift_at_support",
-        "pantograph_x",
-    ] + [f"dropper_{i}" for i in range(1, n_drop + 1)]
+    names = row_names(n_drop)
 
     def setup(fields: bool, loop: str = "auto") -> CoSimSetup:
         values = dict(cat_values)
@@ -381,7 +374,7 @@ def main(argv=None):
         ("in-process (Python, the cores)", "in_process"),
         ("C host (tests/c_host/fmi2_host.c)", "c_host"),
         ("C host, PANTOCAT_FMI_FASTPATH=0", "c_host_slow"),
-        ("fmpy master (master/cosim.py)", "fmpy"),
+        ("fmpy master (master/cosim/engine.py)", "fmpy"),
         ("fmpy master, PANTOCAT_FMI_FASTPATH=0", "fmpy_slow"),
     ):
         print(f"{name:<34}{r[key]:>8.3f}{r[key] / n * 1e6:>10.1f}{r[key] / r['in_process']:>14.2f}")

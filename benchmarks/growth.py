@@ -71,6 +71,7 @@ from pathlib import Path
 from master import files
 from master.case import load_case
 from master.cosim import CoSimSetup, run_fmus
+from master.cosim.engine import row_names
 from master.registry import catenary_values, ensure_fmus, pantograph_values
 case, t_end, spans = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 over = [f"simulation.t_end={t_end}", "simulation.fields_interval=0"]
@@ -81,9 +82,7 @@ cat_values, cat_params = catenary_values(eff)
 pan_values, _ = pantograph_values(eff, cat_params.dt)
 paths = ensure_fmus(["catenary.fmu", "pantograph_2mass.fmu"])
 n = len(cat_params.dropper_positions)
-names = ["time", "contact_force", "head_displacement", "head_velocity",
-         "contact_wire_displacement", "uplift_at_support", "pantograph_x"] + [
-    f"dropper_{i}" for i in range(1, n + 1)]
+names = row_names(n)
 out = Path(tempfile.mkdtemp()) / "ts.raw"
 setup = CoSimSetup(paths["catenary.fmu"], paths["pantograph_2mass.fmu"], cat_values,
                    pan_values, t_end, cat_params.dt, dropper_count=n)

@@ -29,6 +29,7 @@ from typing import Any
 from master import __version__
 from master.case import Case, write_case
 from master.cosim import CoSimSetup, run_fmus
+from master.cosim.engine import row_names
 from master.errors import CaseError, CoSimError
 from master.files import RawRecorder, read_raw, read_raw_band, write_json
 from master.registry import (
@@ -108,15 +109,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
     if sim.fields_interval > 0:
         cat_values["fields_file"] = str(fields.resolve())
         cat_values["fields_interval"] = sim.fields_interval
-    names_ts = [
-        "time",
-        "contact_force",
-        "head_displacement",
-        "head_velocity",
-        "contact_wire_displacement",
-        "uplift_at_support",
-        "pantograph_x",
-    ] + [f"dropper_{i}" for i in range(1, n_drop + 1)]
+    names_ts = row_names(n_drop)
     setup = CoSimSetup(
         catenary_fmu=paths["catenary.fmu"],
         pantograph_fmu=pan_path,

@@ -182,7 +182,7 @@ def _both_loops(monkeypatch, setup):
 @pytest.mark.fmu
 @pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
 def test_compiled_loop_equals_python_loop(all_fmus, monkeypatch, coupling):
-    """The master's loop in C (master/_loop.c) makes the same calls with the same arithmetic
+    """The master's loop in C (master/cosim/_loop.c) makes the same calls with the same arithmetic
     as the Python loop: rows equal bit for bit, with recording every 3rd point, both couplings;
     rows by block (record_block) equal rows one by one."""
     from master.cosim import CoSimSetup, run_fmus

@@ -53,6 +53,16 @@ CONNECTIONS = (
 CATENARY_HEAD_INPUT = CONNECTIONS[0][3]
 CATENARY_FORCE_OUTPUT = CONNECTIONS[1][1]
 CATENARY_MONITORS = ["contact_wire_displacement", "uplift_at_support", "pantograph_x"]
+
+
+def row_names(dropper_count: int) -> list[str]:
+    """The names of a recorded row's values, in :func:`run_fmus`'s order (the columns of a
+    run's ``timeseries.csv`` before the filtered force is added)."""
+    return ["time", "contact_force", "head_displacement", "head_velocity", *CATENARY_MONITORS] + [
+        f"dropper_{i}" for i in range(1, dropper_count + 1)
+    ]
+
+
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 
