@@ -1,6 +1,6 @@
 """``python -m master report thesis``: the thesis's chapter 4 and Fig. 5.1, regenerated.
 
-Runs TC1, TC2 and TC3 through the FMUs in SS and LS (``master.compare``; TC3 is compared with
+Runs TC1, TC2 and TC3 through the FMUs in SS and LS (``master.studies.compare``; TC3 is compared with
 TC2's LS run, as in the thesis), measures the mean time per step of the LS for 1 to 16 spans
 against the SS (Fig. 5.1, in-process cores), and writes ``report.md`` with the figures and a
 table of every number of the thesis's chapter 4 (docs/validation.md): the thesis's value
@@ -36,7 +36,7 @@ THESIS = {
 def step_cost_study(spans=range(1, 17), steps: int = 1500, repeat: int = 3) -> dict:
     """Mean wall time per step [us] of the LS core for each number of spans and of the thesis's
     SS core (one span), in-process, constant 120 N force; best of ``repeat`` runs of ``steps``
-    steps (``master.accuracy.step_cost``)."""
+    steps (``master.studies.accuracy.step_cost``)."""
     from fmus.catenary import CatenaryParams
     from master.studies.accuracy import step_cost
 
