@@ -1,10 +1,10 @@
 """``python -m master report thesis``: the thesis's chapter 4 and Fig. 5.1, regenerated.
 
-Runs TC1, TC2 and TC3 through the FMUs in SS and LS (``master.studies.compare``; TC3 is compared with
-TC2's LS run, as in the thesis), measures the mean time per step of the LS for 1 to 16 spans
-against the SS (Fig. 5.1, in-process cores), and writes ``report.md`` with the figures and a
-table of every number of the thesis's chapter 4 (docs/validation.md): the thesis's value
-and ours, with the reason where they differ.
+Runs TC1, TC2 and TC3 through the FMUs in SS and LS (``master.studies.compare``; TC3 is
+compared with TC2's LS run, as in the thesis), measures the mean time per step of the LS for 1
+to 16 spans against the SS (Fig. 5.1, in-process cores), and writes ``report.md`` with the
+figures and a table of every number of the thesis's chapter 4 (docs/validation.md): the
+thesis's value and ours, with the reason where they differ.
 """
 
 from __future__ import annotations

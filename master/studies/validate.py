@@ -1,16 +1,16 @@
 """``python -m master validate en50318``: the EN 50318:2002 reference model at 250 and 300 km/h,
 in LS and SS, against the standard's acceptance ranges (``master.post.EN50318_RANGES``).
 
-The reference model, as chosen here (docs/validation.md; the standard's
-Annex A input data were not available): the thesis's catenary (Tables 4.1-4.2), the EN 50318
-two-mass pantograph reading (``parameter_set = "en50318"``) with F0 = 120 N + (m1 + m2) g, i.e.
-a static contact force of exactly 120 N; LS: a line of 10 spans, the pantograph from the middle
-of span 1 to the middle of span 10; the statistics over the analysis section of the two central
-spans (5 and 6, x = 240-360 m), away from the line's ends and the start transient; SS: the
-default moving domain (two spans, damping layers) with the pantograph at the same position
-relative to the masts, the same time window. Contact force filtered at 20 Hz (zero phase); contact loss from the raw
-force; uplift: maximum contact-wire uplift at the support nearest to the pantograph while it is
-in the analysis section.
+The reference model, as chosen here (docs/validation.md; the standard's Annex A input data were
+not available): the thesis's catenary (Tables 4.1-4.2), the EN 50318 two-mass pantograph
+reading (``parameter_set = "en50318"``) with F0 = 120 N + (m1 + m2) g, i.e. a static contact
+force of exactly 120 N; LS: a line of 10 spans, the pantograph from the middle of span 1 to the
+middle of span 10; the statistics over the analysis section of the two central spans (5 and 6,
+x = 240-360 m), away from the line's ends and the start transient; SS: the default moving
+domain (two spans, damping layers) with the pantograph at the same position relative to the
+masts, the same time window. Contact force filtered at 20 Hz (zero phase); contact loss from
+the raw force; uplift: maximum contact-wire uplift at the support nearest to the pantograph
+while it is in the analysis section.
 """
 
 from __future__ import annotations
