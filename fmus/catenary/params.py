@@ -36,6 +36,8 @@ BOUNDARIES = ("thesis-abc", "thesis-abc-springs", "damping-layer")
 
 
 def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool):  # float(True) == 1.0: a Boolean is no Real value
+        raise ValueError(f"{name} = {value!r} is a boolean; give a finite real value")
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -176,7 +178,9 @@ class CatenaryParams:
             raise ValueError(f"spans = {spans!r} must be a whole number >= 1")
         object.__setattr__(self, "spans", spans)
         slack = True if self.slack_droppers is None else self.slack_droppers
-        object.__setattr__(self, "slack_droppers", bool(slack))
+        if not isinstance(slack, bool):  # bool("no") is True
+            raise ValueError(f"slack_droppers = {slack!r} is not a boolean; give true or false")
+        object.__setattr__(self, "slack_droppers", slack)
         layer = min(30.0, spans * self.span / 4) if self.layer_length is None else self.layer_length
         object.__setattr__(self, "layer_length", _non_negative("layer_length", layer, "m"))
         object.__setattr__(
@@ -315,16 +319,46 @@ class CatenaryParams:
 MAX_DROPPERS = 16
 
 
+#: The catenary FMU's parameters that are not Real (FMI type by key); every other key is Real.
+INTEGER_KEYS = ("spans", "droppers.count")
+BOOLEAN_KEYS = ("slack_droppers",)
+STRING_KEYS = ("formulation", "boundary", "mast_constraint", "fields_file")
+
+
+def check_value_types(v: dict) -> None:
+    """Raise ValueError naming the first key whose value is not of its FMI type: an Integer
+    must be an int (not a bool, not 1.5 or 2.0), a Boolean a bool (not "no", not 1), a String a
+    str, a Real an int or float (not a bool). None (the default) passes."""
+    for key, value in v.items():
+        if value is None:
+            continue
+        if key in INTEGER_KEYS:
+            ok, want = isinstance(value, int) and not isinstance(value, bool), "a whole number"
+        elif key in BOOLEAN_KEYS:
+            ok, want = isinstance(value, bool), "a boolean (true or false)"
+        elif key in STRING_KEYS:
+            ok, want = isinstance(value, str), "a string"
+        else:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            want = "a real number"
+        if not ok:
+            raise ValueError(
+                f"{key} = {value!r} ({type(value).__name__}) is not {want}; give {want}"
+            )
+
+
 def params_from_values(v: dict) -> CatenaryParams:
     """CatenaryParams from flat FMI-style values (``contact_wire.tension``, ``droppers.count``,
-    ``dropper[i].position``...), as the catenary FMU holds them. Missing keys keep defaults."""
+    ``dropper[i].position``...), as the catenary FMU holds them. Missing keys keep defaults;
+    a value of the wrong type (:func:`check_value_types`) is a ValueError naming its key."""
+    check_value_types(v)
     d = CatenaryParams()
     cw, kw = carrier_wire_default(), contact_wire_default()
 
     def get(key, default):
         return v.get(key, default)
 
-    count = int(get("droppers.count", len(d.dropper_positions)))
+    count = get("droppers.count", len(d.dropper_positions))
     if not 1 <= count <= MAX_DROPPERS:
         raise ValueError(f"droppers.count = {count} must be between 1 and {MAX_DROPPERS}")
     positions = tuple(
@@ -351,14 +385,14 @@ def params_from_values(v: dict) -> CatenaryParams:
         )
     formulation = str(get("formulation", d.formulation)).upper()
     pos = get("pantograph_position", -1.0)
-    spans = int(get("spans", 0))
+    spans = get("spans", 0)
     layer = float(get("layer_length", -1.0))
     offset = get("start_offset", None)
     return CatenaryParams(
         formulation=formulation,
         boundary=str(get("boundary", "")) or None,
         spans=spans or None,
-        slack_droppers=bool(get("slack_droppers", True)),
+        slack_droppers=get("slack_droppers", True),
         layer_length=None if layer < 0 else layer,
         layer_damping=get("layer_damping", d.layer_damping),
         mast_blend_width=get("mast_blend_width", d.mast_blend_width),

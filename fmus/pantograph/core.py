@@ -119,7 +119,7 @@ class _ChainParams:
             unit, kind = f.metadata["unit"], f.metadata["kind"]
             test, allowed = _KINDS[kind]
             try:
-                number = float(value)
+                number = math.nan if isinstance(value, bool) else float(value)  # no True = 1
             except (TypeError, ValueError):
                 number = math.nan
             if not (math.isfinite(number) and test(number)):
@@ -382,7 +382,7 @@ class LumpedPantograph:
                 f"got {type(params).__name__}"
             )
         try:
-            dt_value = float(dt)
+            dt_value = math.nan if isinstance(dt, bool) else float(dt)
         except (TypeError, ValueError):
             dt_value = math.nan
         if not (math.isfinite(dt_value) and dt_value > 0.0):
