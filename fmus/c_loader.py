@@ -29,7 +29,11 @@ compiler), that
 - except that ``fmi2GetReal`` / ``fmi2SetReal`` answer in C for the exchange variables an
   adapter registered with ``pantocat_register`` during ``fmi2Instantiate`` (the values block
   of :mod:`fmus.fastio`; ``fmi2Reset`` takes the new adapter object's block, ``fmi2FreeInstance``
-  forgets it). Everything else, and every call while the block is inactive, is forwarded.
+  forgets it). Everything else, and every call while the block is inactive, is forwarded;
+- and that ``fmi2ExitInitializationMode``, ``fmi2Set{Real,Integer,Boolean,String}``,
+  ``fmi2SetFMUstate`` and ``fmi2DeSerializeFMUstate`` answer fmi2Error where the adapter
+  refused the call with ``pantocat_fail`` (:mod:`fmus.fastio.status`; pythonfmu itself can
+  only fail a call with fmi2Fatal).
 
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
 forwarding happens. Without ``gcc``, on another platform, or with a Python that has no shared
@@ -134,6 +138,13 @@ OWN = (
     "fmi2DoStep",
     "fmi2GetTypesPlatform",
     "fmi2GetVersion",
+    # fmi2Error where the adapter calls pantocat_fail (fmus/fastio/status.py)
+    "fmi2ExitInitializationMode",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2SetFMUstate",
+    "fmi2DeSerializeFMUstate",
 )
 
 

@@ -109,10 +109,11 @@ def test_adapter_refuses_bad_steps():
 
 def test_adapter_invalid_parameter_is_logged_and_raised():
     """A non-physical parameter fails exitInitializationMode with the core's message, which
-    is also logged at error status."""
+    is also logged at error status. (Here, without the FMU's C loader, the call raises; in
+    the built FMU it returns and the loader answers fmi2Error: tests/test_fmu_status.py.)"""
     slave = make_slave(Pantograph3Mass)
     slave.upper_frame.mass = -2.0
-    with pytest.raises(ValueError, match="upper_frame_mass = -2.0"):
+    with pytest.raises(RuntimeError, match="upper_frame_mass = -2.0"):
         slave.exit_initialization_mode()
     assert "invalid pantograph parameters" in messages(slave)[-1]
     assert int(slave.log_queue[-1].status) == 3  # fmi2Error

@@ -36,6 +36,7 @@ go through pythonfmu's getters and setters as before.
 from __future__ import annotations
 
 import math
+import os
 
 from pythonfmu import (
     Boolean,
@@ -59,6 +60,7 @@ from fmus.catenary.params import (
 )
 from fmus.fastio import FastIO, array_ptr
 from fmus.fastio.adapter import SteppedSlave
+from fmus.fastio.status import FmiStatus
 
 _D = CatenaryParams()
 #: The outputs in the order of the core's monitoring vector, the contact force first.
@@ -135,10 +137,11 @@ for _i in range(1, MAX_DROPPERS + 1):
     UNITS[f"dropper[{_i}].force"] = "N"
 
 
-class Catenary(SteppedSlave, Fmi2Slave):
+class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
     """Catenary of two tensioned Euler-Bernoulli wires with droppers, SS or LS (thesis ch. 2-3)."""
 
     model = "catenary"
+    _state_key = "_catenary_core"
     author = "pantocat contributors"
     license = "MIT"
     description = (
@@ -260,6 +263,7 @@ class Catenary(SteppedSlave, Fmi2Slave):
         self._vr_input = by_name["head_displacement"]
         self._out_vrs = [by_name[name] for name in OUTPUTS]
         self._io.input(self._vr_input, 0)
+        self._status_init(self.resources)
 
     @property
     def head_displacement(self) -> float:
@@ -329,12 +333,33 @@ class Catenary(SteppedSlave, Fmi2Slave):
         return [row[k] for k in ks]
 
     def exit_initialization_mode(self):
-        self._build_core(lambda: make_catenary(self.params()))
+        """Build the core; invalid parameters (or a fields_file that cannot be written) are
+        logged and answered with fmi2Error (fmus.fastio.status)."""
+        try:
+            self._core = make_catenary(self.params())
+        except (TypeError, ValueError) as err:
+            self._core = None
+            return self._fail(f"invalid catenary parameters: {err}")
         path = str(self._v["fields_file"])
         if path:
-            every = self._v["fields_interval"] / self._core.dt
-            self._fields_every = max(1, round(every))
-            self._fields = open(path, "w", buffering=1)  # noqa: SIM115 - closed in terminate
+            interval = self._v["fields_interval"]
+            if not (math.isfinite(interval) and interval > 0):
+                self._core = None
+                return self._fail(
+                    f"invalid catenary parameters: fields_interval = {interval!r} s must be "
+                    "finite and > 0 when fields_file is set"
+                )
+            self._fields_every = max(1, round(interval / self._core.dt))
+            try:
+                self._fields = open(path, "w", buffering=1)  # noqa: SIM115 - closed in terminate
+            except OSError as err:
+                self._core = None
+                folder = os.path.dirname(os.path.abspath(path))
+                return self._fail(
+                    f"invalid catenary parameters: fields_file = {path!r} cannot be written "
+                    f"({err.strerror}; folder {folder!r}"
+                    f"{'' if os.path.isdir(folder) else ' does not exist'})"
+                )
             x = self._core.fields()[0]
             head = (
                 ["time", "pantograph_x"]
@@ -345,6 +370,8 @@ class Catenary(SteppedSlave, Fmi2Slave):
             self._write_fields()
         self._copy_outputs()
         self._publish()
+        self._initialised()
+        return None
 
     def _write_fields(self):
         core = self._core
@@ -398,10 +425,9 @@ class Catenary(SteppedSlave, Fmi2Slave):
         )
         return state
 
-    def _set_fmu_state(self, state):
-        state = dict(state)
+    def _restore_state(self, state):
         saved = state.pop("_catenary_core", None)
-        super()._set_fmu_state(state)
+        Fmi2Slave._set_fmu_state(self, state)  # the registered variables (not the check)
         self._t_next = None
         if saved is None:
             self._io.deactivate()

@@ -57,9 +57,11 @@ class Spec(ctypes.Structure):
     ]
 
 
-def _loader(resources: str):
-    """The FMU binary's loader library (already loaded by the host), or None."""
-    if os.environ.get("PANTOCAT_FMI_FASTPATH", "1").strip() in ("0", "no", "false", "off"):
+def _loader(resources: str, fast_path: bool = True):
+    """The FMU binary's loader library (already loaded by the host), or None (also with
+    ``PANTOCAT_FMI_FASTPATH=0``, unless ``fast_path`` is False)."""
+    off = os.environ.get("PANTOCAT_FMI_FASTPATH", "1").strip() in ("0", "no", "false", "off")
+    if fast_path and off:
         return None
     if not sys.platform.startswith("linux") or not resources:
         return None

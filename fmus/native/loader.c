@@ -359,6 +359,18 @@ static void load(void) {
 
 /* ------------------------------------------------------------------ the FMI functions */
 
+static __thread int failed; /* set by pantocat_fail() during the forwarded call */
+__attribute__((visibility("default"))) void pantocat_fail(void) { failed = 1; }
+/* return the forwarded call's status, fmi2Error (3) where the adapter called pantocat_fail */
+#define PANTOCAT_STATUS(call)                                                              \
+    do {                                                                                   \
+        failed = 0;                                                                        \
+        int status_ = (call);                                                              \
+        if (failed && status_ < 3) status_ = 3;                                            \
+        failed = 0;                                                                        \
+        return status_;                                                                    \
+    } while (0)
+
 typedef void (*logger_t)(void *, const char *, int, const char *, const char *, ...);
 typedef struct {
     logger_t logger;
@@ -467,5 +479,51 @@ __attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned i
         }
     }
     if (!thread_ready) python_thread();
-    return ((set_t)pantocat_fwd[I_fmi2SetReal])(c, vr, nvr, value);
+    PANTOCAT_STATUS(((set_t)pantocat_fwd[I_fmi2SetReal])(c, vr, nvr, value));
+}
+
+/* fmi2Error, not fmi2Fatal. pythonfmu turns every Python exception into fmi2Fatal (which
+   says that all instances are corrupted) and has no way to fail a call otherwise. An adapter
+   that refuses a call (bad parameters at exitInitializationMode, a fixed parameter set after
+   it, bytes that are no saved state) logs the reason, calls pantocat_fail() and returns
+   normally (fmus/fastio/status.py); these functions then answer fmi2Error. The flag is per
+   thread: pythonfmu runs the adapter on the calling thread. */
+typedef int (*c_t)(void *);
+typedef int (*seti_t)(void *, const unsigned int *, size_t, const int *);
+typedef int (*sets_t)(void *, const unsigned int *, size_t, const char *const *);
+typedef int (*state_t)(void *, void *);
+typedef int (*deser_t)(void *, const char *, size_t, void **);
+
+__attribute__((visibility("default"))) int fmi2ExitInitializationMode(void *c) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((c_t)pantocat_fwd[I_fmi2ExitInitializationMode])(c));
+}
+
+__attribute__((visibility("default"))) int fmi2SetInteger(void *c, const unsigned int *vr,
+                                                          size_t nvr, const int *value) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((seti_t)pantocat_fwd[I_fmi2SetInteger])(c, vr, nvr, value));
+}
+
+__attribute__((visibility("default"))) int fmi2SetBoolean(void *c, const unsigned int *vr,
+                                                          size_t nvr, const int *value) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((seti_t)pantocat_fwd[I_fmi2SetBoolean])(c, vr, nvr, value));
+}
+
+__attribute__((visibility("default"))) int fmi2SetString(void *c, const unsigned int *vr,
+                                                         size_t nvr, const char *const *value) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((sets_t)pantocat_fwd[I_fmi2SetString])(c, vr, nvr, value));
+}
+
+__attribute__((visibility("default"))) int fmi2SetFMUstate(void *c, void *state) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((state_t)pantocat_fwd[I_fmi2SetFMUstate])(c, state));
+}
+
+__attribute__((visibility("default"))) int fmi2DeSerializeFMUstate(void *c, const char *bytes,
+                                                                   size_t size, void **state) {
+    if (!thread_ready) python_thread();
+    PANTOCAT_STATUS(((deser_t)pantocat_fwd[I_fmi2DeSerializeFMUstate])(c, bytes, size, state));
 }

@@ -32,8 +32,8 @@ Behaviour
 ---------
 - ``__init__`` only declares variables (the builder instantiates the class once, fmi2Reset
   runs it again); the core is built in ``exit_initialization_mode``. Invalid parameters are
-  logged and raised there (pythonfmu turns that call's exceptions into fmi2Fatal; it has no
-  other way to fail it).
+  logged there and the call answers fmi2Error (fmus.fastio.status: pythonfmu itself turns
+  exceptions into fmi2Fatal).
 - ``do_step(t, h)`` needs h to be a positive whole number of ``dt`` (relative 1e-9) and t to
   be the core's time (start time + steps * dt, relative 1e-9); otherwise, and for a
   non-finite contact force, it logs the reason and returns False (fmi2Discard).
@@ -53,6 +53,7 @@ from pythonfmu.enums import Fmi2Status
 
 from fmus.fastio import FastIO
 from fmus.fastio.adapter import SteppedSlave
+from fmus.fastio.status import FmiStatus
 from fmus.pantograph.core import DEFAULT_DT
 
 #: Units of the variables every pantograph FMU has besides its core parameters.
@@ -74,11 +75,12 @@ def units_for(params_type) -> dict[str, str]:
     }
 
 
-class PantographSlave(SteppedSlave, Fmi2Slave):
+class PantographSlave(FmiStatus, SteppedSlave, Fmi2Slave):
     """FMU around a :class:`fmus.pantograph.core.LumpedPantograph`; subclasses name the
     parameter dataclass (``params_type``) and the core class (``core_type``)."""
 
     model = "pantograph"
+    _state_key = _CORE_STATE
     params_type: type
     core_type: type
     author = "pantocat contributors"
@@ -155,6 +157,7 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         io.input(self._vr_input, 0)
         io.output(by_name["head_displacement"], io.value_ptr(1))
         io.output(by_name["head_velocity"], io.value_ptr(2))
+        self._status_init(self.resources)
 
     # the exchange variables live in the values block
     contact_force = property(
@@ -189,9 +192,17 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         return [float(getattr(self, n)) for n in names]
 
     def exit_initialization_mode(self):
-        self._build_core(lambda: self.core_type(self._params(), self.dt))
+        """Build the core; invalid parameters are logged and answered with fmi2Error
+        (fmus.fastio.status)."""
+        try:
+            self._core = self.core_type(self._params(), self.dt)
+        except (TypeError, ValueError) as err:
+            self._core = None
+            return self._fail(f"invalid pantograph parameters: {err}")
         self._copy_outputs()
         self._io.activate()
+        self._initialised()
+        return None
 
     def do_step(self, current_time, step_size):
         n = self._steps_for(current_time, step_size)
@@ -228,10 +239,9 @@ class PantographSlave(SteppedSlave, Fmi2Slave):
         )
         return state
 
-    def _set_fmu_state(self, state):
-        state = dict(state)  # the host may restore the same state again
+    def _restore_state(self, state):
         saved = state.pop(_CORE_STATE, None)
-        super()._set_fmu_state(state)
+        Fmi2Slave._set_fmu_state(self, state)  # the registered variables (not the check)
         self._t_next = None
         if saved is None:
             self._io.deactivate()
