@@ -56,6 +56,11 @@ def blend(x_bd: np.ndarray, width: float) -> np.ndarray:
     return s - np.sin(2 * np.pi * s) * (1.0 / (2 * np.pi))
 
 
+#: The most memory the SS mast constraints may take (A_carrier^-1, N x N, held twice): 1 GiB,
+#: 54 spans at the default dx (40 spans: 549 MiB).
+MAX_MAST_MATRIX_BYTES = 2**30
+
+
 class SmallScaleCatenary(CatenaryModel):
     """The thesis's moving small-scale system (SS)."""
 
@@ -82,6 +87,16 @@ class SmallScaleCatenary(CatenaryModel):
                 f"choose a speed below {c_min * 3.6:.1f} km/h or raise the wire tensions"
             )
         self._check_dt(v)
+        need = 2 * 8 * N * N  # A_carrier^-1 (N x N) and its transpose in the kernel's buffer
+        if need > MAX_MAST_MATRIX_BYTES:
+            most = int(math.isqrt(MAX_MAST_MATRIX_BYTES // 16) - 1) // p.nodes_per_span
+            raise ValueError(
+                f"spans = {p.spans} gives an SS domain of {N} nodes, whose mast constraints "
+                f"need {need / 2**20:.0f} MiB (two {N} x {N} matrices; limit "
+                f"{MAX_MAST_MATRIX_BYTES / 2**20:.0f} MiB): give spans <= {most} at dx = "
+                f"{p.dx:g} m (the SS domain needs 2-3 spans), or the LS formulation for a "
+                "long line"
+            )
         self.v = v
         self.L = p.length
         self.x = np.arange(N) * p.dx
