@@ -53,6 +53,31 @@ except Exception:  # noqa: BLE001 - any failure to import numba means: numpy pat
         return lambda fn: fn
 
 
+_cache_warned = False
+
+
+def _njit_cached(fn):
+    """``njit(cache=True)``, or plain ``njit`` with one warning where numba finds no writable
+    cache folder (a read-only install with no writable home: numba raises RuntimeError at
+    decoration, i.e. at import). The kernels are then compiled in each process."""
+    global _cache_warned
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError as err:
+        if not _cache_warned:
+            _cache_warned = True
+            import warnings
+
+            warnings.warn(
+                f"pantocat: numba cannot cache the catenary kernels ({err}); compiling them "
+                "in this process instead (set NUMBA_CACHE_DIR to a writable folder to keep "
+                "them)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return njit(fn)
+
+
 #: Status codes returned by the step kernels.
 OK, NONFINITE, OUTSIDE = 0, 1, 2
 
@@ -391,7 +416,7 @@ def _ss_masts(par, ipar, j, xm):
     return m
 
 
-@njit(cache=True)
+@_njit_cached
 def ss_outputs(fa, ia, j):
     """Monitoring outputs at step j into ``out``: contact wire at the pantograph (dynamic part
     plus the pseudo-static w0 shifted by whole nodes and quadratic interpolation,
@@ -437,7 +462,7 @@ def ss_outputs(fa, ia, j):
             out[3 + d] = 0.0
 
 
-@njit(cache=True)
+@_njit_cached
 def ss_step(fa, ia, j, force):
     """One SS step from j to j+1 with the contact force ``force`` [N] (moving.py: (2.15)/(3.22)
     with the droppers (3.16)/(3.18), the absorbing boundaries (3.3)-(3.5), the TC3 springs (4.2)
@@ -591,7 +616,7 @@ LS_PAR = ("dx", "dt", "v", "xp0", "L", "span", "kd")
 LS_IPAR = ("N", "spans", "droppers_per_span", "slack")
 
 
-@njit(cache=True)
+@_njit_cached
 def ls_outputs(fa, ia, j):
     """Monitoring outputs at step j into ``out``: contact wire at the pantograph, uplift at the
     mast nearest to it (u - static; 0 at the held line ends), pantograph_x, tensions of the
@@ -624,7 +649,7 @@ def ls_outputs(fa, ia, j):
         out[3 + d] = max(t, 0.0) if slack else t
 
 
-@njit(cache=True)
+@_njit_cached
 def ls_step(fa, ia, j, force):
     """One LS step from j to j+1 (fixed.py): A diagonal, so explicit; then the outputs at j+1.
     Returns OK, NONFINITE, or OUTSIDE when the pantograph is off the line (state left at j)."""
