@@ -1,0 +1,275 @@
+"""How the FMUs fail (docs/fmi.md, "How the FMUs fail"): bad parameters, a fixed parameter
+set after initialisation and bytes that are no saved state answer fmi2Error (not fmi2Fatal)
+with one logged line naming the key; values of the wrong type are refused, not coerced."""
+
+import pytest
+
+from fmus.catenary.params import CatenaryParams, check_value_types, params_from_values
+from fmus.pantograph import core as pantograph_core
+
+OK, ERROR, FATAL = 0, 3, 4
+
+
+class Instance:
+    """One FMU instance through fmpy's low-level API, with the log lines it sends."""
+
+    def __init__(self, path):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import defaultCallbacks as dc
+
+        md = read_model_description(path)
+        self.var = {v.name: v for v in md.modelVariables}
+        self.log = []
+
+        def logger(env, instance, status, category, message):
+            self.log.append((status, message.decode("utf-8", "replace")))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory, cb.freeMemory = dc.allocateMemory, dc.freeMemory
+        self._cb = cb
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=extract(path),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="status",
+        )
+        self.fmu.instantiate(callbacks=cb, loggingOn=True)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+
+    def call(self, fn, *args):
+        """(status, log lines of this call)."""
+        from fmpy.fmi1 import FMICallException
+
+        self.log.clear()
+        try:
+            fn(*args)
+            status = OK
+        except FMICallException as err:
+            status = err.status
+        return status, [m for s, m in self.log if s != OK]
+
+    def set(self, name, value):
+        v = self.var[name]
+        fn = {
+            "Real": self.fmu.setReal,
+            "Integer": self.fmu.setInteger,
+            "Boolean": self.fmu.setBoolean,
+            "String": self.fmu.setString,
+        }[v.type]
+        return self.call(fn, [v.valueReference], [value])
+
+    def get(self, name):
+        v = self.var[name]
+        fn = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger}[v.type]
+        return fn([v.valueReference])[0]
+
+    def exit(self):
+        return self.call(self.fmu.exitInitializationMode)
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+BAD_CATENARY = [
+    ("contact_wire.tension", -5.0, "contact_wire.tension = -5 N must be > 0"),
+    ("speed_kmh", 500.0, "speed_kmh = 500 km/h is at or above the smaller wave speed"),
+    ("formulation", "XX", "formulation = 'XX' is not known"),
+    ("droppers.count", 20, "droppers.count = 20 must be between 1 and 16"),
+    ("dt", 0.0, "dt = 0 s must be > 0"),
+    ("fields_file", "/nonexistent-pantocat/dir/f.csv", "folder '/nonexistent-pantocat/dir'"),
+]
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(("name", "value", "reason"), BAD_CATENARY)
+def test_bad_catenary_parameter_is_an_error_not_fatal(all_fmus, name, value, reason):
+    fmu = Instance(all_fmus / "catenary.fmu")
+    assert fmu.set(name, value) == (OK, [])
+    status, lines = fmu.exit()
+    assert status == ERROR
+    assert len(lines) == 1 and reason in lines[0] and name in lines[0], lines
+    fmu.close()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("model", ["pantograph_2mass", "pantograph_3mass"])
+def test_bad_pantograph_parameter_is_an_error_not_fatal(all_fmus, model):
+    fmu = Instance(all_fmus / f"{model}.fmu")
+    fmu.set("dt", 0.0)
+    status, lines = fmu.exit()
+    assert status == ERROR and len(lines) == 1 and "dt = 0.0 s" in lines[0], lines
+    fmu2 = Instance(all_fmus / f"{model}.fmu")
+    fmu2.set("head.mass", -1.0)
+    status, lines = fmu2.exit()
+    assert status == ERROR and len(lines) == 1 and "head_mass = -1.0 kg" in lines[0], lines
+    fmu.close()
+    fmu2.close()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("model", ["catenary", "pantograph_2mass"])
+def test_garbage_state_is_an_error_not_fatal(all_fmus, model):
+    fmu = Instance(all_fmus / f"{model}.fmu")
+    assert fmu.exit()[0] == OK
+    for garbage in (b"garbage", b"\xff\xfe", b"[1, 2]", b'{"x": 1}'):
+        status, lines = fmu.call(fmu.fmu.deSerializeFMUstate, garbage)
+        assert status == ERROR and len(lines) == 1, (garbage, lines)
+        assert "no serialized state" in lines[0]
+    # a real state still round-trips
+    state = fmu.fmu.getFMUstate()
+    again = fmu.fmu.deSerializeFMUstate(fmu.fmu.serializeFMUstate(state))
+    assert fmu.call(fmu.fmu.setFMUstate, again)[0] == OK
+    fmu.fmu.freeFMUstate(state)
+    fmu.close()
+
+
+@pytest.mark.fmu
+def test_fixed_parameter_after_initialisation_is_refused(all_fmus):
+    """fmi2Set* of a fixed parameter after exitInitializationMode: fmi2Error, the value kept
+    (the FMU steps on with what it was initialised with); the exchange input still sets."""
+    fmu = Instance(all_fmus / "catenary.fmu")
+    assert fmu.exit()[0] == OK
+    for name, value in (
+        ("speed_kmh", 100.0),
+        ("spans", 3),
+        ("slack_droppers", False),
+        ("formulation", "LS"),
+    ):
+        status, lines = fmu.set(name, value)
+        assert status == ERROR and len(lines) == 1, (name, lines)
+        assert f"{name} = {value!r} refused" in lines[0] and "fixed parameter" in lines[0]
+    assert fmu.get("speed_kmh") == 250.0
+    assert fmu.set("head_displacement", 0.001) == (OK, [])  # the input: the C fast path
+    h = 7e-4
+    fmu.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=h)
+    assert fmu.get("pantograph_x") == pytest.approx(fmu_x0(fmu) + 250 / 3.6 * h)
+    fmu.close()
+    pan = Instance(all_fmus / "pantograph_3mass.fmu")
+    assert pan.exit()[0] == OK
+    status, lines = pan.set("head.mass", 1.0)
+    assert status == ERROR and "head.mass = 1.0 refused" in lines[0]
+    assert pan.set("contact_force", 100.0) == (OK, [])
+    pan.close()
+
+
+def fmu_x0(fmu):
+    """The pantograph's start position of a default SS catenary."""
+    p = CatenaryParams()
+    return p.pantograph_position + p.start_offset
+
+
+@pytest.mark.fmu
+def test_fixed_parameter_refused_without_the_fast_path(all_fmus, monkeypatch):
+    """PANTOCAT_FMI_FASTPATH=0: every fmi2SetReal goes to Python; still fmi2Error."""
+    monkeypatch.setenv("PANTOCAT_FMI_FASTPATH", "0")
+    fmu = Instance(all_fmus / "catenary.fmu")
+    assert fmu.exit()[0] == OK
+    assert fmu.set("speed_kmh", 100.0)[0] == ERROR
+    assert fmu.set("head_displacement", 0.001) == (OK, [])
+    fmu.close()
+
+
+# ---------------------------------------------------------------------- wrong types (item 8)
+WRONG_TYPES = [
+    ("spans", 1.5),
+    ("spans", True),
+    ("spans", 2.0),
+    ("droppers.count", 8.9),
+    ("slack_droppers", "no"),
+    ("slack_droppers", 1),
+    ("contact_wire.tension", True),
+    ("speed_kmh", "250"),
+    ("formulation", 1),
+    ("dropper[1].position", False),
+]
+
+
+@pytest.mark.parametrize(("key", "value"), WRONG_TYPES)
+def test_params_from_values_refuses_wrong_types(key, value):
+    with pytest.raises(ValueError, match=rf"^{key.replace('[', '.').replace(']', '.')} = "):
+        params_from_values({key: value})
+
+
+def test_right_types_pass():
+    check_value_types(
+        {"spans": 2, "slack_droppers": False, "speed_kmh": 250, "dt": 7e-4, "formulation": "SS"}
+    )
+    assert params_from_values({"spans": 3, "slack_droppers": False}).spans == 3
+    with pytest.raises(ValueError, match="slack_droppers"):
+        CatenaryParams(slack_droppers="no")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="span = True"):
+        CatenaryParams(span=True)
+
+
+def test_pantograph_refuses_booleans():
+    with pytest.raises(ValueError, match="head_mass = True"):
+        pantograph_core.parameter_set("en50318", head_mass=True)
+    with pytest.raises(ValueError, match="dt = True"):
+        pantograph_core.TwoMassPantograph(pantograph_core.parameter_set("en50318"), True)
+
+
+# ---------------------------------------------------------------- SS size limit (item 7)
+def test_ss_domain_too_large_is_refused_up_front():
+    """Not a MemoryError traceback: a ValueError naming spans, the memory and the limit."""
+    from fmus.catenary.moving import make_catenary
+
+    for spans in (60, 1000):
+        with pytest.raises(ValueError, match=rf"spans = {spans} .* MiB .*spans <= 54"):
+            make_catenary(CatenaryParams(spans=spans))
+
+
+@pytest.mark.fmu
+def test_ss_domain_too_large_is_an_fmi_error(all_fmus):
+    fmu = Instance(all_fmus / "catenary.fmu")
+    fmu.set("spans", 1000)
+    status, lines = fmu.exit()
+    assert status == ERROR and len(lines) == 1 and "spans = 1000" in lines[0], lines
+    fmu.close()
+
+
+# ------------------------------------------------------- read-only install (item 17)
+def test_kernels_import_without_a_writable_cache(tmp_path):
+    """No writable numba cache folder anywhere (``__pycache__`` beside the module cannot be
+    created, ``NUMBA_CACHE_DIR`` unusable): the import warns once and the kernels still
+    compile and run (a file in place of a folder defeats even root)."""
+    import shutil
+    import subprocess
+    import sys
+    import sysconfig
+    from pathlib import Path
+
+    from fmus.catenary import kernels
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    pkg = tmp_path / "ro" / "fmus" / "catenary"
+    pkg.mkdir(parents=True)
+    src = Path(kernels.__file__).parent
+    for f in src.glob("*.py"):
+        shutil.copy(f, pkg / f.name)
+    (pkg / "__pycache__").write_text("not a folder")
+    (tmp_path / "home").write_text("not a folder")
+    code = (
+        "import warnings; warnings.simplefilter('always')\n"
+        "from fmus.catenary.params import CatenaryParams\n"
+        "from fmus.catenary.moving import make_catenary\n"
+        "m = make_catenary(CatenaryParams(), compiled=True); m.step(0.0); print(m.compiled)\n"
+        "import fmus.catenary.kernels as k; print(k.__file__)\n"
+    )
+    env = {
+        "PATH": "/usr/bin:/bin",
+        "HOME": str(tmp_path / "home"),
+        "NUMBA_CACHE_DIR": str(tmp_path / "home" / "numba"),
+        # -S: no .pth files, so not the editable install's finder (the copy is imported)
+        "PYTHONPATH": f"{tmp_path / 'ro'}:{sysconfig.get_paths()['purelib']}",
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    run = subprocess.run(
+        [sys.executable, "-S", "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["True", str(pkg / "kernels.py")]
+    assert run.stderr.count("numba cannot cache the catenary kernels") == 1, run.stderr
