@@ -55,7 +55,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
 #: Copied into every FMU's documentation/ folder.
 LICENSE = REPO_ROOT / "LICENSE"
 
@@ -274,13 +273,20 @@ def _replace_in_zip(
     tmp.replace(path)
 
 
-def build_fmu(name: str, out: Path | str = DEFAULT_OUT) -> Path:
-    """Build, post-process and validate the FMU ``name`` of :data:`FMUS` into ``out``."""
+def _default_out() -> Path:
+    from master.paths import fmu_dir
+
+    return fmu_dir()
+
+
+def build_fmu(name: str, out: Path | str | None = None) -> Path:
+    """Build, post-process and validate the FMU ``name`` of :data:`FMUS` into ``out`` (default:
+    the master's FMU folder, ``master.paths.fmu_dir()``)."""
     from fmpy.validation import validate_fmu
     from pythonfmu.builder import FmuBuilder
 
     spec = FMUS[name]
-    out = Path(out).resolve()
+    out = Path(out if out is not None else _default_out()).resolve()
     out.mkdir(parents=True, exist_ok=True)
     dest = out / name
     script = REPO_ROOT / spec.script
@@ -324,7 +330,7 @@ def build_fmu(name: str, out: Path | str = DEFAULT_OUT) -> Path:
     return dest
 
 
-def build_all(names: Sequence[str] | None = None, out: Path | str = DEFAULT_OUT) -> list[Path]:
+def build_all(names: Sequence[str] | None = None, out: Path | str | None = None) -> list[Path]:
     """Build the named FMUs (all of :data:`FMUS` by default); raise BuildError on the first
     unknown name, and after building the rest for the first failing FMU."""
     names = [n if n.endswith(".fmu") else f"{n}.fmu" for n in (names or FMUS)]
@@ -361,9 +367,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if args.out is None:
-        from master.paths import fmu_dir
-
-        args.out = str(fmu_dir())
+        args.out = str(_default_out())
     try:
         paths = build_all(args.names, args.out)
     except BuildError as err:
