@@ -39,6 +39,47 @@ from master.files import parse_toml
 CASES_PACKAGE = "master.cases"
 COUPLINGS = ("jacobi", "gauss-seidel")
 TOP_KEYS = {"name", "description", "simulation", "catenary", "pantograph"}
+#: an example of --set for each table
+SET_EXAMPLES = {
+    "simulation": "simulation.t_end=5",
+    "catenary": "catenary.speed_kmh=300",
+    "pantograph": "pantograph.static_uplift=260",
+}
+#: the longest case name (it names the default output folder, runs/<name>)
+NAME_MAX = 100
+#: characters a case name may not hold: path separators, those Windows forbids in a file
+#: name, and control characters
+NAME_FORBIDDEN = set('/\\:*?"<>|') | {chr(c) for c in range(32)} | {chr(127)}
+
+
+def check_name(name: object, where: str = "case") -> str:
+    """``name`` if it is safe as one folder name (the default output folder is
+    ``runs/<name>``), else CaseError. The rule: a string of 1 to 100 characters, none of
+    ``/ \\ : * ? " < > |`` or a control character, not starting with a dot or a space and not
+    ending with a dot or a space (so no ``..``, no absolute path, nothing outside ``runs/``).
+    Names are rejected, never rewritten: a result folder is always named as the case says."""
+    if not isinstance(name, str):
+        raise CaseError(f"the name of {where} must be a string, got {name!r}")
+    shown = name if len(name) <= 40 else name[:37] + "..."
+    if not name:
+        raise CaseError(f'the name of {where} is empty; give name = "my-case"')
+    if len(name) > NAME_MAX:
+        raise CaseError(
+            f"the name of {where} ({shown!r}) has {len(name)} characters; at most {NAME_MAX}"
+        )
+    bad = sorted({c for c in name if c in NAME_FORBIDDEN})
+    if bad:
+        raise CaseError(
+            f"the name of {where} ({shown!r}) holds {', '.join(repr(c) for c in bad)}; a "
+            'case name names its output folder: no path separators, no : * ? " < > | and '
+            "no control characters"
+        )
+    if name[0] in ". " or name[-1] in ". ":
+        raise CaseError(
+            f"the name of {where} ({shown!r}) starts or ends with a dot or a space; a case "
+            "name names its output folder (no '..', no hidden folder)"
+        )
+    return name
 
 
 @dataclass
@@ -134,7 +175,12 @@ class Case:
         key, _, text = item.partition("=")
         key = key.strip()
         table, _, sub = key.partition(".")
-        if table not in ("simulation", "catenary", "pantograph") or not sub:
+        if table in SET_EXAMPLES and not sub:
+            raise CaseError(
+                f"--set {key}=... would replace the whole [{table}] table; set one key, "
+                f"e.g. {SET_EXAMPLES[table]}"
+            )
+        if table not in ("simulation", "catenary", "pantograph"):
             raise CaseError(
                 f"--set key {key!r} must start with simulation., catenary. or "
                 "pantograph. (e.g. catenary.speed_kmh=300)"
@@ -154,15 +200,26 @@ class Case:
     def pantograph_set(self, key: str, value) -> None:
         pan = self.pantograph
         if key.startswith("variables."):
-            pan.variables[key.split(".", 1)[1]] = value
+            pan.variables[_interface_name(key.split(".", 1)[1])] = _fmu_name(key, value)
         elif key == "variables":
             if not isinstance(value, dict):
                 raise CaseError(f"pantograph.variables = {value!r} must be a table of names")
-            pan.variables = {str(k): str(v) for k, v in value.items()}
+            pan.variables = {
+                _interface_name(str(k)): _fmu_name(f"variables.{k}", v) for k, v in value.items()
+            }
         elif key == "model":
-            pan.model = str(value)
+            if not isinstance(value, str) or not value:
+                raise CaseError(
+                    f"pantograph.model = {value!r} must be a string: 2mass, 3mass or the "
+                    "path of an FMU"
+                )
+            pan.model = value
         elif key == "parameter_set":
-            pan.parameter_set = None if value in ("", None) else str(value)
+            if value is not None and not isinstance(value, str):
+                raise CaseError(
+                    f"pantograph.parameter_set = {value!r} must be a string (a set's name)"
+                )
+            pan.parameter_set = value or None
         else:
             pan.values[key] = value
 
@@ -201,15 +258,37 @@ class Case:
                 raise CaseError(
                     f"unknown simulation key {k!r} in {where}; valid: {', '.join(SIMULATION_KEYS)}"
                 )
+        description = data.get("description", "")
+        if not isinstance(description, str):
+            raise CaseError(f"description in {where} must be a string, got {description!r}")
         case = cls(
-            name=str(data.get("name", name)),
-            description=str(data.get("description", "")),
+            name=check_name(data.get("name", name), where),
+            description=description,
             simulation=Simulation(**copy.deepcopy(sim)),
             catenary=_flatten(data.get("catenary", {})),
         )
         for k, v in _flatten(data.get("pantograph", {})).items():
             case.pantograph_set(k, v)
         return case
+
+
+#: the pantograph's side of the coupling, the names [pantograph.variables] may map
+INTERFACE_NAMES = ("head_displacement", "head_velocity", "contact_force")
+
+
+def _interface_name(name: str) -> str:
+    if name not in INTERFACE_NAMES:
+        raise CaseError(
+            f"pantograph.variables.{name}: {name!r} is not an interface variable; the names "
+            f"to map are {', '.join(INTERFACE_NAMES)}"
+        )
+    return name
+
+
+def _fmu_name(key: str, value: object) -> str:
+    if not isinstance(value, str) or not value:
+        raise CaseError(f"pantograph.{key} = {value!r} must be the FMU's variable name (a string)")
+    return value
 
 
 def _number(key, value, positive=True) -> float:

@@ -33,13 +33,16 @@ def _cmd_run(args) -> int:
         overrides.append(f'simulation.coupling="{args.coupling}"')
     if args.t_end is not None:
         overrides.append(f"simulation.t_end={args.t_end}")
-    cat_fmu = None
+    cat_fmu = ssp_dir = None
     if args.case and args.case.endswith(".ssp"):
+        import tempfile
+
         from master.ssp import load_ssp
 
-        # the package's FMUs go next to the results (case.toml names them)
-        out_ssp = Path(args.out) if args.out else Path("runs") / Path(args.case).stem
-        eff, cat_fmu = load_ssp(Path(args.case), overrides, extract_to=out_ssp / "ssp")
+        # the package's FMUs are extracted beside, not into, the output folder: the run's
+        # checks come first; the run then moves them to <out>/ssp (case.toml names them)
+        ssp_dir = Path(tempfile.mkdtemp(prefix="pantocat-ssp-"))
+        eff, cat_fmu = load_ssp(Path(args.case), overrides, extract_to=ssp_dir)
     else:
         eff = load_case(args.case, overrides)
     if args.pantograph and args.pantograph.endswith(".fmu"):
@@ -54,13 +57,20 @@ def _cmd_run(args) -> int:
             if item.startswith("pantograph."):
                 eff.apply(item)
     out = Path(args.out) if args.out else Path("runs") / eff.name
-    summary = run_case(
-        eff,
-        out,
-        pantograph=args.pantograph,
-        catenary_fmu=cat_fmu,
-        post_workers=not args.no_post_workers,
-    )
+    try:
+        summary = run_case(
+            eff,
+            out,
+            pantograph=args.pantograph,
+            catenary_fmu=cat_fmu,
+            post_workers=not args.no_post_workers,
+            ssp_dir=ssp_dir,
+        )
+    finally:
+        if ssp_dir is not None:  # a rejected run's extracted package (a run moved it)
+            import shutil
+
+            shutil.rmtree(ssp_dir, ignore_errors=True)
     cf = summary["contact_force"]
     print(
         f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "

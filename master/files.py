@@ -39,7 +39,7 @@ BLOCK_ROWS = 200
 def read_toml(path: Path, what: str = "file", error: type[Exception] = CaseError) -> dict:
     """The TOML table of ``path``; ``error`` (a :class:`CaseError` by default) with one line
     naming the file and the problem where it is missing, unreadable or not valid TOML."""
-    return parse_toml(_read_text(path, what, error), f"{what} {str(path)!r}", error)
+    return parse_toml(read_text(path, what, error), f"{what} {str(path)!r}", error)
 
 
 def parse_toml(text: str, where: str, error: type[Exception] = CaseError) -> dict:
@@ -49,7 +49,9 @@ def parse_toml(text: str, where: str, error: type[Exception] = CaseError) -> dic
         raise error(f"{where} is not valid TOML: {err}") from None
 
 
-def _read_text(path: Path, what: str, error: type[Exception]) -> str:
+def read_text(path: Path, what: str, error: type[Exception] = CaseError) -> str:
+    """The UTF-8 text of ``path``; ``error`` with one line where it is missing, a folder,
+    unreadable or not UTF-8."""
     try:
         return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:

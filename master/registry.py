@@ -26,6 +26,14 @@ BUILTIN_PANTOGRAPHS = {
 }
 
 
+def did_you_mean(name: str, valid) -> str:
+    """``"did you mean 'x'? "`` for the closest of ``valid`` (difflib), or ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(name, sorted(valid), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
+
+
 def _fmus_source() -> Path:
     """The folder of the ``fmus`` package (a checkout's or an installed one)."""
     spec = importlib.util.find_spec("fmus.build")
@@ -37,6 +45,11 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
     """Paths of the built-in FMUs, building the missing ones and those older than the sources
     (``python -m fmus.build``)."""
     folder = fmu_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CaseError(
+            f"the FMU folder {str(folder)!r} (--fmu-dir or PANTOCAT_FMU_DIR) is a file, not a "
+            "folder; point it to a folder (made when missing) or unset it"
+        )
     sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
     newest = max((p.stat().st_mtime for p in sources), default=0.0)
     missing = [
@@ -55,10 +68,8 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
             text=True,
         )
         if done.returncode != 0:
-            raise CoSimError(
-                f"building {', '.join(missing)} failed: "
-                f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}"
-            )
+            last = ((done.stderr or done.stdout).strip().splitlines() or ["no message"])[-1]
+            raise CoSimError(f"building {', '.join(missing)} into {folder} failed: {last}")
     return {n: folder / n for n in names}
 
 
@@ -110,12 +121,24 @@ def pantograph_values(case: Case, step: float) -> tuple[dict, Any]:
         base = core.parameter_set(name)
     except ValueError as err:
         raise CaseError(f"pantograph: {err}") from None
+    if isinstance(base, core.ThreeMassParams) != three:
+        fitting = sorted(
+            n
+            for n, p in core.PARAMETER_SETS.items()
+            if isinstance(p, core.ThreeMassParams) == three
+        )
+        raise CaseError(
+            f"pantograph.parameter_set = {name!r} is a set of the "
+            f"{'3mass' if not three else '2mass'} model, not of {model!r}; "
+            f"sets of {model!r}: {', '.join(fitting)}"
+        )
     by_fmi = {f.metadata["name"]: f.name for f in dc_fields(base)}
     unknown = sorted(set(overrides) - set(by_fmi) - {"dt"})
     if unknown:
         raise CaseError(
-            f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
-            f"valid: {', '.join(sorted(by_fmi))}, parameter_set"
+            f"unknown pantograph key {unknown[0]!r} for model {model!r}; "
+            f"{did_you_mean(unknown[0], by_fmi)}valid: {', '.join(sorted(by_fmi))}, "
+            "parameter_set"
         )
     try:
         params = core.parameter_set(

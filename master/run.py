@@ -22,24 +22,339 @@ this process.
 from __future__ import annotations
 
 import logging
+import math
+import os
+import re
+import shutil
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from master import __version__
-from master.case import Case, write_case
+from master.case import Case, check_name, write_case
 from master.cosim import CoSimSetup, run_fmus
-from master.cosim.engine import row_names
+from master.cosim.engine import (
+    CATENARY_FORCE_OUTPUT,
+    CATENARY_HEAD_INPUT,
+    CATENARY_MONITORS,
+    row_names,
+)
 from master.errors import CaseError, CoSimError
 from master.files import RawRecorder, read_raw, read_raw_band, write_json
 from master.registry import (
     BUILTIN_PANTOGRAPHS,
     catenary_values,
+    did_you_mean,
     ensure_fmus,
     pantograph_values,
 )
 
 log = logging.getLogger(__name__)
+
+#: the pantograph interface (docs/fmi.md): (name, causality); head_velocity is optional
+PANTOGRAPH_INTERFACE = (("contact_force", "input"), ("head_displacement", "output"))
+
+
+@dataclass
+class Plan:
+    """A checked run (:func:`prepare`): everything :func:`execute` needs, nothing written
+    yet. ``notes``: what the run does differently from what the case says (one line each,
+    printed before it starts)."""
+
+    case: Case
+    out: Path
+    setup: CoSimSetup
+    cat_params: Any
+    model: str
+    n_steps: int
+    record_every: int
+    names: list[str]
+    #: an SSP package's FMUs, extracted outside the output folder: copied into ``out/ssp``
+    #: when the run starts (``case.toml`` then names those copies)
+    ssp_dir: Path | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _whole_multiple(key: str, value: float, step: float, what: str) -> int:
+    """``value / step`` where it is a whole number >= 1, else CaseError naming the nearest
+    whole multiples."""
+    n = value / step
+    k = round(n)
+    if k >= 1 and abs(k - n) <= 1e-9 * max(n, 1.0):
+        return k
+    lo, hi = max(1, math.floor(n)), max(1, math.floor(n)) + 1
+    raise CaseError(
+        f"simulation.{key} = {value:g} s is not a whole multiple of the {what} {step:g} s; "
+        f"nearest: {lo * step:.10g} s ({lo} step{'s' * (lo > 1)}) or {hi * step:.10g} s "
+        f"({hi} steps)"
+    )
+
+
+def _check_out(out: Path) -> None:
+    """CaseError where ``out`` cannot be the output folder: a file, below a file, or in a
+    folder this user cannot write to (checked with os.access; nothing is created)."""
+    if out.exists() and not out.is_dir():
+        raise CaseError(f"output folder {str(out)!r}: it is a file, not a folder")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is not writable")
+
+
+def _read_fmu(role: str, path: Path) -> Any:
+    """The modelDescription of an FMU file (fmpy, no instantiation); CaseError where it is
+    missing, not an FMU, or has no co-simulation interface."""
+    from fmpy import read_model_description
+
+    if not path.exists():
+        raise CaseError(f"{role} FMU {str(path)!r} does not exist")
+    if not path.is_file():
+        raise CaseError(f"{role} FMU {str(path)!r} is not a file")
+    try:
+        md = read_model_description(str(path))
+    except Exception as err:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
+        why = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise CaseError(f"{role} FMU {str(path)!r} is not an FMU: {why}") from None
+    if md.coSimulation is None:
+        raise CaseError(f"{role} FMU {str(path)!r} has no co-simulation interface")
+    return md
+
+
+def _io(md) -> tuple[dict, dict]:
+    inputs = {v.name: v for v in md.modelVariables if v.causality == "input"}
+    outputs = {v.name: v for v in md.modelVariables if v.causality == "output"}
+    return inputs, outputs
+
+
+def _check_interfaces(cat_md, pan_md, pan_path: Path, eff: Case) -> None:
+    """The catenary's and (after [pantograph.variables]) the pantograph's exchange
+    variables, as the engine will ask for them."""
+    c_in, c_out = _io(cat_md)
+    missing = [CATENARY_HEAD_INPUT] if CATENARY_HEAD_INPUT not in c_in else []
+    missing += [n for n in (CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS) if n not in c_out]
+    if missing:
+        raise CaseError(
+            f"catenary FMU {cat_md.modelName!r} lacks {', '.join(missing)} (the catenary "
+            f"interface: input {CATENARY_HEAD_INPUT}, outputs {CATENARY_FORCE_OUTPUT}, "
+            f"{', '.join(CATENARY_MONITORS)})"
+        )
+    p_in, p_out = _io(pan_md)
+    if (
+        CATENARY_HEAD_INPUT in p_in
+        and CATENARY_FORCE_OUTPUT in p_out
+        and not eff.pantograph.variables
+    ):
+        raise CaseError(
+            f"pantograph FMU {str(pan_path)!r} is a catenary (input head_displacement, output "
+            "contact_force), not a pantograph (input contact_force, output head_displacement)"
+        )
+    for name, causality in PANTOGRAPH_INTERFACE:
+        fmu_name = eff.pantograph.variable(name)
+        have = p_in if causality == "input" else p_out
+        if fmu_name in have:
+            continue
+        other = p_out if causality == "input" else p_in
+        mapped = "" if fmu_name == name else f" (mapped from {name})"
+        also = (
+            f"; {fmu_name} is an {'output' if causality == 'input' else 'input'} there"
+            if fmu_name in other
+            else ""
+        )
+        raise CaseError(
+            f"pantograph FMU {str(pan_path)!r} has no {causality} {fmu_name!r}{mapped}{also}; "
+            f"its inputs: {', '.join(p_in) or 'none'}; its outputs: {', '.join(p_out) or 'none'}"
+            f" (map other names in [pantograph.variables])"
+        )
+
+
+def _type_error(key: str, value, kind: str) -> str | None:
+    """Why ``value`` cannot be given to an FMU variable of type ``kind``, or None."""
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return "must be a number"
+        if not math.isfinite(value):
+            return "must be a finite number"
+    elif kind in ("Integer", "Enumeration"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            return "must be a whole number (an Integer parameter)"
+    elif kind == "Boolean":
+        if not isinstance(value, bool):
+            return "must be true or false (a Boolean parameter)"
+    elif kind == "String" and not isinstance(value, str):
+        return 'must be a string ("...")'
+    return None
+
+
+def _check_values(role: str, md, values: dict, extra: dict | None = None) -> None:
+    """Every key of ``values`` a parameter of the FMU (a "did you mean" for a misspelt one),
+    its value of the parameter's type; ``extra``: other keys the case allows, with a check."""
+    params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    extra = extra or {}
+    for key, value in values.items():
+        if key in extra:
+            why = extra[key](value)
+        elif key in params:
+            why = _type_error(key, value, params[key].type)
+        else:
+            valid = sorted(params) + sorted(extra)
+            raise CaseError(
+                f"unknown {role} key {key!r}; {did_you_mean(key, valid)}the {role} FMU's "
+                f"parameters: {', '.join(_compact(valid))}"
+            )
+        if why:
+            raise CaseError(f"{role}.{key} = {value!r} {why}")
+
+
+def _compact(names: list[str]) -> list[str]:
+    """Indexed names (``dropper[1].position`` .. ``dropper[16].position``) as one
+    ``dropper[1..16].position``."""
+    groups: dict[tuple[str, str], list[int]] = {}
+    out: list[str] = []
+    for n in names:
+        m = re.fullmatch(r"(.*)\[(\d+)\](.*)", n)
+        if m is None:
+            out.append(n)
+            continue
+        key = (m.group(1), m.group(3))
+        if key not in groups:
+            groups[key] = []
+            out.append(f"\0{len(groups) - 1}")
+        groups[key].append(int(m.group(2)))
+    keys = list(groups)
+    for i, n in enumerate(out):
+        if n.startswith("\0"):
+            (head, tail), idx = keys[int(n[1:])], groups[keys[int(n[1:])]]
+            out[i] = f"{head}[{min(idx)}..{max(idx)}]{tail}"
+    return out
+
+
+def _number_list(value) -> str | None:
+    if not isinstance(value, list) or not value:
+        return "must be a non-empty list of numbers"
+    for x in value:
+        if _type_error("", x, "Real"):
+            return "must be a non-empty list of finite numbers"
+    return None
+
+
+def prepare(
+    eff: Case,
+    out: Path,
+    pantograph: str | None = None,
+    catenary_fmu: Path | None = None,
+    ssp_dir: Path | None = None,
+) -> Plan:
+    """Check everything about a run that can be checked without running it, and write
+    nothing: the name, the output folder, the times against the step and what the
+    post-processing needs, the FMU files, their interfaces (after [pantograph.variables])
+    and every catenary and pantograph key and value against their modelDescription (read by
+    fmpy, no instantiation), the pantograph's parameter set against its model. CaseError
+    (one line) for the first problem. ``ssp_dir``: see :attr:`Plan.ssp_dir`.
+
+    Order: first what needs no FMU (the case's values through the catenary's and the
+    pantograph's own validation, the times), then the FMU files (built here where missing)
+    and what their modelDescriptions say."""
+    from master.post import pipeline
+
+    out = Path(out)
+    eff = eff.copy()
+    if pantograph:
+        eff.pantograph.model = pantograph
+    check_name(eff.name)
+    eff.simulation.validate()
+    sim = eff.simulation
+    _check_out(out)
+    model = eff.pantograph.model
+    builtin = model in BUILTIN_PANTOGRAPHS
+    if not builtin and not Path(model).exists():
+        names = sorted(k for k in BUILTIN_PANTOGRAPHS if not k.startswith("pantograph_"))
+        raise CaseError(
+            f"pantograph {model!r} is neither a built-in model "
+            f"({', '.join(names)}) nor an existing FMU file"
+        )
+    cat_values, cat_params = catenary_values(eff)
+    step = sim.step or cat_params.dt
+    if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
+        raise CaseError(
+            f"simulation.step = {step:g} s must be a whole multiple of the catenary "
+            f"dt = {cat_params.dt:g} s"
+        )
+    pan_values, _ = pantograph_values(eff, step)
+    record_every = (
+        _whole_multiple("output_interval", sim.output_interval, step, "step")
+        if sim.output_interval
+        else 1
+    )
+    notes = []
+    n_steps = int(round(sim.t_end / step))
+    if n_steps < 1:
+        raise CaseError(f"simulation.t_end = {sim.t_end:g} s is shorter than one step ({step:g} s)")
+    t_stop = n_steps * step
+    if abs(t_stop - sim.t_end) > 1e-9 * sim.t_end:
+        notes.append(
+            f"simulation.t_end = {sim.t_end:g} s is not a whole number of steps of {step:g} s: "
+            f"the run makes {n_steps} steps and ends at t = {t_stop:.10g} s (the FMUs' stop "
+            f"time); for exactly t_end give {math.floor(sim.t_end / step) * step:.10g} or "
+            f"{math.ceil(sim.t_end / step) * step:.10g} s"
+        )
+    try:
+        pipeline.check_record(n_steps, record_every, step, eff.window, sim.cutoff_hz)
+    except ValueError as err:
+        raise CaseError(str(err)) from None
+
+    wanted = (["catenary.fmu"] if catenary_fmu is None else []) + (
+        [BUILTIN_PANTOGRAPHS[model]] if builtin else []
+    )
+    paths = ensure_fmus(wanted) if wanted else {}
+    cat_path = Path(catenary_fmu) if catenary_fmu is not None else paths["catenary.fmu"]
+    pan_path = paths[BUILTIN_PANTOGRAPHS[model]] if builtin else Path(model)
+    cat_md = _read_fmu("catenary", cat_path)
+    pan_md = _read_fmu("pantograph", pan_path)
+    _check_interfaces(cat_md, pan_md, pan_path, eff)
+    _check_values(
+        "catenary",
+        cat_md,
+        eff.catenary,
+        {"dropper_positions": _number_list, "dropper_lengths": _number_list},
+    )
+    _check_values("pantograph", pan_md, eff.pantograph.values)
+    _check_values("pantograph", pan_md, pan_values)  # what a parameter set adds
+
+    n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
+    cat_values = dict(cat_values)
+    if sim.fields_interval > 0:
+        cat_values["fields_file"] = str((out / "fields.csv").resolve())
+        cat_values["fields_interval"] = sim.fields_interval
+    setup = CoSimSetup(
+        catenary_fmu=cat_path,
+        pantograph_fmu=pan_path,
+        catenary_values=cat_values,
+        pantograph_values=pan_values,
+        t_end=t_stop,
+        step=step,
+        record_every=record_every,
+        coupling=sim.coupling,
+        head_name=eff.pantograph.variable("head_displacement"),
+        velocity_name=eff.pantograph.variable("head_velocity"),
+        force_name=eff.pantograph.variable("contact_force"),
+        dropper_count=n_drop,
+    )
+    return Plan(
+        case=eff,
+        out=out,
+        setup=setup,
+        cat_params=cat_params,
+        model=model,
+        n_steps=n_steps,
+        record_every=record_every,
+        names=row_names(n_drop),
+        ssp_dir=None if ssp_dir is None else Path(ssp_dir),
+        notes=notes,
+    )
 
 
 def run_case(
@@ -49,82 +364,80 @@ def run_case(
     quiet: bool = False,
     catenary_fmu: Path | None = None,
     post_workers: bool = True,
+    ssp_dir: Path | None = None,
 ) -> dict:
-    """Run the effective case ``eff`` into the folder ``out``; return the summary.
+    """Run the effective case ``eff`` into the folder ``out``; return the summary:
+    :func:`prepare` (every check, nothing written; CaseError), then :func:`execute`.
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
     ``post_workers``: post-process in two worker processes that overlap the run
     (master/post/pipeline.py); False does the same in this process (same files): for callers
     that fill the cores already, such as a sweep's runs."""
+    plan = prepare(eff, out, pantograph=pantograph, catenary_fmu=catenary_fmu, ssp_dir=ssp_dir)
+    return execute(plan, quiet=quiet, post_workers=post_workers)
+
+
+def execute(plan: Plan, quiet: bool = False, post_workers: bool = True) -> dict:
+    """Run a prepared case (:func:`prepare`) into its output folder; return the summary."""
     from master.post import pipeline
 
-    sim = eff.simulation
-    if pantograph:
-        eff.pantograph.model = pantograph
-    # first: the workers import scipy.signal and matplotlib while this process sets up
+    for note in plan.notes:
+        log.warning("%s", note)
+        if not quiet:
+            print(f"note: {note}", file=sys.stderr)
+    out = plan.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CaseError(f"output folder {str(out)!r} cannot be made: {err.strerror}") from None
+    if plan.ssp_dir is not None:
+        _move_ssp(plan)
+    # the workers import scipy.signal and matplotlib while this process sets up the FMUs
     post = pipeline.start(post_workers)
     log.info(
         "post-processing %s",
         "in two worker processes" if isinstance(post, pipeline.PostWorkers) else "in this process",
     )
     try:
-        return _run_case(eff, out, sim, quiet, catenary_fmu, post)
+        return _run_case(plan, quiet, post)
     finally:
         post.close()
 
 
-def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
+def _move_ssp(plan: Plan) -> None:
+    """An SSP package's FMUs into ``out/ssp`` (the case then names those files)."""
+    assert plan.ssp_dir is not None
+    dest = plan.out / "ssp"
+    src = plan.ssp_dir
+    shutil.copytree(src, dest, dirs_exist_ok=True)
+
+    def moved(path: Path) -> Path:
+        try:
+            return dest / Path(path).relative_to(src)
+        except ValueError:
+            return Path(path)
+
+    plan.setup.catenary_fmu = moved(plan.setup.catenary_fmu)
+    plan.setup.pantograph_fmu = moved(plan.setup.pantograph_fmu)
+    if plan.case.pantograph.model not in BUILTIN_PANTOGRAPHS:
+        plan.case.pantograph.model = str(moved(Path(plan.case.pantograph.model)))
+    shutil.rmtree(src, ignore_errors=True)
+    plan.ssp_dir = None
+
+
+def _run_case(plan: Plan, quiet: bool, post) -> dict:
     from master.post import pipeline
 
-    cat_values, cat_params = catenary_values(eff)
-    step = sim.step or cat_params.dt
-    if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
-        raise CaseError(
-            f"simulation.step = {step:g} s must be a whole multiple of the catenary "
-            f"dt = {cat_params.dt:g} s"
-        )
-    pan_values, _ = pantograph_values(eff, step)
-    model = eff.pantograph.model
-    names = ["catenary.fmu"] + (
-        [BUILTIN_PANTOGRAPHS[model]] if model in BUILTIN_PANTOGRAPHS else []
+    eff, out, setup = plan.case, plan.out, plan.setup
+    sim = eff.simulation
+    step, record_every, n_steps, names_ts = (
+        setup.step,
+        plan.record_every,
+        plan.n_steps,
+        plan.names,
     )
-    if model not in BUILTIN_PANTOGRAPHS and not Path(model).exists():
-        builtin = sorted(k for k in BUILTIN_PANTOGRAPHS if not k.startswith("pantograph_"))
-        raise CaseError(
-            f"pantograph {model!r} is neither a built-in model "
-            f"({', '.join(builtin)}) nor an existing FMU file"
-        )
-    if catenary_fmu is not None:
-        names = names[1:]
-    paths = ensure_fmus(names) if names else {}
-    if catenary_fmu is not None:
-        paths["catenary.fmu"] = Path(catenary_fmu)
-    pan_path = paths[BUILTIN_PANTOGRAPHS[model]] if model in BUILTIN_PANTOGRAPHS else Path(model)
-
-    out.mkdir(parents=True, exist_ok=True)
+    cat_params, model = plan.cat_params, plan.model
     write_case(eff, out / "case.toml")
-    record_every = max(1, round(sim.output_interval / step)) if sim.output_interval else 1
-    n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
-    cat_values = dict(cat_values)
     fields = out / "fields.csv"
-    if sim.fields_interval > 0:
-        cat_values["fields_file"] = str(fields.resolve())
-        cat_values["fields_interval"] = sim.fields_interval
-    names_ts = row_names(n_drop)
-    setup = CoSimSetup(
-        catenary_fmu=paths["catenary.fmu"],
-        pantograph_fmu=pan_path,
-        catenary_values=cat_values,
-        pantograph_values=pan_values,
-        t_end=sim.t_end,
-        step=step,
-        record_every=record_every,
-        coupling=sim.coupling,
-        head_name=eff.pantograph.variable("head_displacement"),
-        velocity_name=eff.pantograph.variable("head_velocity"),
-        force_name=eff.pantograph.variable("contact_force"),
-        dropper_count=n_drop,
-    )
-    n_steps = int(round(sim.t_end / step))
     ts_path = out / "timeseries.csv"
     raw_path = out / "timeseries.raw"
     bar = None
@@ -170,6 +483,7 @@ def _run_case(eff, out, sim, quiet, catenary_fmu, post) -> dict:
         "speed_kmh": cat_params.speed_kmh,
         "dt": step,
         "t_end": sim.t_end,
+        "t_stop": n_steps * step,
         "steps": n_steps,
         "pantograph": model,
         "coupling": sim.coupling,

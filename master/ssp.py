@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import os
 import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from master.case import SIMULATION_KEYS, Case, Pantograph, Simulation
+from master.case import SIMULATION_KEYS, Case, Pantograph, Simulation, check_name
 from master.cosim.engine import CONNECTIONS
 from master.errors import CaseError
 
@@ -69,14 +71,30 @@ def _format(kind: str, value) -> str:
     return str(value)
 
 
-def _parse(kind: str, text: str):
-    if kind == "Real":
-        return float(text)
-    if kind == "Integer":
-        return int(text)
+def _parse(kind: str, text: str, where: str = "parameter"):
+    try:
+        if kind == "Real":
+            return float(text)
+        if kind == "Integer":
+            return int(text)
+    except ValueError:
+        raise CaseError(f"{where}: {text!r} is not a valid {kind}") from None
     if kind == "Boolean":
-        return text.strip().lower() in ("true", "1")
+        word = text.strip().lower()
+        if word not in ("true", "1", "false", "0"):
+            raise CaseError(f"{where}: {text!r} is not a valid Boolean (true, false, 1, 0)")
+        return word in ("true", "1")
     return text
+
+
+def _float(text: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise CaseError(f"{where} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise CaseError(f"{where} = {text!r} is not a finite number")
+    return value
 
 
 def _component(system, name: str, fmu_name: str, md, values: dict):
@@ -118,6 +136,8 @@ def export_ssp(eff: Case, path: Path) -> Path:
     from fmus.catenary.moving import make_catenary
     from master.registry import BUILTIN_PANTOGRAPHS, catenary_values, ensure_fmus, pantograph_values
 
+    path = Path(path)
+    _check_target(path)
     sim = eff.simulation
     cat_values, cat_params = catenary_values(eff)
     step = sim.step or cat_params.dt
@@ -175,22 +195,51 @@ def export_ssp(eff: Case, path: Path) -> Path:
     ET.indent(root)
     xml = ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", xml)
-        z.write(cat_path, "resources/catenary.fmu")
-        z.write(pan_path, f"resources/{pan_name}")
+    # whole or not at all: a temporary file beside it, renamed
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", xml)
+            z.write(cat_path, "resources/catenary.fmu")
+            z.write(pan_path, f"resources/{pan_name}")
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise CaseError(
+            f"SSP file {str(path)!r} cannot be written: {err.strerror or err}"
+        ) from None
     return path
 
 
-def _values(comp) -> dict:
+def _check_target(path: Path) -> None:
+    """CaseError where ``path`` cannot become the .ssp file: a folder, below a file, or in a
+    folder this user cannot write to (nothing is created)."""
+    if path.is_dir():
+        raise CaseError(f"SSP file {str(path)!r}: it is a folder; give the path of a .ssp file")
+    probe = path.parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CaseError(f"SSP file {str(path)!r}: {str(probe)!r} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CaseError(f"SSP file {str(path)!r}: {str(probe)!r} is not writable")
+
+
+def _values(comp, where: str) -> dict:
     out = {}
     for p in comp.iterfind(".//ssv:Parameter", NS):
+        name = p.get("name")
+        if not name:
+            raise CaseError(
+                f"{where}: component {comp.get('name')!r} has a parameter without a name"
+            )
         for child in p:
             kind = child.tag.split("}")[-1]
             if kind in ("Real", "Integer", "Boolean", "String"):
-                out[p.get("name")] = _parse(kind, child.get("value", ""))
+                out[name] = _parse(
+                    kind, child.get("value", ""), f"{where}: {comp.get('name')}.{name}"
+                )
     return out
 
 
@@ -202,11 +251,15 @@ def load_ssp(
     path = Path(path)
     if not path.exists():
         raise CaseError(f"SSP file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise CaseError(f"SSP file {str(path)!r} is not a file")
     try:
         with zipfile.ZipFile(path) as z:
             root = ET.fromstring(z.read("SystemStructure.ssd"))
             dest = Path(extract_to or tempfile.mkdtemp(prefix="pantocat-ssp-"))
             z.extractall(dest)
+    except OSError as err:
+        raise CaseError(f"SSP file {str(path)!r} cannot be read: {err.strerror or err}") from None
     except (zipfile.BadZipFile, KeyError, ET.ParseError) as err:
         raise CaseError(f"{path} is not an SSP package with a SystemStructure.ssd: {err}") from None
     system = root.find("ssd:System", NS)
@@ -234,14 +287,27 @@ def load_ssp(
     if exp is not None:
         node = exp.find(f".//ssc:Annotation[@type='{PANTOCAT_TYPE}']/pantocat:Simulation", NS)
         if node is not None and node.text:
-            sim.update({k: v for k, v in json.loads(node.text).items() if k in SIMULATION_KEYS})
+            try:
+                table = json.loads(node.text)
+            except json.JSONDecodeError as err:
+                raise CaseError(
+                    f"{path}: the pantocat:Simulation annotation is not valid JSON: {err}"
+                ) from None
+            if not isinstance(table, dict):
+                raise CaseError(
+                    f"{path}: the pantocat:Simulation annotation must be a JSON object "
+                    f"(the [simulation] table), got {type(table).__name__}"
+                )
+            sim.update({k: v for k, v in table.items() if k in SIMULATION_KEYS})
         node = exp.find(".//osp:FixedStepAlgorithm", NS)
         step = None if node is None else node.get("baseStepSize")
         if step:
-            sim["step"] = float(step)
+            sim["step"] = _float(step, f"{path}: osp:FixedStepAlgorithm baseStepSize")
         stop = exp.get("stopTime")
         if stop:
-            sim["t_end"] = float(stop) - float(exp.get("startTime", "0"))
+            sim["t_end"] = _float(stop, f"{path}: DefaultExperiment stopTime") - _float(
+                exp.get("startTime", "0"), f"{path}: DefaultExperiment startTime"
+            )
     assert system is not None  # else comps is empty, refused above
 
     def source(comp: ET.Element) -> str:
@@ -250,15 +316,28 @@ def load_ssp(
             raise CaseError(f"{path}: component {comp.get('name')!r} has no source (its FMU)")
         return src
 
-    pan_fmu = dest / source(pan)
+    def fmu(comp: ET.Element) -> Path:
+        src = source(comp)
+        file = (dest / src).resolve()
+        if not file.is_relative_to(dest.resolve()):
+            raise CaseError(f"{path}: component {comp.get('name')!r}: source {src!r} is outside")
+        if not file.is_file():
+            raise CaseError(
+                f"{path}: component {comp.get('name')!r}: the package has no {src!r} (its FMU)"
+            )
+        return dest / src
+
+    pan_fmu, cat_fmu = fmu(pan), fmu(cat)
     eff = Case(
-        name=system.get("name") or path.stem,
+        name=check_name(system.get("name") or path.stem, f"SSP {str(path)!r}"),
         description=system.get("description", ""),
         simulation=Simulation(**sim),
-        catenary=_values(cat),
-        pantograph=Pantograph(model=str(pan_fmu), parameter_set=None, values=_values(pan)),
+        catenary=_values(cat, str(path)),
+        pantograph=Pantograph(
+            model=str(pan_fmu), parameter_set=None, values=_values(pan, str(path))
+        ),
     )
     for item in overrides or []:
         eff.apply(item)
     eff.simulation.validate()
-    return eff, dest / source(cat)
+    return eff, cat_fmu

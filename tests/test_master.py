@@ -368,7 +368,8 @@ def test_bad_input_is_one_line(tmp_path, args, words):
 
 @pytest.mark.fmu
 def test_foreign_fmu_without_interface(all_fmus, tmp_path):
-    """An FMU without the pantograph interface is refused with the variables it does have."""
+    """The catenary FMU given as pantograph is refused before anything is written (exit 2),
+    saying what it is."""
     r = _cli(
         [
             "run",
@@ -382,9 +383,10 @@ def test_foreign_fmu_without_interface(all_fmus, tmp_path):
         all_fmus,
         tmp_path,
     )
-    assert r.returncode == 1
-    assert "lacks the" in r.stderr and "head_displacement" in r.stderr
+    assert r.returncode == 2, r.stderr
+    assert "is a catenary" in r.stderr and "head_displacement" in r.stderr
     assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.fmu

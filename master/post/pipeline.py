@@ -190,6 +190,52 @@ def summarize(
     return Stats(numbers=numbers, plot=plot, peak_rss_mib=peak_rss_mib())
 
 
+def check_record(n_steps: int, every: int, step: float, window, cutoff_hz: float) -> None:
+    """ValueError (one line) where :func:`summarize` could not post-process the record of a run
+    of ``n_steps`` steps of ``step`` s recorded every ``every``-th point: decided by the same
+    functions on a stand-in record of the same times (the filter's Nyquist and padding limits,
+    :func:`master.post.window_mask`'s samples, the PSD's two samples), before anything runs."""
+    from master import post
+
+    dt_rec = every * step
+    n_rows = n_steps // every + 1
+    nyquist = 0.5 / dt_rec
+    if cutoff_hz >= nyquist:
+        raise ValueError(
+            f"simulation.cutoff_hz = {cutoff_hz:g} Hz is at or above the Nyquist frequency "
+            f"{nyquist:.6g} Hz of the recorded samples (one each {dt_rec:.6g} s, "
+            f"simulation.output_interval or the step); lower cutoff_hz below "
+            f"{nyquist:.6g} Hz or record more often"
+        )
+    try:  # the padding limit: a longer record than 4096 rows passes it
+        post.lowpass(np.zeros(min(n_rows, 4096)), dt_rec, cutoff_hz)
+    except ValueError as err:
+        raise ValueError(
+            f"the run records {n_rows} samples ({n_steps} steps of {step:.6g} s, a sample "
+            f"each {dt_rec:.6g} s), too few to filter the contact force: lengthen "
+            f"simulation.t_end ({str(err).removeprefix('lowpass: ')})"
+        ) from None
+    # the recorded times as the loop computes them (k * step, k = j * every), only those near
+    # the record's ends and the window's edges: the window's samples are contiguous, so two of
+    # them, where there are two, are among these
+    t0, t1 = float(window[0]), float(window[1])
+    j = {0, n_rows - 1}
+    for edge in (t0, t1):
+        mid = int(edge // dt_rec)
+        j.update(range(max(0, mid - 3), min(n_rows, mid + 4)))
+    t = np.array(sorted(j), dtype=float) * every * step
+    try:
+        held = int(post.window_mask(t, dt_rec, (t0, t1)).sum())
+    except ValueError as err:
+        raise ValueError(f"simulation.analysis_window: {err}") from None
+    if held < 2:
+        raise ValueError(
+            f"the analysis window [{t0:g}, {t1:g}) s holds {held} recorded sample (one each "
+            f"{dt_rec:.6g} s, t0 <= t < t1); the statistics and the PSD need at least 2: "
+            "widen simulation.analysis_window or record more often"
+        )
+
+
 def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
     """:func:`add_filtered_column` with the filtered force from a raw float64 file (removed
     after)."""

@@ -59,7 +59,7 @@ from pathlib import Path
 
 from master.case import Case, load_case
 from master.errors import CaseError
-from master.files import parse_toml, read_toml, write_json
+from master.files import parse_toml, read_text, read_toml, write_json
 
 SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 SWEEP_KEYS = (
@@ -179,7 +179,7 @@ def load_sweep(sweep: str | Path) -> Sweep:
             f"sweep file {str(sweep)!r} does not exist (built-in sweeps: "
             f"{', '.join(builtin_sweeps()) or 'none'})"
         )
-    text = path.read_text()
+    text = read_text(path, "sweep file", SweepError)
     data = parse_toml(text, f"sweep file {str(path)!r}", SweepError)
     return parse_sweep(data, name=path.stem, base_dir=path.parent, text=text)
 
