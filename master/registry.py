@@ -41,9 +41,8 @@ def _fmus_source() -> Path:
     return Path(spec.origin).resolve().parent
 
 
-def ensure_fmus(names: list[str]) -> dict[str, Path]:
-    """Paths of the built-in FMUs, building the missing ones and those older than the sources
-    (``python -m fmus.build``)."""
+def _stale(names: list[str]) -> tuple[Path, list[str]]:
+    """(the FMU folder, those of ``names`` missing there or older than their sources)."""
     folder = fmu_dir()
     if folder.exists() and not folder.is_dir():
         raise CaseError(
@@ -52,9 +51,20 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
         )
     sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
     newest = max((p.stat().st_mtime for p in sources), default=0.0)
-    missing = [
+    return folder, [
         n for n in names if not (folder / n).exists() or (folder / n).stat().st_mtime < newest
     ]
+
+
+def fmus_ready(names: list[str]) -> bool:
+    """Whether :func:`ensure_fmus` would find ``names`` built and current (build nothing)."""
+    return not _stale(names)[1]
+
+
+def ensure_fmus(names: list[str]) -> dict[str, Path]:
+    """Paths of the built-in FMUs, building the missing ones and those older than the sources
+    (``python -m fmus.build``)."""
+    folder, missing = _stale(names)
     if missing:
         # in a subprocess: the builder imports and instantiates the adapters, which must not
         # happen in the process that then loads the FMUs (pythonfmu keeps module state)
@@ -98,7 +108,7 @@ def catenary_values(case: Case) -> tuple[dict, Any]:
         from fmus.catenary.moving import make_catenary
 
         make_catenary(params)  # validates the combination (wave speed, dt bound, ...)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, ArithmeticError) as err:
         raise CaseError(f"catenary: {err}") from None
     return values, params
 
@@ -144,7 +154,7 @@ def pantograph_values(case: Case, step: float) -> tuple[dict, Any]:
         params = core.parameter_set(
             name, **{by_fmi[k]: v for k, v in overrides.items() if k in by_fmi}
         )
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, ArithmeticError) as err:
         raise CaseError(f"pantograph: {err}") from None
     values = params.structured()
     values["dt"] = step

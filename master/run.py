@@ -47,6 +47,7 @@ from master.registry import (
     catenary_values,
     did_you_mean,
     ensure_fmus,
+    fmus_ready,
     pantograph_values,
 )
 
@@ -232,6 +233,16 @@ def _compact(names: list[str]) -> list[str]:
     return out
 
 
+def _scalar_error(value) -> str | None:
+    """Why ``value`` can be no FMU parameter's value (a list, a table, a date, a non-finite
+    number), or None; the FMU's own type is checked against its modelDescription later."""
+    if isinstance(value, bool | str):
+        return None
+    if isinstance(value, int | float):
+        return None if math.isfinite(value) else "must be a finite number"
+    return "must be a number, true/false or a string (one parameter's value)"
+
+
 def _number_list(value) -> str | None:
     if not isinstance(value, list) or not value:
         return "must be a non-empty list of numbers"
@@ -255,18 +266,17 @@ def prepare(
     fmpy, no instantiation), the pantograph's parameter set against its model. CaseError
     (one line) for the first problem. ``ssp_dir``: see :attr:`Plan.ssp_dir`.
 
-    Order: first what needs no FMU (the case's values through the catenary's and the
-    pantograph's own validation, the times), then the FMU files (built here where missing)
-    and what their modelDescriptions say."""
-    from master.post import pipeline
-
+    Order: where the FMUs are built (and current), their modelDescriptions first (so that a
+    misspelt key or a value of the wrong type is named as such), then the case's values
+    through the catenary's and the pantograph's own validation and the times; where they
+    would have to be built, the other way round, so that a case that cannot run never
+    starts a build."""
     out = Path(out)
     eff = eff.copy()
     if pantograph:
         eff.pantograph.model = pantograph
     check_name(eff.name)
     eff.simulation.validate()
-    sim = eff.simulation
     _check_out(out)
     model = eff.pantograph.model
     builtin = model in BUILTIN_PANTOGRAPHS
@@ -276,6 +286,87 @@ def prepare(
             f"pantograph {model!r} is neither a built-in model "
             f"({', '.join(names)}) nor an existing FMU file"
         )
+    for role, values in (("catenary", eff.catenary), ("pantograph", eff.pantograph.values)):
+        for key, value in values.items():
+            why = (
+                _number_list(value)
+                if key in ("dropper_positions", "dropper_lengths")
+                else _scalar_error(value)
+            )
+            if why:
+                raise CaseError(f"{role}.{key} = {value!r} {why}")
+    wanted = (["catenary.fmu"] if catenary_fmu is None else []) + (
+        [BUILTIN_PANTOGRAPHS[model]] if builtin else []
+    )
+    if fmus_ready(wanted):
+        fmus = _check_against_fmus(eff, wanted, catenary_fmu)
+        values = _check_values_and_times(eff)
+    else:
+        values = _check_values_and_times(eff)
+        fmus = _check_against_fmus(eff, wanted, catenary_fmu)
+    cat_path, pan_path, pan_md = fmus
+    cat_values, cat_params, pan_values, step, record_every, n_steps, notes = values
+    _check_values("pantograph", pan_md, pan_values)  # what a parameter set adds
+    sim = eff.simulation
+    n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
+    cat_values = dict(cat_values)
+    if sim.fields_interval > 0:
+        cat_values["fields_file"] = str((out / "fields.csv").resolve())
+        cat_values["fields_interval"] = sim.fields_interval
+    setup = CoSimSetup(
+        catenary_fmu=cat_path,
+        pantograph_fmu=pan_path,
+        catenary_values=cat_values,
+        pantograph_values=pan_values,
+        t_end=n_steps * step,
+        step=step,
+        record_every=record_every,
+        coupling=sim.coupling,
+        head_name=eff.pantograph.variable("head_displacement"),
+        velocity_name=eff.pantograph.variable("head_velocity"),
+        force_name=eff.pantograph.variable("contact_force"),
+        dropper_count=n_drop,
+    )
+    return Plan(
+        case=eff,
+        out=out,
+        setup=setup,
+        cat_params=cat_params,
+        model=model,
+        n_steps=n_steps,
+        record_every=record_every,
+        names=row_names(n_drop),
+        ssp_dir=None if ssp_dir is None else Path(ssp_dir),
+        notes=notes,
+    )
+
+
+def _check_against_fmus(eff: Case, wanted: list[str], catenary_fmu: Path | None):
+    """(catenary FMU, pantograph FMU, the pantograph's modelDescription): the files (built
+    where missing), their interfaces, the case's keys and values against them."""
+    model = eff.pantograph.model
+    paths = ensure_fmus(wanted) if wanted else {}
+    cat_path = Path(catenary_fmu) if catenary_fmu is not None else paths["catenary.fmu"]
+    pan_path = paths[BUILTIN_PANTOGRAPHS[model]] if model in BUILTIN_PANTOGRAPHS else Path(model)
+    cat_md = _read_fmu("catenary", cat_path)
+    pan_md = _read_fmu("pantograph", pan_path)
+    _check_interfaces(cat_md, pan_md, pan_path, eff)
+    _check_values(
+        "catenary",
+        cat_md,
+        eff.catenary,
+        {"dropper_positions": _number_list, "dropper_lengths": _number_list},
+    )
+    _check_values("pantograph", pan_md, eff.pantograph.values)
+    return cat_path, pan_path, pan_md
+
+
+def _check_values_and_times(eff: Case):
+    """The catenary's and the pantograph's own validation of the case's values, the step,
+    the output interval and t_end against it, and what the post-processing needs."""
+    from master.post import pipeline
+
+    sim = eff.simulation
     cat_values, cat_params = catenary_values(eff)
     step = sim.step or cat_params.dt
     if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
@@ -305,56 +396,7 @@ def prepare(
         pipeline.check_record(n_steps, record_every, step, eff.window, sim.cutoff_hz)
     except ValueError as err:
         raise CaseError(str(err)) from None
-
-    wanted = (["catenary.fmu"] if catenary_fmu is None else []) + (
-        [BUILTIN_PANTOGRAPHS[model]] if builtin else []
-    )
-    paths = ensure_fmus(wanted) if wanted else {}
-    cat_path = Path(catenary_fmu) if catenary_fmu is not None else paths["catenary.fmu"]
-    pan_path = paths[BUILTIN_PANTOGRAPHS[model]] if builtin else Path(model)
-    cat_md = _read_fmu("catenary", cat_path)
-    pan_md = _read_fmu("pantograph", pan_path)
-    _check_interfaces(cat_md, pan_md, pan_path, eff)
-    _check_values(
-        "catenary",
-        cat_md,
-        eff.catenary,
-        {"dropper_positions": _number_list, "dropper_lengths": _number_list},
-    )
-    _check_values("pantograph", pan_md, eff.pantograph.values)
-    _check_values("pantograph", pan_md, pan_values)  # what a parameter set adds
-
-    n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
-    cat_values = dict(cat_values)
-    if sim.fields_interval > 0:
-        cat_values["fields_file"] = str((out / "fields.csv").resolve())
-        cat_values["fields_interval"] = sim.fields_interval
-    setup = CoSimSetup(
-        catenary_fmu=cat_path,
-        pantograph_fmu=pan_path,
-        catenary_values=cat_values,
-        pantograph_values=pan_values,
-        t_end=t_stop,
-        step=step,
-        record_every=record_every,
-        coupling=sim.coupling,
-        head_name=eff.pantograph.variable("head_displacement"),
-        velocity_name=eff.pantograph.variable("head_velocity"),
-        force_name=eff.pantograph.variable("contact_force"),
-        dropper_count=n_drop,
-    )
-    return Plan(
-        case=eff,
-        out=out,
-        setup=setup,
-        cat_params=cat_params,
-        model=model,
-        n_steps=n_steps,
-        record_every=record_every,
-        names=row_names(n_drop),
-        ssp_dir=None if ssp_dir is None else Path(ssp_dir),
-        notes=notes,
-    )
+    return cat_values, cat_params, pan_values, step, record_every, n_steps, notes
 
 
 def run_case(
