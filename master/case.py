@@ -177,8 +177,8 @@ class Case:
         table, _, sub = key.partition(".")
         if table in SET_EXAMPLES and not sub:
             raise CaseError(
-                f"--set {key}=... would replace the whole [{table}] table; set one key, "
-                f"e.g. {SET_EXAMPLES[table]}"
+                f"{key} = {_shown(text)} would replace the whole [{table}] table; set one "
+                f"of its keys, e.g. {SET_EXAMPLES[table]}"
             )
         if table not in ("simulation", "catenary", "pantograph"):
             raise CaseError(
@@ -289,6 +289,12 @@ def _fmu_name(key: str, value: object) -> str:
     if not isinstance(value, str) or not value:
         raise CaseError(f"pantograph.{key} = {value!r} must be the FMU's variable name (a string)")
     return value
+
+
+def _shown(text: str, limit: int = 60) -> str:
+    """``text`` on one line, at most ``limit`` characters (for a message)."""
+    one = " ".join(text.split())
+    return one if len(one) <= limit else one[: limit - 3] + "..."
 
 
 def _number(key, value, positive=True) -> float:

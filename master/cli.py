@@ -65,6 +65,7 @@ def _cmd_run(args) -> int:
             catenary_fmu=cat_fmu,
             post_workers=not args.no_post_workers,
             ssp_dir=ssp_dir,
+            force=args.force,
         )
     finally:
         if ssp_dir is not None:  # a rejected run's extracted package (a run moved it)
@@ -232,6 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
         "processes that overlap it (for callers that fill the cores already, "
         "such as a sweep's runs); the files are the same",
     )
+    r.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the results of another case in the output folder (without it such a "
+        "folder is refused)",
+    )
     r.set_defaults(func=_cmd_run)
     es = sub.add_parser(
         "export-ssp",
@@ -331,14 +338,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except CaseError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
     except CoSimError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(err: Exception) -> str:
+    """The message of ``err`` on one line (an FMU's or a file's text may hold line breaks)."""
+    return " ".join(str(err).split())
 
 
 def hard_exit(code: int) -> None:

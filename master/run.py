@@ -27,6 +27,7 @@ import os
 import re
 import shutil
 import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,24 @@ from master.registry import (
 
 log = logging.getLogger(__name__)
 
+#: what a run writes into its folder: removed when a run takes the folder, so that no file
+#: of an earlier run stays beside the new results
+RUN_FILES = (
+    "timeseries.csv",
+    "timeseries.raw",
+    "timeseries.filtered.raw",
+    "timeseries.tmp",
+    "fields.csv",
+    "summary.json",
+    "summary.json.tmp",
+    "case.toml",
+    "contact_force.png",
+    "head_displacement.png",
+    "psd.png",
+    "wires.png",
+)
+RUN_DIRS = ("ssp",)
+
 #: the pantograph interface (docs/fmi.md): (name, causality); head_velocity is optional
 PANTOGRAPH_INTERFACE = (("contact_force", "input"), ("head_displacement", "output"))
 
@@ -75,6 +94,8 @@ class Plan:
     #: when the run starts (``case.toml`` then names those copies)
     ssp_dir: Path | None = None
     notes: list[str] = field(default_factory=list)
+    #: replace the results of another case in ``out`` (``run --force``)
+    force: bool = False
 
 
 def _whole_multiple(key: str, value: float, step: float, what: str) -> int:
@@ -104,6 +125,65 @@ def _check_out(out: Path) -> None:
         raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is a file, not a folder")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is not writable")
+
+
+def _check_owner(out: Path, name: str, force: bool) -> None:
+    """CaseError where ``out`` holds the results of another case (its ``case.toml`` names
+    another case, or there are results without a readable one) and ``force`` is not set."""
+    if force or not out.is_dir():
+        return
+    case_file = out / "case.toml"
+    other: str | None = None
+    if case_file.is_file():
+        try:
+            other = str(tomllib.loads(case_file.read_text(encoding="utf-8")).get("name", "?"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            other = "?"
+    elif any((out / f).exists() for f in RUN_FILES):
+        other = "?"
+    if other is not None and other != name:
+        which = "an unknown case" if other == "?" else f"case {other!r}"
+        raise CaseError(
+            f"output folder {str(out)!r} holds the results of {which}, not of {name!r}; "
+            "give --force to replace them, or another --out"
+        )
+
+
+class _FolderLock:
+    """An exclusive ``flock`` on the output folder itself (no lock file) for as long as a run
+    writes into it; released when the run ends or its process dies. Where flock is missing
+    (not POSIX), no lock."""
+
+    def __init__(self, folder: Path):
+        self.fd: int | None = None
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise CaseError(
+                f"output folder {str(folder)!r} is in use by another run (it holds the "
+                "folder's lock); wait for it to end or choose another --out"
+            ) from None
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor releases the flock
+            self.fd = None
+
+
+def _clear(out: Path) -> None:
+    """Remove what an earlier run wrote into ``out`` (only the files a run writes)."""
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for name in RUN_DIRS:
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
 
 
 def _read_fmu(role: str, path: Path) -> Any:
@@ -258,6 +338,7 @@ def prepare(
     pantograph: str | None = None,
     catenary_fmu: Path | None = None,
     ssp_dir: Path | None = None,
+    force: bool = False,
 ) -> Plan:
     """Check everything about a run that can be checked without running it, and write
     nothing: the name, the output folder, the times against the step and what the
@@ -278,6 +359,7 @@ def prepare(
     check_name(eff.name)
     eff.simulation.validate()
     _check_out(out)
+    _check_owner(out, eff.name, force)
     model = eff.pantograph.model
     builtin = model in BUILTIN_PANTOGRAPHS
     if not builtin and not Path(model).exists():
@@ -338,6 +420,7 @@ def prepare(
         names=row_names(n_drop),
         ssp_dir=None if ssp_dir is None else Path(ssp_dir),
         notes=notes,
+        force=force,
     )
 
 
@@ -407,6 +490,7 @@ def run_case(
     catenary_fmu: Path | None = None,
     post_workers: bool = True,
     ssp_dir: Path | None = None,
+    force: bool = False,
 ) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary:
     :func:`prepare` (every check, nothing written; CaseError), then :func:`execute`.
@@ -414,7 +498,9 @@ def run_case(
     ``post_workers``: post-process in two worker processes that overlap the run
     (master/post/pipeline.py); False does the same in this process (same files): for callers
     that fill the cores already, such as a sweep's runs."""
-    plan = prepare(eff, out, pantograph=pantograph, catenary_fmu=catenary_fmu, ssp_dir=ssp_dir)
+    plan = prepare(
+        eff, out, pantograph=pantograph, catenary_fmu=catenary_fmu, ssp_dir=ssp_dir, force=force
+    )
     return execute(plan, quiet=quiet, post_workers=post_workers)
 
 
@@ -422,27 +508,36 @@ def execute(plan: Plan, quiet: bool = False, post_workers: bool = True) -> dict:
     """Run a prepared case (:func:`prepare`) into its output folder; return the summary."""
     from master.post import pipeline
 
-    for note in plan.notes:
-        log.warning("%s", note)
-        if not quiet:
-            print(f"note: {note}", file=sys.stderr)
     out = plan.out
     try:
         out.mkdir(parents=True, exist_ok=True)
+        lock = _FolderLock(out)
     except OSError as err:
         raise CaseError(f"output folder {str(out)!r} cannot be made: {err.strerror}") from None
-    if plan.ssp_dir is not None:
-        _move_ssp(plan)
-    # the workers import scipy.signal and matplotlib while this process sets up the FMUs
-    post = pipeline.start(post_workers)
-    log.info(
-        "post-processing %s",
-        "in two worker processes" if isinstance(post, pipeline.PostWorkers) else "in this process",
-    )
     try:
-        return _run_case(plan, quiet, post)
+        # again under the lock: another run may have taken the folder since prepare
+        _check_owner(out, plan.case.name, plan.force)
+        _clear(out)
+        for note in plan.notes:
+            log.info("%s", note)
+            if not quiet:
+                print(f"note: {note}", file=sys.stderr)
+        if plan.ssp_dir is not None:
+            _move_ssp(plan)
+        # the workers import scipy.signal and matplotlib while this process sets up the FMUs
+        post = pipeline.start(post_workers)
+        log.info(
+            "post-processing %s",
+            "in two worker processes"
+            if isinstance(post, pipeline.PostWorkers)
+            else "in this process",
+        )
+        try:
+            return _run_case(plan, quiet, post)
+        finally:
+            post.close()
     finally:
-        post.close()
+        lock.release()
 
 
 def _move_ssp(plan: Plan) -> None:
