@@ -70,14 +70,14 @@ def check_name(name: object, where: str = "case") -> str:
     bad = sorted({c for c in name if c in NAME_FORBIDDEN})
     if bad:
         raise CaseError(
-            f"the name of {where} ({shown!r}) holds {', '.join(repr(c) for c in bad)}; a "
-            'case name names its output folder: no path separators, no : * ? " < > | and '
-            "no control characters"
+            f"the name of {where} ({shown!r}) holds {', '.join(repr(c) for c in bad)}; it "
+            'names an output folder: no path separators, no : * ? " < > | and no control '
+            "characters"
         )
     if name[0] in ". " or name[-1] in ". ":
         raise CaseError(
-            f"the name of {where} ({shown!r}) starts or ends with a dot or a space; a case "
-            "name names its output folder (no '..', no hidden folder)"
+            f"the name of {where} ({shown!r}) starts or ends with a dot or a space; it "
+            "names an output folder (no '..', no hidden folder)"
         )
     return name
 

@@ -167,6 +167,17 @@ def test_unsafe_case_name_is_refused(tmp_path, no_fmus, name):
     assert not Path("/tmp/pantocat-evil").exists()
 
 
+@pytest.mark.parametrize("name", ["../x", "/abs", "a\\b", ".hidden", "y" * 5000])
+def test_unsafe_sweep_name_is_refused(tmp_path, no_fmus, name):
+    """A sweep's name names runs/sweep-<name> and each run's case: the same rule."""
+    sweep = f'name = {json.dumps(name)}\nbase = "thesis-tc1"\n[parameters]\n'
+    (tmp_path / "s.toml").write_text(sweep + "catenary.speed_kmh = [250.0]\n")
+    before = _tree(tmp_path)
+    r = _cli(["sweep", "s.toml"], tmp_path, no_fmus)
+    _refused(r, "the name of the sweep")
+    assert _tree(tmp_path) == before
+
+
 def test_name_rule():
     """The rule in one place (master.case.check_name): safe names pass unchanged."""
     from master.case import check_name

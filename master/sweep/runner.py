@@ -57,7 +57,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.case import Case, load_case
+from master.case import Case, check_name, load_case
 from master.errors import CaseError
 from master.files import parse_toml, read_text, read_toml, write_json
 
@@ -309,7 +309,7 @@ def parse_sweep(
         else ()
     )
     sweep = Sweep(
-        name=str(data.get("name", name)),
+        name=_sweep_name(data.get("name", name)),
         description=str(data.get("description", "")),
         base=base,
         mode=mode,
@@ -328,6 +328,15 @@ def parse_sweep(
     except CaseError as err:
         raise SweepError(f"sweep {sweep.name!r}: {err}") from None
     return sweep
+
+
+def _sweep_name(name) -> str:
+    """The sweep's name, safe as a folder name (``runs/sweep-<name>``, each run's case
+    ``<name>-<run id>``): :func:`master.case.check_name`'s rule."""
+    try:
+        return check_name(name, "the sweep")
+    except CaseError as err:
+        raise SweepError(str(err)) from None
 
 
 def _names(data, key, default, valid) -> tuple:
