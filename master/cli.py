@@ -33,13 +33,16 @@ def _cmd_run(args) -> int:
         overrides.append(f'simulation.coupling="{args.coupling}"')
     if args.t_end is not None:
         overrides.append(f"simulation.t_end={args.t_end}")
-    cat_fmu = None
+    cat_fmu = ssp_dir = None
     if args.case and args.case.endswith(".ssp"):
+        import tempfile
+
         from master.ssp import load_ssp
 
-        # the package's FMUs go next to the results (case.toml names them)
-        out_ssp = Path(args.out) if args.out else Path("runs") / Path(args.case).stem
-        eff, cat_fmu = load_ssp(Path(args.case), overrides, extract_to=out_ssp / "ssp")
+        # the package's FMUs are extracted beside, not into, the output folder: the run's
+        # checks come first; the run then moves them to <out>/ssp (case.toml names them)
+        ssp_dir = Path(tempfile.mkdtemp(prefix="pantocat-ssp-"))
+        eff, cat_fmu = load_ssp(Path(args.case), overrides, extract_to=ssp_dir)
     else:
         eff = load_case(args.case, overrides)
     if args.pantograph and args.pantograph.endswith(".fmu"):
@@ -54,13 +57,21 @@ def _cmd_run(args) -> int:
             if item.startswith("pantograph."):
                 eff.apply(item)
     out = Path(args.out) if args.out else Path("runs") / eff.name
-    summary = run_case(
-        eff,
-        out,
-        pantograph=args.pantograph,
-        catenary_fmu=cat_fmu,
-        post_workers=not args.no_post_workers,
-    )
+    try:
+        summary = run_case(
+            eff,
+            out,
+            pantograph=args.pantograph,
+            catenary_fmu=cat_fmu,
+            post_workers=not args.no_post_workers,
+            ssp_dir=ssp_dir,
+            force=args.force,
+        )
+    finally:
+        if ssp_dir is not None:  # a rejected run's extracted package (a run moved it)
+            import shutil
+
+            shutil.rmtree(ssp_dir, ignore_errors=True)
     cf = summary["contact_force"]
     print(
         f"{summary['case']} ({summary['formulation']}, {summary['speed_kmh']:g} km/h, "
@@ -222,6 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
         "processes that overlap it (for callers that fill the cores already, "
         "such as a sweep's runs); the files are the same",
     )
+    r.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the results of another case in the output folder (without it such a "
+        "folder is refused)",
+    )
     r.set_defaults(func=_cmd_run)
     es = sub.add_parser(
         "export-ssp",
@@ -321,14 +338,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except CaseError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
     except CoSimError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(err: Exception) -> str:
+    """The message of ``err`` on one line (an FMU's or a file's text may hold line breaks)."""
+    return " ".join(str(err).split())
 
 
 def hard_exit(code: int) -> None:

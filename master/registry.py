@@ -26,6 +26,14 @@ BUILTIN_PANTOGRAPHS = {
 }
 
 
+def did_you_mean(name: str, valid) -> str:
+    """``"did you mean 'x'? "`` for the closest of ``valid`` (difflib), or ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(name, sorted(valid), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
+
+
 def _fmus_source() -> Path:
     """The folder of the ``fmus`` package (a checkout's or an installed one)."""
     spec = importlib.util.find_spec("fmus.build")
@@ -33,15 +41,30 @@ def _fmus_source() -> Path:
     return Path(spec.origin).resolve().parent
 
 
+def _stale(names: list[str]) -> tuple[Path, list[str]]:
+    """(the FMU folder, those of ``names`` missing there or older than their sources)."""
+    folder = fmu_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CaseError(
+            f"the FMU folder {str(folder)!r} (--fmu-dir or PANTOCAT_FMU_DIR) is a file, not a "
+            "folder; point it to a folder (made when missing) or unset it"
+        )
+    sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
+    newest = max((p.stat().st_mtime for p in sources), default=0.0)
+    return folder, [
+        n for n in names if not (folder / n).exists() or (folder / n).stat().st_mtime < newest
+    ]
+
+
+def fmus_ready(names: list[str]) -> bool:
+    """Whether :func:`ensure_fmus` would find ``names`` built and current (build nothing)."""
+    return not _stale(names)[1]
+
+
 def ensure_fmus(names: list[str]) -> dict[str, Path]:
     """Paths of the built-in FMUs, building the missing ones and those older than the sources
     (``python -m fmus.build``)."""
-    folder = fmu_dir()
-    sources = list(_fmus_source().rglob("*.py")) + list(_fmus_source().rglob("*.c"))
-    newest = max((p.stat().st_mtime for p in sources), default=0.0)
-    missing = [
-        n for n in names if not (folder / n).exists() or (folder / n).stat().st_mtime < newest
-    ]
+    folder, missing = _stale(names)
     if missing:
         # in a subprocess: the builder imports and instantiates the adapters, which must not
         # happen in the process that then loads the FMUs (pythonfmu keeps module state)
@@ -55,10 +78,8 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
             text=True,
         )
         if done.returncode != 0:
-            raise CoSimError(
-                f"building {', '.join(missing)} failed: "
-                f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}"
-            )
+            last = ((done.stderr or done.stdout).strip().splitlines() or ["no message"])[-1]
+            raise CoSimError(f"building {', '.join(missing)} into {folder} failed: {last}")
     return {n: folder / n for n in names}
 
 
@@ -87,7 +108,7 @@ def catenary_values(case: Case) -> tuple[dict, Any]:
         from fmus.catenary.moving import make_catenary
 
         make_catenary(params)  # validates the combination (wave speed, dt bound, ...)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, ArithmeticError) as err:
         raise CaseError(f"catenary: {err}") from None
     return values, params
 
@@ -110,18 +131,30 @@ def pantograph_values(case: Case, step: float) -> tuple[dict, Any]:
         base = core.parameter_set(name)
     except ValueError as err:
         raise CaseError(f"pantograph: {err}") from None
+    if isinstance(base, core.ThreeMassParams) != three:
+        fitting = sorted(
+            n
+            for n, p in core.PARAMETER_SETS.items()
+            if isinstance(p, core.ThreeMassParams) == three
+        )
+        raise CaseError(
+            f"pantograph.parameter_set = {name!r} is a set of the "
+            f"{'3mass' if not three else '2mass'} model, not of {model!r}; "
+            f"sets of {model!r}: {', '.join(fitting)}"
+        )
     by_fmi = {f.metadata["name"]: f.name for f in dc_fields(base)}
     unknown = sorted(set(overrides) - set(by_fmi) - {"dt"})
     if unknown:
         raise CaseError(
-            f"unknown pantograph key(s) {', '.join(unknown)} for model {model!r}; "
-            f"valid: {', '.join(sorted(by_fmi))}, parameter_set"
+            f"unknown pantograph key {unknown[0]!r} for model {model!r}; "
+            f"{did_you_mean(unknown[0], by_fmi)}valid: {', '.join(sorted(by_fmi))}, "
+            "parameter_set"
         )
     try:
         params = core.parameter_set(
             name, **{by_fmi[k]: v for k, v in overrides.items() if k in by_fmi}
         )
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, ArithmeticError) as err:
         raise CaseError(f"pantograph: {err}") from None
     values = params.structured()
     values["dt"] = step

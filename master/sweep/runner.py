@@ -57,9 +57,9 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.case import Case, load_case
+from master.case import Case, check_name, load_case
 from master.errors import CaseError
-from master.files import parse_toml, read_toml, write_json
+from master.files import parse_toml, read_text, read_toml, write_json
 
 SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 SWEEP_KEYS = (
@@ -179,7 +179,7 @@ def load_sweep(sweep: str | Path) -> Sweep:
             f"sweep file {str(sweep)!r} does not exist (built-in sweeps: "
             f"{', '.join(builtin_sweeps()) or 'none'})"
         )
-    text = path.read_text()
+    text = read_text(path, "sweep file", SweepError)
     data = parse_toml(text, f"sweep file {str(path)!r}", SweepError)
     return parse_sweep(data, name=path.stem, base_dir=path.parent, text=text)
 
@@ -309,7 +309,7 @@ def parse_sweep(
         else ()
     )
     sweep = Sweep(
-        name=str(data.get("name", name)),
+        name=_sweep_name(data.get("name", name)),
         description=str(data.get("description", "")),
         base=base,
         mode=mode,
@@ -328,6 +328,15 @@ def parse_sweep(
     except CaseError as err:
         raise SweepError(f"sweep {sweep.name!r}: {err}") from None
     return sweep
+
+
+def _sweep_name(name) -> str:
+    """The sweep's name, safe as a folder name (``runs/sweep-<name>``, each run's case
+    ``<name>-<run id>``): :func:`master.case.check_name`'s rule."""
+    try:
+        return check_name(name, "the sweep")
+    except CaseError as err:
+        raise SweepError(str(err)) from None
 
 
 def _names(data, key, default, valid) -> tuple:
