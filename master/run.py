@@ -498,14 +498,29 @@ def run_case(
     ``post_workers``: post-process in two worker processes that overlap the run
     (master/post/pipeline.py); False does the same in this process (same files): for callers
     that fill the cores already, such as a sweep's runs."""
-    plan = prepare(
-        eff, out, pantograph=pantograph, catenary_fmu=catenary_fmu, ssp_dir=ssp_dir, force=force
-    )
-    return execute(plan, quiet=quiet, post_workers=post_workers)
+    from master.post import pipeline
+
+    # the workers first: they import scipy.signal and matplotlib while the checks run and the
+    # FMUs load (they touch no file until a job says so; a rejected case just closes them)
+    post = pipeline.start(post_workers)
+    try:
+        plan = prepare(
+            eff,
+            out,
+            pantograph=pantograph,
+            catenary_fmu=catenary_fmu,
+            ssp_dir=ssp_dir,
+            force=force,
+        )
+        return execute(plan, quiet=quiet, post=post)
+    finally:
+        post.close()
 
 
-def execute(plan: Plan, quiet: bool = False, post_workers: bool = True) -> dict:
-    """Run a prepared case (:func:`prepare`) into its output folder; return the summary."""
+def execute(plan: Plan, quiet: bool = False, post=None) -> dict:
+    """Run a prepared case (:func:`prepare`) into its output folder; return the summary.
+    ``post``: the post-processing (:func:`master.post.pipeline.start`; default: in this
+    process)."""
     from master.post import pipeline
 
     out = plan.out
@@ -524,18 +539,15 @@ def execute(plan: Plan, quiet: bool = False, post_workers: bool = True) -> dict:
                 print(f"note: {note}", file=sys.stderr)
         if plan.ssp_dir is not None:
             _move_ssp(plan)
-        # the workers import scipy.signal and matplotlib while this process sets up the FMUs
-        post = pipeline.start(post_workers)
+        if post is None:
+            post = pipeline.start(False)
         log.info(
             "post-processing %s",
             "in two worker processes"
             if isinstance(post, pipeline.PostWorkers)
             else "in this process",
         )
-        try:
-            return _run_case(plan, quiet, post)
-        finally:
-            post.close()
+        return _run_case(plan, quiet, post)
     finally:
         lock.release()
 
