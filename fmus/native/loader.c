@@ -15,6 +15,10 @@
  *   PANTOCAT_PACKAGES                "numpy and scipy": what the FMU's Python must have
  *   PANTOCAT_PROBE                   the Python program that reports an interpreter's
  *                                    version, prefix, sys.path, libpython and missing packages
+ *   PANTOCAT_FINALIZER, PANTOCAT_OFFSET_INSTANTIATE, PANTOCAT_OFFSET_FREE
+ *                                    offsets in pythonfmu's binary of its (hidden)
+ *                                    finalizePythonInterpreter and of fmi2Instantiate and
+ *                                    fmi2FreeInstance, 0 if unknown (see order_exit)
  *
  * In a process without a Python runtime (a C/C++ host), the first fmi2Instantiate finds a
  * Python, in this order:
@@ -33,6 +37,10 @@
  * pantocat_register during fmi2Instantiate (the values block of fmus/fastio; fmi2Reset takes
  * the new adapter object's block, fmi2FreeInstance forgets it). Everything else, and every
  * call while the block is inactive, is forwarded.
+ *
+ * At process exit the loader runs pythonfmu's finalizePythonInterpreter before pythonfmu's own
+ * exit handlers (see order_exit: pythonfmu 0.7.0's binary otherwise writes into freed memory
+ * at every exit).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -327,6 +335,48 @@ static int find_python(void) {
     return -1;
 }
 
+/* pythonfmu's binary at process exit. It can never be unloaded (it defines STB_GNU_UNIQUE
+   symbols: glibc marks it NODELETE), so it always ends with the process, and exit() then runs
+   the C++ destructor of its static std::shared_ptr<PyState> (an exit handler, registered when
+   the library was loaded) before the library's __attribute__((destructor)) function (run later
+   by _dl_fini), which calls finalizePythonInterpreter: `pyState = nullptr` on the destroyed
+   shared_ptr decrements the use count inside its already freed block, which corrupts glibc's
+   free lists whenever that block is in a bin rather than the tcache ("corrupted double-linked
+   list", exit status 134, now and then; with or without this loader). The loader calls
+   finalizePythonInterpreter itself from an exit handler registered after loading the library,
+   so that it runs first: the PyState goes as pythonfmu means it to (in a C/C++ host its thread
+   finalises Python, at the same stage of exit() as before), and the shared_ptr is empty when
+   its destructor and then the library's destructor function see it. The function is not
+   exported: fmus/c_loader.py puts its offset from the symbol table into pantocat_build.h
+   (PANTOCAT_FINALIZER, 0 when the binary has none), with those of two exported functions,
+   which must match at run time. The loader pins itself (RTLD_NODELETE) so that the handler
+   stays valid, and runs only at exit: it never unloads pythonfmu's binary anyway. */
+static void (*real_finalize)(void);
+
+static void finalize_at_exit(void) {
+    void (*f)(void) = real_finalize;
+    real_finalize = NULL;
+    if (f) f();
+}
+
+static void order_exit(void *lib, const char *self) {
+#if PANTOCAT_FINALIZER
+    void *inst = dlsym(lib, "fmi2Instantiate"), *free_ = dlsym(lib, "fmi2FreeInstance");
+    Dl_info real;
+    if (!inst || !free_ || !dladdr(inst, &real) || !real.dli_fbase) return;
+    char *base = real.dli_fbase;
+    if ((char *)inst - base != PANTOCAT_OFFSET_INSTANTIATE
+        || (char *)free_ - base != PANTOCAT_OFFSET_FREE)
+        return; /* not the binary the loader was built for: leave it alone */
+    if (!dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) return;
+    real_finalize = (void (*)(void))(base + PANTOCAT_FINALIZER);
+    atexit(finalize_at_exit);
+#else
+    (void)lib;
+    (void)self;
+#endif
+}
+
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 
 static void load(void) {
@@ -355,6 +405,7 @@ static void load(void) {
         void *f = dlsym(lib, names[i]);
         if (f) pantocat_fwd[i] = f;
     }
+    order_exit(lib, info.dli_fname);
 }
 
 /* ------------------------------------------------------------------ the FMI functions */
