@@ -29,12 +29,15 @@ compiler), that
 - except that ``fmi2GetReal`` / ``fmi2SetReal`` answer in C for the exchange variables an
   adapter registered with ``pantocat_register`` during ``fmi2Instantiate`` (the values block
   of :mod:`fmus.fastio`; ``fmi2Reset`` takes the new adapter object's block, ``fmi2FreeInstance``
-  forgets it). Everything else, and every call while the block is inactive, is forwarded.
+  forgets it). Everything else, and every call while the block is inactive, is forwarded;
+- at process exit, calls pythonfmu's ``finalizePythonInterpreter`` before pythonfmu's own exit
+  handlers do (pythonfmu 0.7.0's binary otherwise writes into a block it has freed at every
+  exit, which aborted processes now and then; see ``order_exit`` in loader.c).
 
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
-forwarding happens. Without ``gcc``, on another platform, or with a Python that has no shared
-libpython, the binary is left as pythonfmu built it and :func:`add_loader` says why (the
-docs/fmi.md says what a C host then needs).
+forwarding and the exit order happens. Without ``gcc``, on another platform, or with a Python
+that has no shared libpython, the binary is left as pythonfmu built it and :func:`add_loader`
+says why (the docs/fmi.md says what a C host then needs).
 """
 
 from __future__ import annotations
@@ -108,60 +111,20 @@ def probe(python: str) -> dict[str, list[str]]:
     return report
 
 
-def _nm(so: bytes, *options: str) -> dict[str, int]:
-    """The defined symbols of the shared library ``so``: name -> value (its offset from the
-    library's load address); ``options`` "-D" for the dynamic ones only."""
+def _exported_fmi2(so: bytes) -> list[str]:
     with tempfile.NamedTemporaryFile(suffix=".so") as tmp:
         tmp.write(so)
         tmp.flush()
         done = subprocess.run(
-            ["nm", *options, "--defined-only", tmp.name],
-            capture_output=True,
-            text=True,
-            check=True,
+            ["nm", "-D", "--defined-only", tmp.name], capture_output=True, text=True, check=True
         )
-    symbols: dict[str, int] = {}
-    for line in done.stdout.splitlines():
-        parts = line.split()
-        if len(parts) == 3:
-            try:
-                symbols.setdefault(parts[2], int(parts[0], 16))
-            except ValueError:
-                continue
-    return symbols
-
-
-def _exported_fmi2(so: bytes) -> list[str]:
-    return sorted(name for name in _nm(so, "-D") if name.startswith("fmi2"))
-
-
-#: pythonfmu's function that resets its interpreter state (``pyState = nullptr``), which its
-#: binary calls from its ``__attribute__((destructor))`` (not exported: found in the symbol
-#: table; see :func:`finalizer_offsets`)
-FINALIZER = "finalizePythonInterpreter"
-
-
-def finalizer_offsets(so: bytes) -> tuple[int, int, int]:
-    """Offsets in pythonfmu's binary ``so`` of :data:`FINALIZER` and of the exported
-    ``fmi2Instantiate`` and ``fmi2FreeInstance`` (by which the loader checks at run time that
-    the library it loaded is this one); (0, 0, 0) when the binary has no symbol table.
-
-    Why the loader needs it: pythonfmu's binary can never be unloaded (it defines
-    STB_GNU_UNIQUE symbols, so glibc marks it NODELETE), so it always ends with the process,
-    and then glibc runs the C++ destructor of its static ``std::shared_ptr<PyState> pyState``
-    (an exit handler) *before* its ``destructor`` function, which assigns nullptr to that
-    destroyed shared_ptr: it decrements the use count inside the already freed 128-byte
-    block, which corrupts glibc's free lists whenever that block sits in a bin rather than in
-    the tcache ("corrupted double-linked list" at exit, now and then). The loader calls
-    :data:`FINALIZER` itself from an exit handler that runs first (see loader.c)."""
-    symbols = _nm(so)
-    exported = _nm(so, "-D")
-    offsets = (
-        symbols.get(FINALIZER, 0),
-        exported.get("fmi2Instantiate", 0),
-        exported.get("fmi2FreeInstance", 0),
+    return sorted(
+        {
+            line.split()[-1]
+            for line in done.stdout.splitlines()
+            if line.split() and line.split()[-1].startswith("fmi2")
+        }
     )
-    return offsets if all(offsets) else (0, 0, 0)
 
 
 #: The functions the loader implements itself (the rest it forwards).
@@ -177,12 +140,9 @@ OWN = (
 )
 
 
-def build_header(
-    names: list[str], real_name: str, lib: Path, finalizer: tuple[int, int, int] = (0, 0, 0)
-) -> str:
-    """``pantocat_build.h`` for loader.c: the functions of pythonfmu's binary, the offsets of
-    :func:`finalizer_offsets` and what the loader knows of the building interpreter (see the
-    top of loader.c)."""
+def build_header(names: list[str], real_name: str, lib: Path) -> str:
+    """``pantocat_build.h`` for loader.c: the functions of pythonfmu's binary and what the
+    loader knows of the building interpreter (see the top of loader.c)."""
     report = probe(sys.executable)
     version = report["version"][0]
     table = " ".join(f"X({n}, {i})" for i, n in enumerate(names))
@@ -200,9 +160,6 @@ def build_header(
         "PANTOCAT_BUILD_LIB": _c_string(str(lib)),
         "PANTOCAT_PACKAGES": _c_string(packages),
         "PANTOCAT_PROBE": _c_string(PROBE),
-        "PANTOCAT_FINALIZER": hex(finalizer[0]),
-        "PANTOCAT_OFFSET_INSTANTIATE": hex(finalizer[1]),
-        "PANTOCAT_OFFSET_FREE": hex(finalizer[2]),
     }
     return "".join(f"#define {k} {v}\n" for k, v in defines.items())
 
@@ -240,9 +197,7 @@ def add_loader(fmu: Path) -> str | None:
         return f"no C loader: the binary lacks {', '.join(missing)}"
     real_name = Path(member).stem + ".pythonfmu.so"
     with tempfile.TemporaryDirectory(prefix="fmu_loader_") as tmp:
-        (Path(tmp) / "pantocat_build.h").write_text(
-            build_header(names, real_name, lib, finalizer_offsets(real))
-        )
+        (Path(tmp) / "pantocat_build.h").write_text(build_header(names, real_name, lib))
         out = Path(tmp) / "loader.so"
         done = subprocess.run(
             [

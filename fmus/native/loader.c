@@ -15,10 +15,6 @@
  *   PANTOCAT_PACKAGES                "numpy and scipy": what the FMU's Python must have
  *   PANTOCAT_PROBE                   the Python program that reports an interpreter's
  *                                    version, prefix, sys.path, libpython and missing packages
- *   PANTOCAT_FINALIZER, PANTOCAT_OFFSET_INSTANTIATE, PANTOCAT_OFFSET_FREE
- *                                    offsets in pythonfmu's binary of its (hidden)
- *                                    finalizePythonInterpreter and of fmi2Instantiate and
- *                                    fmi2FreeInstance, 0 if unknown (see order_exit)
  *
  * In a process without a Python runtime (a C/C++ host), the first fmi2Instantiate finds a
  * Python, in this order:
@@ -343,14 +339,12 @@ static int find_python(void) {
    shared_ptr decrements the use count inside its already freed block, which corrupts glibc's
    free lists whenever that block is in a bin rather than the tcache ("corrupted double-linked
    list", exit status 134, now and then; with or without this loader). The loader calls
-   finalizePythonInterpreter itself from an exit handler registered after loading the library,
-   so that it runs first: the PyState goes as pythonfmu means it to (in a C/C++ host its thread
-   finalises Python, at the same stage of exit() as before), and the shared_ptr is empty when
-   its destructor and then the library's destructor function see it. The function is not
-   exported: fmus/c_loader.py puts its offset from the symbol table into pantocat_build.h
-   (PANTOCAT_FINALIZER, 0 when the binary has none), with those of two exported functions,
-   which must match at run time. The loader pins itself (RTLD_NODELETE) so that the handler
-   stays valid, and runs only at exit: it never unloads pythonfmu's binary anyway. */
+   finalizePythonInterpreter (exported) itself from an exit handler registered after loading
+   the library, so that it runs first: the PyState goes as pythonfmu means it to (in a C/C++
+   host its thread finalises Python, at the same stage of exit() as before), and the
+   shared_ptr is empty when its destructor and then the library's destructor function see it.
+   The loader pins itself (RTLD_NODELETE) so that the handler stays valid and runs only at
+   exit: it never unloads pythonfmu's binary anyway. */
 static void (*real_finalize)(void);
 
 static void finalize_at_exit(void) {
@@ -360,21 +354,10 @@ static void finalize_at_exit(void) {
 }
 
 static void order_exit(void *lib, const char *self) {
-#if PANTOCAT_FINALIZER
-    void *inst = dlsym(lib, "fmi2Instantiate"), *free_ = dlsym(lib, "fmi2FreeInstance");
-    Dl_info real;
-    if (!inst || !free_ || !dladdr(inst, &real) || !real.dli_fbase) return;
-    char *base = real.dli_fbase;
-    if ((char *)inst - base != PANTOCAT_OFFSET_INSTANTIATE
-        || (char *)free_ - base != PANTOCAT_OFFSET_FREE)
-        return; /* not the binary the loader was built for: leave it alone */
-    if (!dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) return;
-    real_finalize = (void (*)(void))(base + PANTOCAT_FINALIZER);
+    void *f = dlsym(lib, "finalizePythonInterpreter");
+    if (!f || !dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) return;
+    real_finalize = (void (*)(void))f;
     atexit(finalize_at_exit);
-#else
-    (void)lib;
-    (void)self;
-#endif
 }
 
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
