@@ -3,6 +3,7 @@ and against what a user must see on bad input."""
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -482,20 +483,20 @@ for _ in range(3):
             u.slave.doStep(i * 7e-4, 7e-4)
         u.close()
 print("done")
-from master.cli import hard_exit
-hard_exit(0)
 """
 
 
 @pytest.mark.fmu
-def test_many_instances_in_one_process_run_to_the_end(all_fmus, tmp_path):
-    """pythonfmu 0.7.0 drops a reference to the adapter module's globals at every
-    fmi2Instantiate (fmus/fastio/adapter.py gives it back): a plain process that instantiates,
-    steps and frees three instances of each FMU one after the other gets to its end every time
-    (giving the reference to another dict crashed every run). The process then ends through
-    master.cli.hard_exit: a normal interpreter shutdown after such a process still aborts now
-    and then (2 of 40 runs of this script, exit 134; hard_exit's docstring has the figures)."""
-    for _ in range(4):
+def test_many_instances_in_one_process_exit_cleanly(all_fmus, tmp_path):
+    """A plain Python host (fmpy) that instantiates, steps and frees three instances of each
+    FMU one after the other and then ends normally, with the interpreter's finalisation and
+    glibc's exit handlers (no ``os._exit``), exits 0 every time. pythonfmu 0.7.0 drops a
+    reference to the adapter module's globals at every fmi2Instantiate (fmus/fastio/adapter.py
+    gives it back), and its binary wrote into its freed PyState block at every exit, which
+    aborted such a process now and then ("corrupted double-linked list", exit 134: 7 of 340
+    runs of this script); the C loader now runs pythonfmu's finalizePythonInterpreter first
+    (fmus/native/loader.c, order_exit)."""
+    for _ in range(6):
         run = subprocess.run(
             [sys.executable, "-c", MANY_INSTANCES, str(all_fmus)],
             cwd=REPO,
@@ -504,3 +505,57 @@ def test_many_instances_in_one_process_run_to_the_end(all_fmus, tmp_path):
             timeout=300,
         )
         assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr[-2000:]
+
+
+EXIT_UNDER_VALGRIND = """
+import sys
+from pathlib import Path
+from master.cosim import Unit
+u = Unit.load("pantograph", Path(sys.argv[1]) / "pantograph_2mass.fmu")
+u.instantiate()
+u.slave.setupExperiment(startTime=0.0)
+u.slave.enterInitializationMode()
+u.slave.exitInitializationMode()
+u.slave.doStep(0.0, 7e-4)
+u.close()
+print("done")
+"""
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_no_write_into_freed_memory_at_exit(all_fmus, tmp_path):
+    """The cause of the aborts above, found deterministically: under valgrind memcheck (with
+    Python's allocator off) a normal exit after one instance touches no freed block. Before
+    the loader's order_exit, pythonfmu's destructor function finalizePythonInterpreter
+    decremented the use count in the PyState block its static shared_ptr's destructor had
+    freed just before ("Invalid read of size 4 ... inside a block of size 128 free'd")."""
+    log = tmp_path / "memcheck.log"
+    run = subprocess.run(
+        ["valgrind", f"--log-file={log}", sys.executable, "-c", EXIT_UNDER_VALGRIND, str(all_fmus)],
+        cwd=REPO,
+        env={**os.environ, "PYTHONMALLOC": "malloc"},
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr[-2000:]
+    text = log.read_text()
+    assert "ERROR SUMMARY" in text
+    assert "free'd" not in text and "finalizePythonInterpreter" not in text, text[-4000:]
+
+
+def test_pythonfmu_exports_its_finalizer():
+    """The loader's order_exit finds pythonfmu's finalizePythonInterpreter with dlsym: the
+    pythonfmu binary the FMUs are built from exports it (a pythonfmu that hid it would bring
+    the exit-time aborts back)."""
+    from pythonfmu import __file__ as pythonfmu_init
+
+    binary = Path(pythonfmu_init).parent / "resources/binaries/linux64/libpythonfmu-export.so"
+    if not binary.exists() or shutil.which("nm") is None:
+        pytest.skip("no linux64 pythonfmu binary or no nm")
+    done = subprocess.run(
+        ["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
+    )
+    assert "finalizePythonInterpreter" in done.stdout.split()
