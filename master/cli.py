@@ -349,8 +349,9 @@ def hard_exit(code: int) -> None:
     ``order_exit``), so every host gets the fix. Measured with the many-instances script of
     ``tests/test_master.py`` (fmpy, three rounds of instantiating, stepping and freeing the
     three FMUs, ending normally): before the fix 7 of 340 runs aborted (3 of 40, 3 of 100,
-    1 of 200); after it 0 of 300; with pythonfmu's own binary in place of the loader 0 of 200
-    (the same invalid write there, a luckier heap layout). No residual rate is known; the
+    1 of 200); after it 0 of 500 (and 0 of 300 with an earlier form of the same fix); with
+    pythonfmu's own binary in place of the loader 0 of 200 (the same invalid write there, a
+    luckier heap layout). No residual rate is known; the
     function stays because its callers (``entry`` here, the test and benchmark processes)
     have not all been changed yet.
     Every result file is closed before this point, so skipping the finalisation loses
