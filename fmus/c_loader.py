@@ -34,11 +34,14 @@ compiler), that
   ``fmi2SetFMUstate`` and ``fmi2DeSerializeFMUstate`` answer fmi2Error where the adapter
   refused the call with ``pantocat_fail`` (:mod:`fmus.fastio.status`; pythonfmu itself can
   only fail a call with fmi2Fatal).
+- at process exit, calls pythonfmu's ``finalizePythonInterpreter`` before pythonfmu's own exit
+  handlers do (pythonfmu 0.7.0's binary otherwise writes into a block it has freed at every
+  exit, which aborted processes now and then; see ``order_exit`` in loader.c).
 
 In a Python host (fmpy, libcosimpy, ecospy) the runtime is there and nothing but the
-forwarding happens. Without ``gcc``, on another platform, or with a Python that has no shared
-libpython, the binary is left as pythonfmu built it and :func:`add_loader` says why (the
-docs/fmi.md says what a C host then needs).
+forwarding, the error statuses and the exit order happen. Without ``gcc``, on another platform,
+or with a Python that has no shared libpython, the binary is left as pythonfmu built it and
+:func:`add_loader` says why (docs/fmi.md says what a C host then needs).
 """
 
 from __future__ import annotations

@@ -33,6 +33,10 @@
  * pantocat_register during fmi2Instantiate (the values block of fmus/fastio; fmi2Reset takes
  * the new adapter object's block, fmi2FreeInstance forgets it). Everything else, and every
  * call while the block is inactive, is forwarded.
+ *
+ * At process exit the loader runs pythonfmu's finalizePythonInterpreter before pythonfmu's own
+ * exit handlers (see order_exit: pythonfmu 0.7.0's binary otherwise writes into freed memory
+ * at every exit).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -327,6 +331,35 @@ static int find_python(void) {
     return -1;
 }
 
+/* pythonfmu's binary at process exit. It can never be unloaded (it defines STB_GNU_UNIQUE
+   symbols: glibc marks it NODELETE), so it always ends with the process, and exit() then runs
+   the C++ destructor of its static std::shared_ptr<PyState> (an exit handler, registered when
+   the library was loaded) before the library's __attribute__((destructor)) function (run later
+   by _dl_fini), which calls finalizePythonInterpreter: `pyState = nullptr` on the destroyed
+   shared_ptr decrements the use count inside its already freed block, which corrupts glibc's
+   free lists whenever that block is in a bin rather than the tcache ("corrupted double-linked
+   list", exit status 134, now and then; with or without this loader). The loader calls
+   finalizePythonInterpreter (exported) itself from an exit handler registered after loading
+   the library, so that it runs first: the PyState goes as pythonfmu means it to (in a C/C++
+   host its thread finalises Python, at the same stage of exit() as before), and the
+   shared_ptr is empty when its destructor and then the library's destructor function see it.
+   The loader pins itself (RTLD_NODELETE) so that the handler stays valid and runs only at
+   exit: it never unloads pythonfmu's binary anyway. */
+static void (*real_finalize)(void);
+
+static void finalize_at_exit(void) {
+    void (*f)(void) = real_finalize;
+    real_finalize = NULL;
+    if (f) f();
+}
+
+static void order_exit(void *lib, const char *self) {
+    void *f = dlsym(lib, "finalizePythonInterpreter");
+    if (!f || !dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) return;
+    real_finalize = (void (*)(void))f;
+    atexit(finalize_at_exit);
+}
+
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 
 static void load(void) {
@@ -355,6 +388,7 @@ static void load(void) {
         void *f = dlsym(lib, names[i]);
         if (f) pantocat_fwd[i] = f;
     }
+    order_exit(lib, info.dli_fname);
 }
 
 /* ------------------------------------------------------------------ the FMI functions */
