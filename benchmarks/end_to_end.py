@@ -43,8 +43,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from master.cli import hard_exit  # noqa: E402
-
 
 def _versions() -> str:
     import numpy as np
@@ -301,10 +299,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.worker == "c-host":
         print(json.dumps(c_host(args.repeat)))
-        hard_exit(0)
+        return 0
     if args.worker:
         print(json.dumps(worker(args.worker, args.repeat)))
-        hard_exit(0)  # pythonfmu 0.7.0 may abort at interpreter shutdown (see hard_exit)
+        return 0
     print(_versions())
     results = []
     for case in args.cases:

@@ -61,8 +61,7 @@ from master.cli import main
 code = main(sys.argv[1:])
 print(json.dumps({"code": code,
                   "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
-from master.cli import hard_exit
-hard_exit(code)
+sys.exit(code)
 """
 
 STREAM = """
@@ -92,8 +91,6 @@ rec.close()
 out.unlink()
 print(json.dumps({"wall_time_s": timing["wall_time_s"], "steps": timing["steps"],
                   "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
-from master.cli import hard_exit
-hard_exit(0)
 """
 
 SAMPLE = """

@@ -1,5 +1,4 @@
-"""``python -m master``: the command line (:mod:`master.cli`); the process ends through
-:func:`master.cli.hard_exit`, which says why."""
+"""``python -m master``: the command line (:mod:`master.cli`)."""
 
 from master.cli import entry
 

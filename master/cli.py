@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from pathlib import Path
 
@@ -353,38 +352,6 @@ def _one_line(err: Exception) -> str:
     return " ".join(str(err).split())
 
 
-def hard_exit(code: int) -> None:
-    """End the process with ``code`` after flushing its streams, skipping the interpreter's
-    finalisation (``os._exit``); the end of ``python -m master``, of ``pantocat`` and of the
-    test and benchmark processes that hold FMU instances.
-
-    It is no longer needed for the FMUs of this build: a normal exit is clean. The aborts it
-    was kept for ("corrupted double-linked list", exit code 134, while the process ended) were
-    pythonfmu 0.7.0's: its binary can never be unloaded (STB_GNU_UNIQUE symbols make it
-    NODELETE), and at every exit glibc runs the destructor of its static
-    ``shared_ptr<PyState>`` (freeing the block) before the library's destructor function
-    ``finalizePythonInterpreter``, which then decrements the use count inside the freed block
-    (valgrind memcheck: "Invalid read of size 4 ... inside a block of size 128 free'd", in
-    every run, with pythonfmu's own binary too), corrupting glibc's free lists whenever that
-    block is in a bin rather than the tcache. The C loader now calls
-    ``finalizePythonInterpreter`` first, from an exit handler (``fmus/native/loader.c``,
-    ``order_exit``), so every host gets the fix. Measured with the many-instances script of
-    ``tests/test_master.py`` (fmpy, three rounds of instantiating, stepping and freeing the
-    three FMUs, ending normally): before the fix 7 of 340 runs aborted (3 of 40, 3 of 100,
-    1 of 200); after it 0 of 500 (and 0 of 300 with an earlier form of the same fix); with
-    pythonfmu's own binary in place of the loader 0 of 200 (the same invalid write there, a
-    luckier heap layout). No residual rate is known; the
-    function stays because its callers (``entry`` here, the test and benchmark processes)
-    have not all been changed yet.
-    Every result file is closed before this point, so skipping the finalisation loses
-    nothing and keeps the exit code true.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
-
-
 def entry() -> None:
-    """The console script ``pantocat`` and ``python -m master``: :func:`main`, then
-    :func:`hard_exit` with its exit code."""
-    hard_exit(main())
+    """The console script ``pantocat`` and ``python -m master``: :func:`main`'s exit code."""
+    sys.exit(main())

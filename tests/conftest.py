@@ -1,11 +1,10 @@
-"""Shared test set-up.
+"""Shared test set-up: the FMUs, built once per session, and the rule that tests using them
+are marked ``fmu``.
 
-The test process loads many pythonfmu FMU instances; pythonfmu 0.7.0's binary corrupts the heap
-in that case and glibc may abort while the interpreter shuts down (master.cli.hard_exit says
-how often). The session's exit status is kept and the process ends with it through
-``master.cli.hard_exit`` once pytest
-has written its report, so that a crash in the interpreter's finalisation cannot turn a
-passing run into a failing one (or the reverse)."""
+The test process loads many FMU instances and ends normally: pythonfmu 0.7.0's exit-time
+write into freed memory, which aborted such processes now and then, is ordered away by the
+FMUs' C loader (docs/fmi.md), and tests/test_master.py checks that such processes exit
+cleanly."""
 
 import subprocess
 import sys
@@ -14,7 +13,6 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-_status = {}
 
 
 @pytest.fixture(scope="session")
@@ -63,14 +61,3 @@ def pytest_collection_modifyitems(config, items):
             "tests that use the FMUs (all_fmus) must be marked "
             f"@pytest.mark.fmu: {', '.join(unmarked)}"
         )
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _status["code"] = int(exitstatus)
-
-
-def pytest_unconfigure(config):
-    if "code" in _status:
-        from master.cli import hard_exit
-
-        hard_exit(_status["code"])

@@ -102,6 +102,4 @@ if __name__ == "__main__":
     else:
         rows = delayed(ssp, out)
     out.write_text(json.dumps(rows))
-    from master.cli import hard_exit
-
-    hard_exit(0)  # skip the interpreter's finalisation (pythonfmu 0.7.0, see hard_exit)
+    sys.stdout.flush()

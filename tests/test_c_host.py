@@ -33,8 +33,6 @@ setup = CoSimSetup(catenary_fmu=Path(sys.argv[1]), pantograph_fmu=Path(sys.argv[
                    step=float(sys.argv[4]))
 run_fmus(setup, lambda row: rows.append(row[:3]))
 print(json.dumps(rows))
-from master.cli import hard_exit
-hard_exit(0)
 """
 
 

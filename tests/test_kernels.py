@@ -177,8 +177,6 @@ PROBE = textwrap.dedent("""
                       "force": fmu.getReal([vr["contact_force"]])[0]}))
     fmu.terminate()
     fmu.freeInstance()
-    from master.cli import hard_exit
-    hard_exit(0)
 """)
 
 

@@ -460,8 +460,9 @@ class PostWorkers:
         self._log_queue.close()
         self._log_queue.join_thread()
         # the pools, the event and the queue hold named semaphores: freed now, their
-        # finalizers unlink them (`python -m master` ends with os._exit, which runs no
-        # finalizer, and the resource tracker would warn of "leaked semaphore objects")
+        # finalizers unlink them (a caller that ends its process without finalisation would
+        # otherwise leave them, and the resource tracker would warn of "leaked semaphore
+        # objects")
         self._pools.clear()
         self._worker_of.clear()
         self._pids.clear()
