@@ -101,6 +101,25 @@ def test_lowpass_rejects_bad_input_with_the_value():
         lowpass(x[:15], DT)
 
 
+@pytest.mark.parametrize("order", range(1, 9))
+def test_lowpass_padding_is_sosfiltfilts(order):
+    """The padding the run's checks use (known without scipy.signal) is the one sosfiltfilt
+    takes for the Butterworth sections scipy designs: 3 (2 n_sos + 1 - shared zero
+    coefficients), computed here from scipy's own sections; and a signal one sample longer
+    than it filters while one of exactly that length does not."""
+    from scipy.signal import butter
+
+    from master.post import lowpass_padding
+
+    sos = butter(order, 20.0, btype="low", fs=1.0 / DT, output="sos")
+    n_zeros = min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    assert lowpass_padding(order) == 3 * (2 * len(sos) + 1 - n_zeros)
+    n = lowpass_padding(order)
+    assert lowpass(np.ones(n + 1), DT, order=order).shape == (n + 1,)
+    with pytest.raises(ValueError, match=f"more than {n}"):
+        lowpass(np.ones(n), DT, order=order)
+
+
 # --------------------------------------------------------------------------------- statistics
 def test_statistics_of_constant_plus_sine_over_whole_periods():
     """F = F0 + A sin(2 pi f t + phi) sampled uniformly over whole periods has the sample mean

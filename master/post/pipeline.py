@@ -207,14 +207,14 @@ def check_record(n_steps: int, every: int, step: float, window, cutoff_hz: float
             f"simulation.output_interval or the step); lower cutoff_hz below "
             f"{nyquist:.6g} Hz or record more often"
         )
-    try:  # the padding limit: a longer record than 4096 rows passes it
-        post.lowpass(np.zeros(min(n_rows, 4096)), dt_rec, cutoff_hz)
-    except ValueError as err:
+    padlen = post.lowpass_padding()  # the filter's rule, without importing scipy.signal here
+    if n_rows <= padlen:
         raise ValueError(
             f"the run records {n_rows} samples ({n_steps} steps of {step:.6g} s, a sample "
             f"each {dt_rec:.6g} s), too few to filter the contact force: lengthen "
-            f"simulation.t_end ({str(err).removeprefix('lowpass: ')})"
-        ) from None
+            f"simulation.t_end (the zero-phase filter needs more than {padlen} samples, its "
+            "edge padding)"
+        )
     # the recorded times as the loop computes them (k * step, k = j * every), only those near
     # the record's ends and the window's edges: the window's samples are contiguous, so two of
     # them, where there are two, are among these

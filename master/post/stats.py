@@ -135,6 +135,16 @@ def window_mask(
 # --------------------------------------------------------------------------------------------
 # 1. Zero-phase low-pass filter
 # --------------------------------------------------------------------------------------------
+def lowpass_padding(order: int = 4) -> int:
+    """The samples :func:`lowpass` pads each end with (``scipy.signal.sosfiltfilt``'s default,
+    ``3 (2 n_sos + 1 - n_zeros)``) for a Butterworth low-pass of ``order``: ``ceil(order / 2)``
+    second-order sections, the one first-order section of an odd order with a zero ``b2`` and
+    ``a2``. A signal must be longer than this; known without importing scipy.signal, so that
+    a run can be checked before it starts (tests/test_post.py checks it against scipy's)."""
+    n_sos = (order + 1) // 2
+    return 3 * (2 * n_sos + 1 - order % 2)
+
+
 def lowpass(
     signal: ArrayLike, dt: float, cutoff_hz: float = 20.0, order: int = 4
 ) -> NDArray[np.float64]:
@@ -178,9 +188,7 @@ def lowpass(
         raise ValueError(f"lowpass: order must be an integer >= 1, got {order}")
     order = int(order)
     sos = butter(order, cutoff_hz, btype="low", fs=1.0 / dt, output="sos")
-    # sosfiltfilt's default padding; a signal must be strictly longer than it.
-    n_zeros = min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
-    padlen = 3 * (2 * len(sos) + 1 - n_zeros)
+    padlen = lowpass_padding(order)
     if x.size <= padlen:
         raise ValueError(
             f"lowpass: signal has {x.size} samples, the zero-phase filter of order {order} "
