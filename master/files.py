@@ -60,6 +60,21 @@ def read_text(path: Path, what: str, error: type[Exception] = CaseError) -> str:
         raise error(f"{what} {str(path)!r} cannot be read: {err}") from None
 
 
+# ------------------------------------------------------------------ where files go
+def check_creatable(path: Path, what: str, shown: Path | None = None) -> None:
+    """CaseError where the folder ``path`` cannot be made or written: its nearest existing
+    ancestor is a file, or this user cannot write there (os.access; nothing is created).
+    ``shown``: the path the message names (default ``path``)."""
+    name = str(shown if shown is not None else path)
+    probe = Path(path)
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CaseError(f"{what} {name!r}: {str(probe)!r} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CaseError(f"{what} {name!r}: {str(probe)!r} is not writable")
+
+
 # ------------------------------------------------------------------ JSON out
 def write_json(path: Path, data: dict) -> None:
     """``data`` as indented JSON at ``path``, there whole or not at all."""

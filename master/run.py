@@ -42,7 +42,7 @@ from master.cosim.engine import (
     row_names,
 )
 from master.errors import CaseError, CoSimError
-from master.files import RawRecorder, read_raw, read_raw_band, write_json
+from master.files import RawRecorder, check_creatable, read_raw, read_raw_band, write_json
 from master.registry import (
     BUILTIN_PANTOGRAPHS,
     catenary_values,
@@ -118,13 +118,7 @@ def _check_out(out: Path) -> None:
     folder this user cannot write to (checked with os.access; nothing is created)."""
     if out.exists() and not out.is_dir():
         raise CaseError(f"output folder {str(out)!r}: it is a file, not a folder")
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is a file, not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CaseError(f"output folder {str(out)!r}: {str(probe)!r} is not writable")
+    check_creatable(out, "output folder")
 
 
 def _check_owner(out: Path, name: str, force: bool) -> None:

@@ -36,6 +36,7 @@ from xml.etree import ElementTree as ET
 from master.case import SIMULATION_KEYS, Case, Pantograph, Simulation, check_name
 from master.cosim.engine import CONNECTIONS
 from master.errors import CaseError
+from master.files import check_creatable
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -217,13 +218,7 @@ def _check_target(path: Path) -> None:
     folder this user cannot write to (nothing is created)."""
     if path.is_dir():
         raise CaseError(f"SSP file {str(path)!r}: it is a folder; give the path of a .ssp file")
-    probe = path.parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CaseError(f"SSP file {str(path)!r}: {str(probe)!r} is a file, not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CaseError(f"SSP file {str(path)!r}: {str(probe)!r} is not writable")
+    check_creatable(path.parent, "SSP file", shown=path)
 
 
 def _values(comp, where: str) -> dict:
