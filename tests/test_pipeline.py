@@ -179,6 +179,45 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
 
 
 @pytest.mark.fmu
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
+    """SIGINT (Ctrl-C) while the FMUs step: exit 130, summary.json says "interrupted" with the
+    time reached, and timeseries.csv holds every row recorded up to it, whole; the FMUs never
+    see the KeyboardInterrupt (once it was raised inside pythonfmu's adapter and the run was
+    reported as a failed fmi2DoStep, exit 1)."""
+    from master.files import read_timeseries_csv
+
+    out = tmp_path / "interrupted"
+    env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
+    cmd = [sys.executable, "-m", "master", "-vv", "run", "--t-end", "120", "--set",
+           "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
+    if loop == "python":  # no compiler and no compiled loop in the caches: the Python loop
+        env.update(PATH=str(tmp_path / "no-gcc"), XDG_CACHE_HOME=str(tmp_path / "cache"),
+                   TMPDIR=str(tmp_path))  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    seen = []
+    for line in proc.stderr:  # until the writer has streamed some rows
+        seen.append(line)
+        if "writer master.post.pipeline: timeseries.csv:" in line:
+            break
+    else:
+        proc.wait()
+        pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait() == 130, "".join(seen)[-1500:] + rest[-1500:]
+    assert rest.rstrip().endswith("interrupted"), rest[-1500:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted", summary
+    ts = read_timeseries_csv(out / "timeseries.csv")  # raises on a torn row
+    n = ts["time"].size
+    assert n > 100 and summary["t_reached"] == ts["time"][-1] < 120.0
+    assert np.allclose(np.diff(ts["time"]), 7e-4)
+    assert not (out / "timeseries.raw").exists()
+
+
+@pytest.mark.fmu
 def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
     """SIGKILL to the master process mid-run: the writer worker sees the master gone, converts
     the rest of the raw file and exits; the CSV has whole rows only, every row recorded."""

@@ -254,6 +254,39 @@ class CoSimSetup:
     loop: str = "auto"
 
 
+class _Interrupt:
+    """Ctrl-C (SIGINT) as a flag while the FMUs run: the loops test it between steps (the
+    compiled loop between blocks) and raise KeyboardInterrupt there, outside any FMU call.
+
+    The default handler raises KeyboardInterrupt wherever the main thread is, which inside a
+    pythonfmu FMU is its adapter's Python code: pythonfmu turns it into an fmi2DoStep failure
+    (fmi2Fatal), so an interrupted run was reported as a failed one. Installed only in the
+    main thread (signal handlers live there); elsewhere nothing changes."""
+
+    def __init__(self):
+        self.flag: list[bool] = []
+        self._old = None
+
+    def __enter__(self) -> list[bool]:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, lambda signum, frame: self.flag.append(True))
+        return self.flag
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+def _stop_if(flag: list[bool]) -> None:
+    if flag:
+        raise KeyboardInterrupt
+
+
 def run_fmus(
     setup: CoSimSetup,
     record: Callable[[list], None],
@@ -279,6 +312,8 @@ def run_fmus(
     h = setup.step
     n_steps = int(round(setup.t_end / h))
     t0_wall = time.perf_counter()
+    interrupt = _Interrupt()
+    stop = interrupt.__enter__()
     try:
         for u in units:
             u.instantiate()
@@ -319,6 +354,7 @@ def run_fmus(
             p_out,
             [pan.vr(setup.force_name)],
         )
+        _stop_if(stop)  # a Ctrl-C while the FMUs were set up
         t_loop = time.perf_counter()
         if run_c is not None:
             _c_loop(
@@ -334,6 +370,7 @@ def run_fmus(
                 record,
                 record_block,
                 progress,
+                stop,
             )
         else:
             _python_loop(
@@ -347,11 +384,15 @@ def run_fmus(
                 with_velocity,
                 record,
                 progress,
+                stop,
             )
         t_done = time.perf_counter()
     finally:
-        for u in units:
-            u.close()
+        try:
+            for u in units:
+                u.close()
+        finally:
+            interrupt.__exit__()
     t_end_wall = time.perf_counter()
     return {
         "wall_time_s": t_end_wall - t0_wall,
@@ -362,7 +403,17 @@ def run_fmus(
 
 
 def _python_loop(
-    cat: Unit, pan: Unit, vrs, h, n_steps, every, gauss_seidel, with_velocity, record, progress
+    cat: Unit,
+    pan: Unit,
+    vrs,
+    h,
+    n_steps,
+    every,
+    gauss_seidel,
+    with_velocity,
+    record,
+    progress,
+    stop=(),
 ):
     """run_fmus's loop: fmpy's raw FMI calls, arrays allocated once; ``vrs`` = (catenary
     outputs read, the contact force first; catenary input; pantograph outputs; pantograph
@@ -396,6 +447,8 @@ def _python_loop(
                 progress(k)
         if k == n_steps:
             break
+        if stop:
+            raise KeyboardInterrupt  # Ctrl-C (see _Interrupt): the rows so far are recorded
         if gauss_seidel:
             if (st := p_do(pc, t, h, 1)) > 1:
                 pan.fail("fmi2DoStep", st, t)
@@ -426,6 +479,7 @@ def _c_loop(
     record,
     record_block,
     progress,
+    stop=(),
 ):
     """:func:`_python_loop` in C (``_loop.c``), a block of rows per call."""
     import ctypes
@@ -483,6 +537,7 @@ def _c_loop(
             (cat if role == "catenary" else pan).fail(call, loop.fail_status, loop.fail_t)
         if progress is not None:
             progress(loop.k - 1)
+        _stop_if(stop)  # Ctrl-C (see _Interrupt): the rows so far are recorded
 
 
 def run_in_process(
