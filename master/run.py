@@ -644,65 +644,98 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             f"{error} (the time series up to t = {summary['t_reached']:.4g} s is in {ts_path})"
         )
 
-    win = eff.window
-    dt_rec = step * record_every
     filtered_path = out / "timeseries.filtered.raw"
-    stats = post.submit(
-        "stats",
-        pipeline.summarize,
-        str(raw_path),
-        len(names_ts),
-        win,
-        dt_rec,
-        sim.cutoff_hz,
-        str(filtered_path),
-    )
-    # the head displacement for its plot, read here while the stats worker reads its columns
-    n_rows = n_steps // record_every + 1
-    fields_file = str(fields) if sim.fields_interval > 0 else None
-    if n_rows <= pipeline.PLOT_SAMPLES:
-        t_head = read_raw(raw_path, len(names_ts), [0, 2])
-        head: dict[str, Any] = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
-    else:  # a long record: its range per bin (as summarize does for the force)
-        size = n_rows // (pipeline.PLOT_SAMPLES // 10)
-        first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
-        head = dict(t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi, size * dt_rec))
-    head_plot = post.submit(
-        "writer",
-        pipeline.plot_head_and_wires,
-        str(out),
-        head["t"],
-        head["head"],
-        fields_file,
-        sim.snapshot_time,
-        eff.name,
-        head["band"],
-    )
-    numbers = post.result(stats)
-    streamed = post.result(stream)
-    raw_path.unlink(missing_ok=True)
-    column = post.submit(
-        "writer", pipeline.add_filtered_column_from, str(ts_path), str(filtered_path)
-    )
-    plots = post.submit(
-        "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
-    )
-    assert timing is not None  # the run ended ok
-    summary.update(
-        {
-            "wall_time_s": timing["wall_time_s"],
-            "realtime_factor": sim.t_end / timing["wall_time_s"],
-            "analysis_window_s": list(win),
-            **numbers.numbers,
+    try:
+        win = eff.window
+        dt_rec = step * record_every
+        stats = post.submit(
+            "stats",
+            pipeline.summarize,
+            str(raw_path),
+            len(names_ts),
+            win,
+            dt_rec,
+            sim.cutoff_hz,
+            str(filtered_path),
+        )
+        # the head displacement for its plot, read here while the stats worker reads its columns
+        n_rows = n_steps // record_every + 1
+        fields_file = str(fields) if sim.fields_interval > 0 else None
+        if n_rows <= pipeline.PLOT_SAMPLES:
+            t_head = read_raw(raw_path, len(names_ts), [0, 2])
+            head: dict[str, Any] = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
+        else:  # a long record: its range per bin (as summarize does for the force)
+            size = n_rows // (pipeline.PLOT_SAMPLES // 10)
+            first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
+            head = dict(
+                t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi, size * dt_rec)
+            )
+        head_plot = post.submit(
+            "writer",
+            pipeline.plot_head_and_wires,
+            str(out),
+            head["t"],
+            head["head"],
+            fields_file,
+            sim.snapshot_time,
+            eff.name,
+            head["band"],
+        )
+        numbers = post.result(stats)
+        streamed = post.result(stream)
+        raw_path.unlink(missing_ok=True)
+        column = post.submit(
+            "writer", pipeline.add_filtered_column_from, str(ts_path), str(filtered_path)
+        )
+        plots = post.submit(
+            "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
+        )
+        assert timing is not None  # the run ended ok
+        summary.update(
+            {
+                "wall_time_s": timing["wall_time_s"],
+                "realtime_factor": sim.t_end / timing["wall_time_s"],
+                "analysis_window_s": list(win),
+                **numbers.numbers,
+            }
+        )
+        post.result(head_plot)
+        post.result(column)
+        summary["peak_rss_mib"] = {
+            "master": pipeline.peak_rss_mib(),
+            "stats": numbers.peak_rss_mib,
+            "writer": post.result(plots),
         }
-    )
-    post.result(head_plot)
-    post.result(column)
-    summary["peak_rss_mib"] = {
-        "master": pipeline.peak_rss_mib(),
-        "stats": numbers.peak_rss_mib,
-        "writer": post.result(plots),
-    }
-    write_json(out / "summary.json", summary)
+        write_json(out / "summary.json", summary)
+    except KeyboardInterrupt:
+        _post_failed(post, stream, summary, out, timing, "interrupted",
+                     "interrupted by the user (Ctrl-C) during the post-processing")  # fmt: skip
+        raise
+    except Exception as err:  # noqa: BLE001 - every failure after the run: what is known
+        _post_failed(post, stream, summary, out, timing, "failed",
+                     f"the post-processing failed: {err}")  # fmt: skip
+        raise CoSimError(f"{summary['error']} (the time series is in {ts_path})") from err
     log.info("summary written: %d rows in timeseries.csv", streamed["rows"])
     return summary
+
+
+def _post_failed(post, stream, summary: dict, out: Path, timing, status: str, error: str) -> None:
+    """A run that ended but whose post-processing failed or was interrupted: ``summary.json``
+    with what is known (the run's timing, the time reached, the error), ``timeseries.csv``
+    complete where the writer finished it (then the raw stream goes; else it stays, holding
+    every row), the filtered-force file removed."""
+    summary.update(status=status, error=error)
+    if timing is not None:
+        summary["wall_time_s"] = timing["wall_time_s"]
+    raw = out / "timeseries.raw"
+    try:
+        streamed = post.result(stream)
+        summary["t_reached"] = streamed["t_last"] or 0.0
+        raw.unlink(missing_ok=True)
+    except Exception as err:  # noqa: BLE001 - the CSV may lack rows: the raw stream has them
+        summary["error"] += (
+            f"; timeseries.csv may be incomplete ({err}): timeseries.raw holds every row "
+            "(float64, one row of the CSV's columns after another)"
+        )
+    (out / "timeseries.filtered.raw").unlink(missing_ok=True)
+    write_json(out / "summary.json", summary)

@@ -330,3 +330,33 @@ def test_summarize_long_record(tmp_path):
     out.mkdir()
     pipeline.plot_force_and_psd(str(out), res.plot, (2.0, t[-1]), "long")
     assert (out / "contact_force.png").stat().st_size > 10000
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("raised", [ValueError, KeyboardInterrupt])
+def test_a_failure_after_the_run_keeps_what_is_known(all_fmus, tmp_path, monkeypatch, raised):
+    """The post-processing of a finished run fails (an error) or is interrupted (Ctrl-C):
+    summary.json says so with the run's wall time and the time reached, timeseries.csv holds
+    every row, whole, and no temporary file is left (the raw stream, the filtered force); the
+    error is a CoSimError (exit 1), the interruption a KeyboardInterrupt (exit 130)."""
+    from master.case import load_case
+    from master.errors import CoSimError
+    from master.files import read_timeseries_csv
+    from master.run import run_case
+
+    def broken(*args, **kwargs):
+        raise raised("stand-in for a post-processing failure")
+
+    monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
+    monkeypatch.setattr(pipeline, "summarize", broken)
+    out = tmp_path / "run"
+    case = load_case("thesis-tc1", ["simulation.t_end=0.7", "simulation.fields_interval=0"])
+    expected = CoSimError if raised is ValueError else KeyboardInterrupt
+    with pytest.raises(expected):
+        run_case(case, out, quiet=True, post_workers=False)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == ("failed" if raised is ValueError else "interrupted")
+    assert "post-processing" in summary["error"] and summary["wall_time_s"] > 0
+    ts = read_timeseries_csv(out / "timeseries.csv")
+    assert ts["time"].size == 1001 and summary["t_reached"] == ts["time"][-1]
+    assert sorted(p.name for p in out.iterdir() if "raw" in p.name) == []
