@@ -178,6 +178,23 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
     assert json.loads((tmp_path / "True" / "summary.json").read_text())["status"] == "ok"
 
 
+def _streaming_run(out: Path, t_end: float, env: dict, cwd: Path):
+    """``python -m master -vv run`` of TC1 into ``out``, returned once its writer has streamed
+    some rows into timeseries.csv (its log line, through the master's stderr, says so; EOF:
+    it never did): (the process, the stderr lines read so far)."""
+    cmd = [sys.executable, "-m", "master", "-vv", "run", "--t-end", str(t_end), "--set",
+           "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if "writer master.post.pipeline: timeseries.csv:" in line:
+            return proc, seen
+    proc.wait()
+    pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
+
+
 @pytest.mark.fmu
 @pytest.mark.parametrize("loop", ["c", "python"])
 def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
@@ -189,21 +206,10 @@ def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
 
     out = tmp_path / "interrupted"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
-    cmd = [sys.executable, "-m", "master", "-vv", "run", "--t-end", "120", "--set",
-           "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
     if loop == "python":  # no compiler and no compiled loop in the caches: the Python loop
         env.update(PATH=str(tmp_path / "no-gcc"), XDG_CACHE_HOME=str(tmp_path / "cache"),
                    TMPDIR=str(tmp_path))  # fmt: skip
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
-    seen = []
-    for line in proc.stderr:  # until the writer has streamed some rows
-        seen.append(line)
-        if "writer master.post.pipeline: timeseries.csv:" in line:
-            break
-    else:
-        proc.wait()
-        pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
+    proc, seen = _streaming_run(out, 120, env, tmp_path)
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait() == 130, "".join(seen)[-1500:] + rest[-1500:]
@@ -225,35 +231,7 @@ def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
 
     out = tmp_path / "killed"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
-    # -vv: the writer logs its rows; its log lines come through the master's stderr
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "master",
-            "-vv",
-            "run",
-            "--t-end",
-            "60",
-            "--set",
-            "simulation.fields_interval=0",
-            "--out",
-            str(out),
-        ],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    seen = []
-    for line in proc.stderr:  # until the writer has streamed some rows (EOF: it never did)
-        seen.append(line)
-        if "writer master.post.pipeline: timeseries.csv:" in line:
-            break
-    else:
-        proc.wait()
-        pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
+    proc, _ = _streaming_run(out, 60, env, tmp_path)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     # every process of the run (the workers, the forkserver they came from) holds the stderr

@@ -42,7 +42,6 @@ Output folder ``OUT`` (default ``runs/sweep-<name>``):
 from __future__ import annotations
 
 import csv
-import difflib
 import itertools
 import json
 import math
@@ -356,7 +355,7 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
     misspelt key stops the sweep at once instead of failing every run."""
     from fmpy import read_model_description
 
-    from master.registry import BUILTIN_PANTOGRAPHS
+    from master.registry import BUILTIN_PANTOGRAPHS, did_you_mean
 
     def names(fmu):
         return {v.name for v in read_model_description(str(fmu)).modelVariables}
@@ -370,16 +369,12 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
             *(names(fmu_paths[BUILTIN_PANTOGRAPHS[m]]) for m in models)
         ) | {"model", "parameter_set"}
 
-    def hint(sub, valid):
-        close = difflib.get_close_matches(sub, sorted(valid), n=1)
-        return f"did you mean {close[0]!r}? " if close else ""
-
     for key in keys:
         table, _, sub = key.partition(".")
         if table == "catenary" and sub not in catenary:
             raise SweepError(
                 f"sweep key {key!r}: the catenary FMU has no parameter {sub!r}; "
-                f"{hint(sub, catenary)}(`fmpy info {fmu_paths['catenary.fmu']}` "
+                f"{did_you_mean(sub, catenary)}(`fmpy info {fmu_paths['catenary.fmu']}` "
                 "lists them)"
             )
         if (
@@ -390,7 +385,7 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
         ):
             raise SweepError(
                 f"sweep key {key!r}: the pantograph FMU has no parameter {sub!r}; "
-                f"{hint(sub, pantograph)}valid: {', '.join(sorted(pantograph))}"
+                f"{did_you_mean(sub, pantograph)}valid: {', '.join(sorted(pantograph))}"
             )
 
 
