@@ -287,6 +287,9 @@ def test_run_writes_outputs(all_fmus, tmp_path):
     ):
         assert (out / name).stat().st_size > 0, name
     s = json.loads((out / "summary.json").read_text())
+    from master import __version__
+
+    assert s["pantocat_version"] == __version__  # every result names the code that made it
     for key in (
         "case",
         "formulation",

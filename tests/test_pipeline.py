@@ -338,3 +338,24 @@ def test_a_failure_after_the_run_keeps_what_is_known(all_fmus, tmp_path, monkeyp
     ts = read_timeseries_csv(out / "timeseries.csv")
     assert ts["time"].size == 1001 and summary["t_reached"] == ts["time"][-1]
     assert sorted(p.name for p in out.iterdir() if "raw" in p.name) == []
+
+
+def test_every_statistic_takes_the_same_window(tmp_path):
+    """One analysis window for every number of the summary: a window [2, 3) s of a record
+    whose head displacement and uplift jump at exactly t1 = 3 s (the first sample outside a
+    half-open window) and whose force has N samples there: the head and uplift statistics
+    ignore the jump, as the force statistics' sample count says (N = 1 s / dt)."""
+    dt = 1e-3
+    t = np.arange(10_000) * dt
+    edge = 3000  # t[edge] = 3.0 s to round-off: the window's open end
+    head = np.where(np.arange(t.size) >= edge, 1.0, 0.02)
+    uplift = np.where(np.arange(t.size) >= edge, 0.5, 0.01)
+    force = 100.0 + np.sin(t)
+    _raw_rows(tmp_path / "ts.raw", np.column_stack([t, force, head, 0 * t, 0 * t, uplift]))
+    res = pipeline.summarize(str(tmp_path / "ts.raw"), 6, (2.0, 3.0), dt, 20.0,
+                             str(tmp_path / "f.raw"))  # fmt: skip
+    mask = post.window_mask(t, dt, (2.0, 3.0))
+    assert mask.sum() == 1000 and not mask[edge] and mask[edge - 1]
+    assert res.numbers["head_displacement"]["max"] == 0.02
+    assert res.numbers["uplift_at_support_max_mm"] == pytest.approx(10.0)
+    assert res.numbers["contact_force_raw"]["max"] == force[mask].max()
