@@ -58,4 +58,6 @@ def test_relative_links_exist():
 def test_readme_small_and_self_contained():
     assert (ROOT / "README.md").stat().st_size <= 8192
     for path in DOCS:
-        assert "../shared" not in path.read_text(), f"{path.name} cites ../shared"
+        # the maintainers' reference folder beside the repository, which users do not have
+        outside = "/".join(("..", "shared"))
+        assert outside not in path.read_text(), f"{path.name} cites {outside}"
