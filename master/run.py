@@ -636,7 +636,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         streamed = post.result(stream)  # timeseries.csv holds every row recorded
         summary["error"] = error
         summary["t_reached"] = streamed["t_last"] or 0.0
-        write_json(out / "summary.json", summary)
+        _write_summary(out, summary, post)
         raw_path.unlink(missing_ok=True)
         if status == "interrupted":
             raise KeyboardInterrupt
@@ -706,7 +706,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             "stats": numbers.peak_rss_mib,
             "writer": post.result(plots),
         }
-        write_json(out / "summary.json", summary)
+        _write_summary(out, summary, post)
     except KeyboardInterrupt:
         _post_failed(post, stream, summary, out, timing, "interrupted",
                      "interrupted by the user (Ctrl-C) during the post-processing")  # fmt: skip
@@ -717,6 +717,14 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         raise CoSimError(f"{summary['error']} (the time series is in {ts_path})") from err
     log.info("summary written: %d rows in timeseries.csv", streamed["rows"])
     return summary
+
+
+def _write_summary(out: Path, summary: dict, post) -> None:
+    """``summary.json``, with what went wrong in the post-processing's workers (``warnings``:
+    a worker that died, whose jobs the master then did itself)."""
+    if post.notes:
+        summary["warnings"] = list(post.notes)
+    write_json(out / "summary.json", summary)
 
 
 def _post_failed(post, stream, summary: dict, out: Path, timing, status: str, error: str) -> None:
@@ -738,4 +746,4 @@ def _post_failed(post, stream, summary: dict, out: Path, timing, status: str, er
             "(float64, one row of the CSV's columns after another)"
         )
     (out / "timeseries.filtered.raw").unlink(missing_ok=True)
-    write_json(out / "summary.json", summary)
+    _write_summary(out, summary, post)

@@ -1,6 +1,6 @@
 """The run's output pipeline (master/post/pipeline.py): the worker processes give the same files
 as the same functions run in one process, a killed run keeps its CSV, a worker's error comes
-back as the error it was, a dead worker as WorkerError."""
+back as the error it was, a dead worker's jobs are done by the master."""
 
 import json
 import logging
@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -132,24 +133,69 @@ def test_worker_error_comes_back_as_itself(workers):
         post.close()
 
 
-def test_dead_worker_is_a_worker_error():
-    """A worker that dies (here SIGKILL, as the kernel's out-of-memory killer would) fails its
-    job with WorkerError, a CoSimError that names the worker and its pid; the other worker
-    goes on."""
-    from master.errors import CoSimError
+def _dies_in_a_worker(x):
+    """Twice ``x``; in a worker process, the process is killed first (SIGKILL, as the
+    kernel's out-of-memory killer would)."""
+    import multiprocessing
 
+    if multiprocessing.parent_process() is not None:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return 2 * x
+
+
+def test_a_dead_workers_jobs_are_done_by_the_master(pipeline_log):
+    """A worker that dies during a job: the job is done again in the master, and so is every
+    later job of that worker; one warning names the worker and its pid, and it is in
+    ``notes`` (the summary's warnings); the other worker goes on."""
     if not pipeline.can_start_workers():
         pytest.skip("forkserver not available")
     post = pipeline.start(True)
     try:
-        pid = post.result(post.submit("stats", os.getpid))
-        job = post.submit("stats", os.kill, pid, signal.SIGKILL)
-        with pytest.raises(pipeline.WorkerError, match=rf"the stats worker process \(pid {pid}\)"):
-            post.result(job)
-        assert issubclass(pipeline.WorkerError, CoSimError)
-        assert post.result(post.submit("writer", sum, [1, 2])) == 3
+        pid = post.pid("stats")
+        assert pid not in (None, os.getpid())
+        assert post.result(post.submit("stats", _dies_in_a_worker, 21)) == 42
+        later = post.submit("stats", os.getpid)
+        assert later.done() and post.result(later) == os.getpid()  # here, not in a worker
+        assert post.result(post.submit("writer", os.getpid)) == post.pid("writer") != os.getpid()
+        assert post.notes == [
+            f"the stats worker process (pid {pid}) ended before its jobs did (killed, or out "
+            "of memory?): the master did them itself"
+        ]
+        logged = [pipeline_log.queue.get_nowait() for _ in range(pipeline_log.queue.qsize())]
+        warned = [r.getMessage() for r in logged if r.levelno == logging.WARNING]
+        assert warned == post.notes
     finally:
         post.close()
+
+
+def test_a_writer_killed_mid_stream_still_gives_the_whole_csv(tmp_path):
+    """The writer killed while it follows the raw file (it cannot have finished: the "run"
+    has not closed it): the master rewrites timeseries.csv from the raw file, byte for byte
+    the CSV a writer that lived gives."""
+    if not pipeline.can_start_workers():
+        pytest.skip("forkserver not available")
+    rows = np.random.default_rng(3).normal(size=(700, 3))
+    names = ["time", "a", "b"]
+    csvs = {}
+    for kill in (True, False):
+        raw, csv = tmp_path / f"{kill}.raw", tmp_path / f"{kill}.csv"
+        post = pipeline.start(True)
+        try:
+            rec = files.RawRecorder(raw, 3, block=50)
+            post.start_stream(str(csv), names, str(raw))
+            for i, r in enumerate(rows.tolist()):
+                rec.record(r)
+                if kill and i == 300:
+                    os.kill(post.pid("writer"), signal.SIGKILL)
+            rec.close()
+            assert post.result(post.end_stream()) == {"rows": 700, "t_last": rows[-1, 0]}
+            assert bool(post.notes) == kill
+            if kill:
+                assert "the writer worker process" in post.notes[0]
+        finally:
+            post.close()
+        csvs[kill] = csv.read_bytes()
+    assert csvs[True] == csvs[False]
 
 
 @pytest.mark.fmu
@@ -178,21 +224,32 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
     assert json.loads((tmp_path / "True" / "summary.json").read_text())["status"] == "ok"
 
 
-def _streaming_run(out: Path, t_end: float, env: dict, cwd: Path):
-    """``python -m master -vv run`` of TC1 into ``out``, returned once its writer has streamed
-    some rows into timeseries.csv (its log line, through the master's stderr, says so; EOF:
-    it never did): (the process, the stderr lines read so far)."""
-    cmd = [sys.executable, "-m", "master", "-vv", "run", "--t-end", str(t_end), "--set",
+def _streaming_run(out: Path, t_end: float, env: dict, cwd: Path, csv_rows: int = 0):
+    """``python -m master -v run`` of TC1 into ``out``, returned once its loop runs and has
+    recorded 1000 rows (its "run starts" line, then the raw stream's size; the writer, at the
+    lowest priority, may be far behind on a busy machine) and the writer has put
+    ``csv_rows`` rows into timeseries.csv: (the process, the stderr lines read so far)."""
+    cmd = [sys.executable, "-m", "master", "-v", "run", "--t-end", str(t_end), "--set",
            "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
     seen = []
     for line in proc.stderr:
         seen.append(line)
-        if "writer master.post.pipeline: timeseries.csv:" in line:
-            return proc, seen
-    proc.wait()
-    pytest.fail("the writer did not stream: " + "".join(seen)[-2000:])
+        if "run starts" in line:
+            break
+    raw, csv = out / "timeseries.raw", out / "timeseries.csv"
+
+    def size(path: Path) -> int:
+        return path.stat().st_size if path.exists() else 0
+
+    while proc.poll() is None and (
+        size(raw) < 1000 * 16 * 8 or size(csv) < csv_rows * 16 * 10  # >= 10 bytes a value
+    ):
+        time.sleep(0.005)  # polls the condition (the rows on disk), not a guess of a time
+    if proc.poll() is not None:
+        pytest.fail("the run ended before it was signalled: " + "".join(seen)[-2000:])
+    return proc, seen
 
 
 @pytest.mark.fmu
@@ -209,7 +266,8 @@ def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
     if loop == "python":  # no compiler and no compiled loop in the caches: the Python loop
         env.update(PATH=str(tmp_path / "no-gcc"), XDG_CACHE_HOME=str(tmp_path / "cache"),
                    TMPDIR=str(tmp_path))  # fmt: skip
-    proc, seen = _streaming_run(out, 120, env, tmp_path)
+    # long enough (600 s: ~10 s of wall time here) that the run is still going at the signal
+    proc, seen = _streaming_run(out, 600, env, tmp_path)
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait() == 130, "".join(seen)[-1500:] + rest[-1500:]
@@ -218,7 +276,7 @@ def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
     assert summary["status"] == "interrupted", summary
     ts = read_timeseries_csv(out / "timeseries.csv")  # raises on a torn row
     n = ts["time"].size
-    assert n > 100 and summary["t_reached"] == ts["time"][-1] < 120.0
+    assert n > 100 and summary["t_reached"] == ts["time"][-1] < 600.0
     assert np.allclose(np.diff(ts["time"]), 7e-4)
     assert not (out / "timeseries.raw").exists()
 
@@ -231,7 +289,7 @@ def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
 
     out = tmp_path / "killed"
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
-    proc, _ = _streaming_run(out, 60, env, tmp_path)
+    proc, _ = _streaming_run(out, 600, env, tmp_path, csv_rows=100)  # still going at the signal
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     # every process of the run (the workers, the forkserver they came from) holds the stderr

@@ -17,9 +17,12 @@ float64, one ``write`` per block of rows); two workers do the rest, each the one
 A run that fails or is killed keeps a CSV of whole rows: the master sets an event when it has
 closed the raw file; a worker whose master is gone (its parent sentinel closes, e.g. after a
 SIGKILL) lets a running :func:`stream_csv` convert the rest of the raw file, then exits. A
-worker that dies is reported by the pool (``BrokenProcessPool``) and raised as
-:class:`WorkerError`. Workers log through the master's logging (a ``QueueHandler`` in the worker,
-a ``QueueListener`` in the master), at the master's level.
+worker that dies (the out-of-memory killer, say) is reported by its pool
+(``BrokenProcessPool``): the master logs a warning, keeps it in :attr:`PostWorkers.notes` (the
+summary's ``warnings``) and does that worker's jobs itself from then on, the one that was
+running included (the raw file holds every row, so the CSV is rewritten from it whole).
+Workers log through the master's logging (a ``QueueHandler`` in the worker, a
+``QueueListener`` in the master), at the master's level.
 
 ``post_workers=False`` (:func:`start`; a sweep's runs, which already fill the cores) runs the
 same functions in the calling process (:class:`InProcess`): the files are the same either way
@@ -46,7 +49,6 @@ from pathlib import Path
 
 import numpy as np
 
-from master.errors import CoSimError
 from master.files import (
     BLOCK_ROWS,
     FLOAT_FMT,
@@ -364,10 +366,6 @@ def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
 
 
 # ------------------------------------------------------------------ in the master
-class WorkerError(CoSimError):
-    """A worker process ended while the run needed it (killed, out of memory, a crash)."""
-
-
 #: the master's logging start time: a worker's record gets its relativeCreated from it
 _LOG_START = (lambda r: r.created - r.relativeCreated / 1000.0)(logging.makeLogRecord({}))
 
@@ -412,16 +410,46 @@ class PostWorkers:
                 initargs=(name, modules, level, self._log_queue, run_over),
             )
         # the workers start on a first job: start them now, so that the imports overlap
-        self._worker_of: dict[Future, str] = {}
+        self._jobs: dict[Future, tuple] = {}
+        self._dead: set[str] = set()
+        self._pids: dict[str, Future] = {}
+        #: what went wrong with the workers (one line each; the summary's ``warnings``)
+        self.notes: list[str] = []
         self._pids = {name: self.submit(name, os.getpid) for name in self._pools}
         self._stream: Future | None = None
 
     def submit(self, worker: str, fn, *args, **kwargs) -> Future:
         """``fn(*args, **kwargs)`` in the ``worker`` ("stats" or "writer") after its earlier
-        jobs."""
-        future = self._pools[worker].submit(fn, *args, **kwargs)
-        self._worker_of[future] = worker
-        return future
+        jobs; in this process, now, where that worker has died."""
+        if worker not in self._dead:
+            try:
+                future = self._pools[worker].submit(fn, *args, **kwargs)
+            except BrokenProcessPool:
+                self._died(worker)
+            else:
+                self._jobs[future] = (worker, fn, args, kwargs)
+                return future
+        return _run_here(fn, args, kwargs)
+
+    def pid(self, worker: str) -> int | None:
+        """The worker's process id (None: it died before it said)."""
+        future = self._pids[worker]
+        try:
+            return future.result()
+        except BrokenProcessPool:
+            return None
+
+    def _died(self, worker: str) -> None:
+        if worker in self._dead:
+            return
+        self._dead.add(worker)
+        pid = self.pid(worker) if worker in self._pids else None
+        note = (
+            f"the {worker} worker process (pid {pid if pid is not None else '?'}) ended "
+            "before its jobs did (killed, or out of memory?): the master did them itself"
+        )
+        self.notes.append(note)
+        log.warning("%s", note)
 
     def start_stream(
         self, csv_path: str, names: list[str], raw_path: str, log_every: int = LOG_ROWS
@@ -439,18 +467,18 @@ class PostWorkers:
         return self._stream
 
     def result(self, future: Future):
-        """The job's result; its exception as itself (the worker's traceback chained); a worker
-        that died as :class:`WorkerError`."""
+        """The job's result; its exception as itself (the worker's traceback chained). A job
+        whose worker died is done again here: a stream (:meth:`end_stream` was called, so the
+        raw file is closed) rewrites the CSV from the whole raw file."""
         try:
             return future.result()
-        except BrokenProcessPool as err:
-            name = self._worker_of.get(future, "?")
-            pid = self._pids.get(name)
-            pid = pid.result() if pid is not None and pid.done() and not pid.exception() else "?"
-            raise WorkerError(
-                f"the {name} worker process (pid {pid}) ended before its job did "
-                f"(killed, or out of memory?)"
-            ) from err
+        except BrokenProcessPool:
+            worker, fn, args, kwargs = self._jobs[future]
+            self._died(worker)
+            if fn is stream_csv:
+                assert self._run_over is not None and self._run_over.is_set()
+                kwargs = dict(kwargs, should_stop=lambda: True)
+            return _run_here(fn, args, kwargs).result()
 
     def close(self) -> None:
         self._run_over.set()  # a stream job still following (the run raised) ends
@@ -464,25 +492,31 @@ class PostWorkers:
         # otherwise leave them, and the resource tracker would warn of "leaked semaphore
         # objects")
         self._pools.clear()
-        self._worker_of.clear()
+        self._jobs.clear()
         self._pids.clear()
         self._stream = self._run_over = self._log_queue = self._listener = None
+
+
+def _run_here(fn, args, kwargs) -> Future:
+    """``fn(*args, **kwargs)`` now, in this process, as a done future."""
+    future: Future = Future()
+    try:
+        future.set_result(fn(*args, **kwargs))
+    except Exception as err:  # noqa: BLE001 - raised by result(), as from a pool
+        future.set_exception(err)
+    return future
 
 
 class InProcess:
     """:class:`PostWorkers`' interface in this process: a job runs when it is submitted (its
     future is done); the stream converts the raw file when the run is over."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._stream: tuple | None = None
+        self.notes: list[str] = []  # (no workers to lose)
 
     def submit(self, worker: str, fn, *args, **kwargs) -> Future:
-        future: Future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except Exception as err:  # noqa: BLE001 - raised by result(), as from a pool
-            future.set_exception(err)
-        return future
+        return _run_here(fn, args, kwargs)
 
     def start_stream(
         self, csv_path: str, names: list[str], raw_path: str, log_every: int = LOG_ROWS
