@@ -65,6 +65,7 @@ def _cmd_run(args) -> int:
             post_workers=not args.no_post_workers,
             ssp_dir=ssp_dir,
             force=args.force,
+            allow_large=args.allow_large,
         )
     finally:
         if ssp_dir is not None:  # a rejected run's extracted package (a run moved it)
@@ -164,7 +165,9 @@ def _cmd_sweep(args) -> int:
 
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("runs") / f"sweep-{sweep.name}"
-    res = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers)
+    res = run_sweep(
+        sweep, out, scheduler=args.scheduler, workers=args.workers, allow_large=args.allow_large
+    )
     print(
         f"{sweep.name}: {len(res['rows'])} runs, {res['ok']} ok, {res['failed']} failed, "
         f"{res['pending']} pending; {res['ran']} run now on {res['workers']} workers, "
@@ -238,6 +241,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace the results of another case in the output folder (without it such a "
         "folder is refused)",
     )
+    r.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run even where the run would make more than 10^8 steps or write more than 5 GiB "
+        "(refused without it)",
+    )
     r.set_defaults(func=_cmd_run)
     es = sub.add_parser(
         "export-ssp",
@@ -309,6 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         metavar="N",
         help="local worker processes (default: the machine's cores)",
+    )
+    sw.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run a sweep of more than 10,000 runs, and runs beyond the size limits of run "
+        "(refused without it)",
     )
     sw.set_defaults(func=_cmd_sweep)
     c = sub.add_parser("cases", help="list the built-in cases")

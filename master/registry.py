@@ -83,6 +83,41 @@ def ensure_fmus(names: list[str]) -> dict[str, Path]:
     return {n: folder / n for n in names}
 
 
+#: the catenary keys that mean something in the SS only (the moving domain and its boundaries)
+SS_ONLY_KEYS = (
+    "pantograph_position",
+    "boundary",
+    "layer_length",
+    "layer_damping",
+    "mast_blend_width",
+    "mast_constraint",
+)
+
+
+def drop_ss_keys(case: Case) -> list[str]:
+    """An LS case keeps no SS-only key (:data:`SS_ONLY_KEYS`; e.g. a case written for the SS
+    and switched with ``--set catenary.formulation="LS"``): each is removed from ``case``
+    (changed in place) with a note (one line each) saying what the LS does instead."""
+    cat = case.catenary
+    if str(cat.get("formulation", "SS")).upper() != "LS":
+        return []
+    notes = []
+    for key in SS_ONLY_KEYS:
+        if key in cat:
+            value = cat.pop(key)
+            instead = (
+                "its start on the line is catenary.start_position"
+                if key == "pantograph_position"
+                else "its line is held at its ends"
+                if key == "boundary"
+                else "it has no moving domain"
+            )
+            notes.append(
+                f"catenary.{key} = {value!r} applies to the SS only; the LS ignores it ({instead})"
+            )
+    return notes
+
+
 def catenary_values(case: Case) -> tuple[dict, Any]:
     """(the catenary FMU's parameter values of a case, its CatenaryParams): dropper lists
     become indexed names; the combination is validated (wave speed, dt bound, ...)."""

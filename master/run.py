@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from master import __version__
+from master import __version__, limits
 from master.case import Case, check_name, write_case
 from master.cosim import CoSimSetup, run_fmus
 from master.cosim.engine import (
@@ -47,6 +47,7 @@ from master.registry import (
     BUILTIN_PANTOGRAPHS,
     catenary_values,
     did_you_mean,
+    drop_ss_keys,
     ensure_fmus,
     fmus_ready,
     pantograph_values,
@@ -96,6 +97,8 @@ class Plan:
     notes: list[str] = field(default_factory=list)
     #: replace the results of another case in ``out`` (``run --force``)
     force: bool = False
+    #: about the bytes the run writes (:func:`master.limits.output_bytes`)
+    output_bytes: int = 0
 
 
 def _whole_multiple(key: str, value: float, step: float, what: str) -> int:
@@ -333,13 +336,16 @@ def prepare(
     catenary_fmu: Path | None = None,
     ssp_dir: Path | None = None,
     force: bool = False,
+    allow_large: bool = False,
 ) -> Plan:
     """Check everything about a run that can be checked without running it, and write
     nothing: the name, the output folder, the times against the step and what the
     post-processing needs, the FMU files, their interfaces (after [pantograph.variables])
     and every catenary and pantograph key and value against their modelDescription (read by
-    fmpy, no instantiation), the pantograph's parameter set against its model. CaseError
-    (one line) for the first problem. ``ssp_dir``: see :attr:`Plan.ssp_dir`.
+    fmpy, no instantiation), the pantograph's parameter set against its model, the explicit
+    coupling's stability and the run's size (:mod:`master.limits`; the size unless
+    ``allow_large``). CaseError (one line) for the first problem. ``ssp_dir``: see
+    :attr:`Plan.ssp_dir`.
 
     Order: where the FMUs are built (and current), their modelDescriptions first (so that a
     misspelt key or a value of the wrong type is named as such), then the case's values
@@ -376,14 +382,17 @@ def prepare(
     )
     if fmus_ready(wanted):
         fmus = _check_against_fmus(eff, wanted, catenary_fmu)
-        values = _check_values_and_times(eff)
+        values = _check_values_and_times(eff, allow_large)
     else:
-        values = _check_values_and_times(eff)
+        values = _check_values_and_times(eff, allow_large)
         fmus = _check_against_fmus(eff, wanted, catenary_fmu)
     cat_path, pan_path, pan_md = fmus
-    cat_values, cat_params, pan_values, step, record_every, n_steps, notes = values
+    cat_values, cat_params, pan_values, step, record_every, n_steps, notes, size = values
     _check_values("pantograph", pan_md, pan_values)  # what a parameter set adds
     sim = eff.simulation
+    if "head.mass" not in pan_values:  # a foreign FMU's (built-in: checked with the values)
+        note = limits.check_coupling(cat_params.contact_stiffness, _head_mass(pan_md), step)
+        notes = notes + [note] * (note is not None)
     n_drop = cat_values.get("droppers.count", len(cat_params.dropper_positions))
     cat_values = dict(cat_values)
     if sim.fields_interval > 0:
@@ -415,7 +424,20 @@ def prepare(
         ssp_dir=None if ssp_dir is None else Path(ssp_dir),
         notes=notes,
         force=force,
+        output_bytes=size,
     )
+
+
+def _head_mass(pan_md) -> float | None:
+    """A foreign pantograph FMU's head mass [kg]: the start value of its parameter
+    ``head.mass``, else None."""
+    for v in pan_md.modelVariables:
+        if v.name == "head.mass" and v.start is not None:
+            try:
+                return float(v.start)
+            except ValueError:
+                return None
+    return None
 
 
 def _check_against_fmus(eff: Case, wanted: list[str], catenary_fmu: Path | None):
@@ -438,12 +460,14 @@ def _check_against_fmus(eff: Case, wanted: list[str], catenary_fmu: Path | None)
     return cat_path, pan_path, pan_md
 
 
-def _check_values_and_times(eff: Case):
+def _check_values_and_times(eff: Case, allow_large: bool = False):
     """The catenary's and the pantograph's own validation of the case's values, the step,
-    the output interval and t_end against it, and what the post-processing needs."""
+    the output interval and t_end against it, what the post-processing needs, the explicit
+    coupling (a built-in pantograph's head mass) and the run's size."""
     from master.post import pipeline
 
     sim = eff.simulation
+    notes = drop_ss_keys(eff)
     cat_values, cat_params = catenary_values(eff)
     step = sim.step or cat_params.dt
     if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
@@ -457,7 +481,6 @@ def _check_values_and_times(eff: Case):
         if sim.output_interval
         else 1
     )
-    notes = []
     n_steps = int(round(sim.t_end / step))
     if n_steps < 1:
         raise CaseError(f"simulation.t_end = {sim.t_end:g} s is shorter than one step ({step:g} s)")
@@ -473,7 +496,23 @@ def _check_values_and_times(eff: Case):
         pipeline.check_record(n_steps, record_every, step, eff.window, sim.cutoff_hz)
     except ValueError as err:
         raise CaseError(str(err)) from None
-    return cat_values, cat_params, pan_values, step, record_every, n_steps, notes
+    if "head.mass" in pan_values:
+        note = limits.check_coupling(
+            cat_params.contact_stiffness, float(pan_values["head.mass"]), step
+        )
+        if note is not None:
+            notes.append(note)
+    nodes = round(cat_params.spans * cat_params.span / cat_params.dx) + 1
+    size = limits.output_bytes(
+        n_steps,
+        record_every,
+        len(row_names(len(cat_params.dropper_positions))),
+        (int(t_stop / sim.fields_interval) + 1, 2 + 2 * nodes)
+        if sim.fields_interval > 0
+        else (0, 0),
+    )
+    limits.check_size(n_steps, size, allow_large)
+    return cat_values, cat_params, pan_values, step, record_every, n_steps, notes, size
 
 
 def run_case(
@@ -485,6 +524,7 @@ def run_case(
     post_workers: bool = True,
     ssp_dir: Path | None = None,
     force: bool = False,
+    allow_large: bool = False,
 ) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary:
     :func:`prepare` (every check, nothing written; CaseError), then :func:`execute`.
@@ -505,6 +545,7 @@ def run_case(
             catenary_fmu=catenary_fmu,
             ssp_dir=ssp_dir,
             force=force,
+            allow_large=allow_large,
         )
         return execute(plan, quiet=quiet, post=post)
     finally:
@@ -531,6 +572,13 @@ def execute(plan: Plan, quiet: bool = False, post=None) -> dict:
             log.info("%s", note)
             if not quiet:
                 print(f"note: {note}", file=sys.stderr)
+        said = (
+            f"{plan.case.name}: {plan.n_steps} steps to t = {plan.n_steps * plan.setup.step:.6g}"
+            f" s, about {limits.size_text(plan.output_bytes)} of output into {out}"
+        )
+        log.info("%s", said)
+        if not quiet:
+            print(said, file=sys.stderr)
         if plan.ssp_dir is not None:
             _move_ssp(plan)
         if post is None:

@@ -541,3 +541,49 @@ def test_fuzz_prepare(all_fmus, tmp_path):
             planned += 1
     assert planned and refused
     assert not out.exists()
+
+
+def test_one_meaning_per_position_key():
+    """start_position is where the pantograph is on the line at t = 0 in both formulations;
+    pantograph_position its place in the SS's moving domain only (the catenary FMU refuses it
+    in the LS, naming start_position)."""
+    from fmus.catenary.params import params_from_values
+
+    ls = params_from_values({"formulation": "LS", "start_position": 30.0})
+    assert ls.pantograph_position == ls.start_position == 30.0
+    ss = params_from_values({"formulation": "SS", "start_position": 30.0})
+    assert ss.pantograph_position == pytest.approx(60.2)  # the SS default place
+    assert ss.start_position == pytest.approx(30.0)  # at the start line's 30 m
+    placed = params_from_values({"pantograph_position": 40.0, "start_position": 100.0})
+    assert (placed.pantograph_position, placed.start_offset) == (40.0, 60.0)
+    with pytest.raises(ValueError, match="give the start on the line as start_position"):
+        params_from_values({"formulation": "LS", "pantograph_position": 30.0})
+
+
+@pytest.mark.parametrize(
+    "case, switch",
+    [("en50318", 'catenary.formulation="SS"'), ("thesis-tc1", 'catenary.formulation="LS"')],
+)
+def test_switching_formulation_keeps_the_place_on_the_line(tmp_path, no_fmus, case, switch):
+    """A case switched to the other formulation: the pantograph starts at the same place in
+    the span; the en50318 case's 30 m (the LS start) does not become a place 30 m into the SS
+    domain (the SS keeps its validated default placement); the SS-only keys of an SS case
+    switched to LS are dropped, each with a note, and are absent from the effective case."""
+    from master.registry import catenary_values
+    from master.run import _check_values_and_times
+
+    eff = load_case(case, [switch])
+    checked = _check_values_and_times(eff)
+    params, notes = checked[1], checked[6]
+    span = params.span
+    original = catenary_values(load_case(case))[1]
+    assert params.start_position % span == pytest.approx(original.start_position % span)
+    if case == "en50318":
+        assert params.pantograph_position == pytest.approx(params.spans * span / 2 + 0.2)
+        assert not [n for n in notes if n.startswith("catenary.")]
+    else:
+        dropped = ("pantograph_position", "boundary")
+        assert all(k not in eff.catenary for k in dropped)
+        for key in dropped:
+            assert any(n.startswith(f"catenary.{key} = ") and "the LS ignores it" in n
+                       for n in notes), notes  # fmt: skip

@@ -33,7 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("master.cli", "master.__main__"),
     ("master.studies.*", "master.sweep.*", "master.ssp"),
     ("master.run",),
-    ("master.cosim.*", "master.post.*", "master.registry"),
+    ("master.cosim.*", "master.post.*", "master.registry", "master.limits"),
     ("master.case",),
     ("master.files",),
     ("master.errors", "master.paths", "master", "master.cases", "master.sweeps"),

@@ -70,7 +70,7 @@ def test_compare_schema(fmus, tmp_path):
         assert res["fit"][key] == pytest.approx(expected, rel=1e-9, abs=1e-12), key
     # the same position relative to the masts: the LS pantograph starts at 2 spans + 30 m
     ls_case = (out / "LS" / "case.toml").read_text()
-    assert "pantograph_position = 150.0" in ls_case
+    assert "start_position = 150.0" in ls_case
     # the reference keeps its slackening droppers even though the thesis's SS has none
     assert "slack_droppers = false" not in ls_case
     assert "slack_droppers = false" in (out / "SS" / "case.toml").read_text()

@@ -95,19 +95,18 @@ PARAMETERS = [
     ("dx", _D.dx, "m", "spatial step; must divide the span"),
     ("dt", _D.dt, "s", "time step of the catenary scheme"),
     (
+        "start_position",
+        -1.0,
+        "m",
+        "where the pantograph is on the line at t = 0, from the first mast (SS and LS); "
+        "-1 = default (LS: middle of the third span; SS: middle of a span)",
+    ),
+    (
         "pantograph_position",
         -1.0,
         "m",
-        "SS: pantograph position in the moving domain from its "
-        "rear end; LS: start position on the line; -1 = default "
-        "(SS middle of the domain, LS middle of the third span)",
-    ),
-    (
-        "start_offset",
-        -1.0,
-        "m",
-        "SS: distance the catenary has travelled at t = 0; -1 = the "
-        "pantograph at the middle of a span",
+        "SS only: the pantograph's place in the moving domain from its rear end; "
+        "-1 = half a node off the middle of the domain",
     ),
     (
         "layer_length",

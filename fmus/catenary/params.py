@@ -119,7 +119,9 @@ class CatenaryParams:
     ``pantograph_position``: in SS the fixed position of the pantograph in the moving domain,
     measured from its left (rear) end [m]. In LS its start position on the line [m].
     ``start_offset``: SS only, the distance [m] the catenary has already travelled through the
-    domain at t = 0; default: the pantograph at the middle of a span.
+    domain at t = 0; default: the pantograph at the middle of a span. The FMU's (and a case's)
+    keys are ``start_position`` (:attr:`start_position`, both formulations) and, SS only,
+    ``pantograph_position`` (:func:`params_from_values`).
     """
 
     formulation: str = "SS"
@@ -310,6 +312,15 @@ class CatenaryParams:
         assert self.spans is not None  # resolved in __post_init__
         return self.spans * self.nodes_per_span + 1
 
+    @property
+    def start_position(self) -> float:
+        """Where the pantograph is on the line at t = 0 [m from the first mast]: in LS its
+        start, in SS its place in the domain plus the distance already travelled."""
+        assert self.pantograph_position is not None and self.start_offset is not None
+        if self.formulation == "SS":
+            return self.pantograph_position + self.start_offset
+        return self.pantograph_position
+
     def with_changes(self, **changes) -> CatenaryParams:
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
@@ -384,11 +395,22 @@ def params_from_values(v: dict) -> CatenaryParams:
             name=name,
         )
     formulation = str(get("formulation", d.formulation)).upper()
+    # one meaning per key: start_position is where the pantograph is on the line at t = 0 in
+    # both formulations; pantograph_position its place in the SS's moving domain, SS only
     pos = get("pantograph_position", -1.0)
+    pos = None if pos is None or float(pos) < 0 else pos
+    start = get("start_position", -1.0)
+    start = None if start is None or float(start) < 0 else start
+    if formulation == "LS":
+        if pos is not None:
+            raise ValueError(
+                f"pantograph_position = {pos:g} m is the pantograph's place in the SS's moving "
+                "domain; the LS does not use it: give the start on the line as start_position"
+            )
+        pos = start
     spans = get("spans", 0)
     layer = float(get("layer_length", -1.0))
-    offset = get("start_offset", None)
-    return CatenaryParams(
+    params = CatenaryParams(
         formulation=formulation,
         boundary=str(get("boundary", "")) or None,
         spans=spans or None,
@@ -404,13 +426,15 @@ def params_from_values(v: dict) -> CatenaryParams:
         speed_kmh=get("speed_kmh", d.speed_kmh),
         dx=get("dx", d.dx),
         dt=get("dt", d.dt),
-        pantograph_position=None if pos is None or float(pos) < 0 else pos,
-        start_offset=None
-        if offset is None or (isinstance(offset, float | int) and float(offset) < 0)
-        else offset,
+        pantograph_position=pos,
         blend_width=get("blend_width", d.blend_width),
         contact_stiffness=get("contact_stiffness", d.contact_stiffness),
         dropper_positions=positions,
         dropper_lengths=lengths,
-        **wires,
+        carrier_wire=wires["carrier_wire"],
+        contact_wire=wires["contact_wire"],
     )
+    if formulation == "SS" and start is not None:
+        assert params.pantograph_position is not None
+        params = params.with_changes(start_offset=start - params.pantograph_position)
+    return params

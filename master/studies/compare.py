@@ -54,7 +54,7 @@ def ls_case(eff: Case) -> Case:
     # the LS reference is the thesis's: held line ends, slackening droppers
     for key in (
         "boundary",
-        "start_offset",
+        "start_position",
         "pantograph_position",
         "slack_droppers",
         "layer_length",
@@ -64,8 +64,7 @@ def ls_case(eff: Case) -> Case:
         cat.pop(key, None)
     ss_params = _params(eff)
     # the LS pantograph starts at the same position relative to the masts as in the SS
-    phase = (ss_params.pantograph_position + ss_params.start_offset) % ss_params.span
-    cat["pantograph_position"] = 2 * ss_params.span + phase
+    cat["start_position"] = 2 * ss_params.span + ss_params.start_position % ss_params.span
     return ls
 
 

@@ -59,10 +59,13 @@ def reference_case(
     cat["formulation"] = formulation
     if formulation == "LS":
         cat["spans"] = spans
-        cat["pantograph_position"] = start
+        cat["start_position"] = start
     else:
         cat.pop("spans", None)
-        cat.pop("pantograph_position", None)  # middle of the one-span domain: same phase
+        # the SS default: the pantograph half a node off the middle of its domain, at the
+        # middle of a span (the phase of the LS's start)
+        cat.pop("pantograph_position", None)
+        cat.pop("start_position", None)
     eff.name = f"en50318-{formulation}-{speed_kmh:g}"
     return eff
 

@@ -56,6 +56,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from master import limits
 from master.case import Case, check_name, load_case
 from master.errors import CaseError
 from master.files import parse_toml, read_text, read_toml, write_json
@@ -127,6 +128,11 @@ class Sweep:
     plots: tuple
     plot_against: tuple
     text: str  # the sweep file, copied into the output folder
+
+    def count(self) -> int:
+        """The number of runs (without making them)."""
+        lengths = [len(v) for v in self.parameters.values()]
+        return math.prod(lengths) if self.mode == "grid" else (lengths[0] if lengths else 1)
 
     def runs(self) -> list[Run]:
         keys = list(self.parameters)
@@ -429,6 +435,7 @@ def run_one(task: dict) -> dict:
             "--out",
             str(run_dir),
             "--no-post-workers",
+            *(["--allow-large"] if task.get("allow_large") else []),
         ],
         capture_output=True,
         text=True,
@@ -499,9 +506,12 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = True,
+    allow_large: bool = False,
 ) -> dict:
     """Run the sweep's unfinished runs on Dask (a local cluster of ``workers`` processes, or
-    the cluster at ``scheduler``), then write the results table and the plots.
+    the cluster at ``scheduler``), then write the results table and the plots. More than
+    :data:`master.limits.MAX_RUNS` runs are refused (SweepError) unless ``allow_large``,
+    which each run then gets too (``run --allow-large``).
 
     Returns ``{"out", "rows", "ran", "skipped", "ok", "failed", "pending", "workers",
     "wall_time_s"}`` (``ran`` counts the runs done by this call)."""
@@ -509,6 +519,13 @@ def run_sweep(
 
     t0 = time.perf_counter()
     out = Path(out).resolve()
+    n_runs = sweep.count()
+    try:
+        limits.check_runs(sweep.name, n_runs, allow_large)
+    except CaseError as err:
+        raise SweepError(str(err)) from None
+    if progress:
+        print(f"sweep {sweep.name}: {n_runs:,} runs into {out}", file=sys.stderr, flush=True)
     out.mkdir(parents=True, exist_ok=True)
     if sweep.text:
         (out / "sweep.toml").write_text(sweep.text)
@@ -536,7 +553,9 @@ def run_sweep(
     ran, n_workers = 0, 0
     try:
         if todo:
-            ran, n_workers = _execute(sweep, out, todo, len(runs), scheduler, workers, progress)
+            ran, n_workers = _execute(
+                sweep, out, todo, len(runs), scheduler, workers, progress, allow_large
+            )
     finally:
         rows = write_results(sweep, out)
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "pending")}
@@ -568,7 +587,9 @@ def local_cluster(n: int):
     )
 
 
-def _execute(sweep, out, todo, total, scheduler, workers, progress) -> tuple[int, int]:
+def _execute(
+    sweep, out, todo, total, scheduler, workers, progress, allow_large=False
+) -> tuple[int, int]:
     from dask.distributed import Client, as_completed
     from tqdm import tqdm
 
@@ -608,6 +629,7 @@ def _execute(sweep, out, todo, total, scheduler, workers, progress) -> tuple[int
                 "spec": _spec(sweep, run),
                 "eff": eff,
                 "run_dir": str(out / run.run_id),
+                "allow_large": allow_large,
             }
             fut = client.submit(run_one, task, key=f"{sweep.name}-{run.run_id}-{token}", pure=False)
             futures[fut] = (run, task)

@@ -1,0 +1,142 @@
+"""The limits checked before a run (master/limits.py): the explicit coupling's stability bound
+against the coupled cores themselves, the size limits of a run and a sweep through the
+command line (one line, exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from master import limits
+from master.errors import CaseError
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_held_force_map_grows_as_stated():
+    """The head on the contact spring, integrated exactly under the force of the step's start:
+    the one-step map's eigenvalues have modulus sqrt(1 + (w h)^2 / 2), for every w h (the
+    energy the explicit exchange feeds in, which the limit bounds)."""
+    for wh in (0.05, 0.25, 1.0, 3.0):
+        h, w = 1e-3, wh / 1e-3
+        step = np.array([[1 - wh**2 / 2, h], [-(w**2) * h, 1.0]])
+        assert np.abs(np.linalg.eigvals(step)) == pytest.approx(math.sqrt(1 + wh**2 / 2))
+
+
+def _contact_loss(head_mass: float, dt: float) -> float:
+    """Per cent of 0.4-2 s with no contact: TC1's catenary (the thesis's SS) and pantograph with
+    a lighter head, coupled in-process (the FMUs' loop on their cores)."""
+    from fmus.catenary import CatenaryParams, make_catenary
+    from fmus.pantograph.core import TwoMassPantograph, parameter_set
+    from master.cosim import run_in_process
+
+    cat = make_catenary(CatenaryParams.thesis_ss(dt=dt))
+    params = parameter_set(
+        "en50318",
+        static_uplift=260.0,
+        head_mass=head_mass,
+        initial_head_displacement=cat.contact_wire_at_pantograph(),
+    )
+    rows = run_in_process(cat, TwoMassPantograph(params, dt), 2.0, dt)
+    keep = rows[:, 0] >= 0.4
+    return 100.0 * float(np.mean(rows[keep, 1] <= 0.0))
+
+
+@pytest.mark.slow
+def test_the_limit_separates_converged_from_spurious_contact_loss():
+    """Below the limit (w h = 0.22: a 0.5 kg head at 0.7 ms) the contact loss is that of a 4x
+    smaller step to within a percentage point; above it (w h = 0.31, 0.25 kg) the run at 0.7 ms
+    loses contact a fifth of the time or more where the smaller step (w h = 0.08) stays
+    within two per cent: the loss is the coupling's, not the physics'."""
+    k = 50e3
+    for mass, below in ((0.5, True), (0.25, False)):
+        wh = math.sqrt(k / mass) * 7e-4
+        assert (wh <= limits.COUPLING_LIMIT) == below
+        coarse, fine = _contact_loss(mass, 7e-4), _contact_loss(mass, 1.75e-4)
+        assert fine < 2.0, (mass, fine)
+        if below:
+            assert abs(coarse - fine) < 1.0, (mass, coarse, fine)
+        else:
+            assert coarse > 20.0, (mass, coarse, fine)
+
+
+def test_check_coupling_refuses_notes_and_names_the_fix():
+    k, h = 50e3, 7e-4
+    assert limits.check_coupling(k, 7.2, h) is None  # the default head: w h = 0.058
+    note = limits.check_coupling(k, 0.5, h)  # w h = 0.22
+    assert note is not None and "near the explicit coupling's limit" in note
+    with pytest.raises(CaseError) as err:
+        limits.check_coupling(k, 0.05, h)  # w h = 0.70
+    msg = str(err.value)
+    assert "\n" not in msg and "= 0.7 exceeds 0.25" in msg
+    # each fix it names is at the limit (passes, with a note at most)
+    step = float(msg.split("catenary.dt) <= ")[1].split(" s")[0])
+    mass = float(msg.split("a head mass >= ")[1].split(" kg")[0])
+    stiff = float(msg.split("a contact stiffness <= ")[1].split(" N/m")[0])
+    for args in ((k, 0.05, step * 0.999), (k, mass * 1.001, h), (stiff * 0.999, 0.05, h)):
+        limits.check_coupling(*args)
+    assert "declares no head.mass" in (limits.check_coupling(k, None, h) or "")
+
+
+def _cli(args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "master", *args], capture_output=True, text=True, cwd=cwd
+    )
+
+
+def _refused(r, *words):
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    line = r.stderr.strip()
+    assert "\n" not in line and line.startswith("error: "), r.stderr
+    for w in words:
+        assert w in line, line
+
+
+@pytest.mark.parametrize(
+    "sets, words",
+    [
+        (["pantograph.head.mass=0.05"], ["explicit coupling is unstable", "head.mass"]),
+        (["simulation.t_end=1e20"], ["steps (limit 1e+08)", "--allow-large"]),
+        (
+            ["simulation.t_end=20000", "simulation.fields_interval=0"],
+            ["would write about", "GB (limit 5.37 GB)", "--allow-large"],
+        ),
+    ],
+    ids=["coupling", "steps", "bytes"],
+)
+def test_run_too_large_or_unstable_is_refused_before_anything(tmp_path, sets, words):
+    """Before any FMU is built or any file written (an empty FMU folder stays empty)."""
+    fmu_dir = tmp_path / "fmus"
+    fmu_dir.mkdir()
+    out = tmp_path / "out"
+    args = ["--fmu-dir", str(fmu_dir), "run", "--out", str(out)]
+    r = _cli([*args, *[x for s in sets for x in ("--set", s)]], tmp_path)
+    _refused(r, *words)
+    assert not out.exists() and list(fmu_dir.iterdir()) == []
+
+
+def test_output_bytes_counts_rows_columns_and_fields():
+    # 1000 steps recorded every 2nd: 501 rows of 16 columns (+1 filtered) and 16 raw, and
+    # 11 fields rows of 302 values
+    got = limits.output_bytes(1000, 2, 16, (11, 302))
+    assert got == 501 * 17 * 22 + 501 * 16 * 8 + 11 * 302 * 22
+
+
+def test_sweep_of_a_million_runs_is_refused_at_once(tmp_path):
+    """A sweep grid of 10^6 points: refused with the count before any case is made (no output
+    folder); the count comes from the parameter lists, without expanding them."""
+    (tmp_path / "big.toml").write_text(
+        'base = "thesis-tc1"\n'
+        "[parameters]\n"
+        'catenary.speed_kmh = {start = 100.0, stop = 300.0, num = 1000}\n'
+        'pantograph.static_uplift = {start = 200.0, stop = 300.0, num = 1000}\n'
+    )
+    r = _cli(["sweep", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")], tmp_path)
+    _refused(r, "1,000,000 runs (limit 10,000)", "--allow-large")
+    assert not (tmp_path / "o").exists()
