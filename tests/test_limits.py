@@ -134,8 +134,8 @@ def test_sweep_of_a_million_runs_is_refused_at_once(tmp_path):
     (tmp_path / "big.toml").write_text(
         'base = "thesis-tc1"\n'
         "[parameters]\n"
-        'catenary.speed_kmh = {start = 100.0, stop = 300.0, num = 1000}\n'
-        'pantograph.static_uplift = {start = 200.0, stop = 300.0, num = 1000}\n'
+        "catenary.speed_kmh = {start = 100.0, stop = 300.0, num = 1000}\n"
+        "pantograph.static_uplift = {start = 200.0, stop = 300.0, num = 1000}\n"
     )
     r = _cli(["sweep", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")], tmp_path)
     _refused(r, "1,000,000 runs (limit 10,000)", "--allow-large")

@@ -134,3 +134,22 @@ def test_two_runs_into_one_folder_do_not_mix(all_fmus, tmp_path):
     if codes == [0, 2]:  # the folder is the winner's
         winner = [args for args, (code, _) in zip((a, b), results, strict=True) if code == 0][0]
         assert (case["catenary"]["speed_kmh"] == 200.0) == (winner is b)
+
+
+@pytest.mark.parametrize("workers", [False, True], ids=["in-process", "post-workers"])
+def test_a_run_leaves_nothing_in_the_temporary_folder(all_fmus, tmp_path, workers):
+    """The FMUs a run extracts (each instance its own folder: fmpy's default left both in the
+    temporary folder after every run) and anything its workers make are gone when it ends."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    args = ["run", "--out", str(tmp_path / "r"), "--set", "simulation.t_end=0.3"]
+    r = subprocess.run(
+        _cmd(args + ([] if workers else ["--no-post-workers"])),
+        cwd=tmp_path,
+        env=dict(_env(all_fmus), TMPDIR=str(tmp)),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp.iterdir()) == []

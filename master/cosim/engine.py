@@ -32,6 +32,8 @@ Python.
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,6 +68,29 @@ def row_names(dropper_count: int) -> list[str]:
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 
+#: the folders FMUs were extracted into by this process (removed when it exits)
+_EXTRACTED: list[str] = []
+
+
+def _extract(extract, path: Path) -> str:
+    """``fmpy.extract`` of the FMU into a new temporary folder, removed when this process
+    exits (not before: the instance's shared library and Python modules stay loaded from it
+    for as long as the process lives)."""
+    if not _EXTRACTED:
+        import atexit
+
+        atexit.register(_remove_extracted)
+    unzip = tempfile.mkdtemp(prefix="pantocat-fmu-")
+    _EXTRACTED.append(unzip)
+    return extract(str(path), unzipdir=unzip)
+
+
+def _remove_extracted() -> None:
+    for folder in _EXTRACTED:
+        shutil.rmtree(folder, ignore_errors=True)
+    _EXTRACTED.clear()
+
+
 @dataclass
 class Unit:
     """One FMU instance with name -> value-reference maps and a captured log."""
@@ -95,7 +120,7 @@ class Unit:
             raise CoSimError(f"{role} FMU {str(path)!r} has no co-simulation interface")
         unit = cls(role, path, md)
         unit.variables = {v.name: v for v in md.modelVariables}
-        unzip = extract(str(path))
+        unzip = _extract(extract, path)
         unit.slave = FMU2Slave(
             guid=md.guid,
             unzipDirectory=unzip,

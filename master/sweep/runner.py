@@ -570,21 +570,31 @@ def run_sweep(
     }
 
 
-def local_cluster(n: int):
+def local_cluster(n: int, local_directory: str | None = None):
     """A Dask LocalCluster of ``n`` worker processes with one thread each, quiet: no dashboard,
-    the scheduler's HTTP endpoint on a free port (not 8787, which another cluster may hold)."""
+    the scheduler's HTTP endpoint on a free port (not 8787, which another cluster may hold);
+    the workers' scratch space in ``local_directory`` (default: Dask's, under the temporary
+    folder, where Dask leaves its lock files)."""
+    import contextlib
     import logging
 
+    import dask
     from dask.distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard_address": ":0"},
-        silence_logs=logging.ERROR,
-    )
+    with (
+        dask.config.set({"temporary-directory": local_directory})
+        if local_directory
+        else contextlib.nullcontext()
+    ):
+        return LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": ":0"},
+            silence_logs=logging.ERROR,
+            local_directory=local_directory,
+        )
 
 
 def _execute(
@@ -604,7 +614,10 @@ def _execute(
         sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:
             # processes, one thread each: the FMUs of one process share one interpreter lock
-            cluster = local_cluster(n)
+            import tempfile
+
+            scratch = tempfile.mkdtemp(prefix="pantocat-dask-")
+            cluster = local_cluster(n, scratch)
         finally:
             if main:
                 signal.signal(signal.SIGINT, sigint)
@@ -660,6 +673,7 @@ def _execute(
         client.close()
         if cluster is not None:
             cluster.close()
+            shutil.rmtree(scratch, ignore_errors=True)
     return ran, n_workers
 
 
