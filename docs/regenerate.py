@@ -158,6 +158,7 @@ ACCURACY = ["python", "-m", "master", "accuracy", "--out", "<tmp>"]
 STEP_COST = ["python", "benchmarks/step_cost.py"]
 END_TO_END = ["python", "benchmarks/end_to_end.py", "--repeat", "3"]
 GROWTH = ["python", "benchmarks/growth.py"]
+SOAK = ["python", "benchmarks/soak.py"]
 
 
 def gen_headline(r: Runner) -> str:
@@ -364,6 +365,13 @@ def gen_growth(r: Runner) -> str:
     return table(head, rows) + "\n" + note(res)
 
 
+def gen_soak(r: Runner) -> str:
+    res = r.run(SOAK)
+    lines = [x for x in res["stdout"].splitlines() if x.strip() and not x.startswith("  run ")]
+    lines = [x for x in lines if not x.startswith("  sweep of ")]
+    return "```\n" + "\n".join(lines) + "\n```\n" + note(res)
+
+
 GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "headline": (REPORT, gen_headline),
     "thesis": (REPORT, gen_thesis),
@@ -373,6 +381,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "step-cost": (STEP_COST, gen_step_cost),
     "end-to-end": (END_TO_END, gen_end_to_end),
     "growth": (GROWTH, gen_growth),
+    "soak": (SOAK, gen_soak),
 }
 
 

@@ -175,3 +175,20 @@ def test_report_thesis_quick(fmus, tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert sorted(int(k) for k in rep["runtime_study"]["ls_us"]) == list(range(1, 17))
     assert len(rep["table"]) == 11
+
+
+@pytest.mark.parametrize(
+    "speed, t_end, spans", [(250.0, 10.0, 16), (300.0, 10.0, 18), (350.0, 10.0, 20)]
+)
+def test_compare_sizes_its_reference_line_to_the_run(speed, t_end, spans):
+    """The LS reference of `compare` is long enough for the run with a span to spare: 16 spans
+    at 250 km/h for 10 s (the thesis's line), more above (a 10 s compare at 300 km/h failed on
+    a line of 16 spans, 960 m, which the pantograph starting at 150 m leaves after 9.7 s)."""
+    from master.case import load_case
+    from master.studies.compare import ls_case
+
+    eff = load_case("thesis-tc2", [f"catenary.speed_kmh={speed}", f"simulation.t_end={t_end}"])
+    ls = ls_case(eff)
+    start, n = ls.catenary["start_position"], ls.catenary["spans"]
+    assert n == spans
+    assert start + speed / 3.6 * t_end + 60.0 <= n * 60.0

@@ -27,6 +27,7 @@ from master.case import Case, load_case
 from master.files import read_fields, read_snapshot, read_timeseries_csv, write_json
 from master.run import run_case
 
+#: the fewest spans of the LS reference line (the thesis's 16); more where the run needs them
 LS_SPANS = 16
 
 
@@ -45,12 +46,21 @@ def contact_wire_fit_over_time(ss_fields: Path, ls_fields: Path, xp_domain: floa
     return t_s[:n], fits
 
 
+def ls_spans(start: float, speed_kmh: float, t_end: float, span: float) -> int:
+    """Spans of an LS line on which a pantograph starting at ``start`` [m] runs ``t_end``
+    [s] at ``speed_kmh`` and still has a whole span ahead of it at the end (the held line end
+    reflects): at least :data:`LS_SPANS`."""
+    import math
+
+    return max(LS_SPANS, math.ceil((start + speed_kmh / 3.6 * t_end + span) / span - 1e-9))
+
+
 def ls_case(eff: Case) -> Case:
-    """The LS reference of an SS case: same everything, fixed line of 16 spans."""
+    """The LS reference of an SS case: same everything, a fixed line of :func:`ls_spans`
+    spans (16, or as many as the run needs)."""
     ls = eff.copy(name=f"{eff.name}-ls")
     cat = ls.catenary
     cat["formulation"] = "LS"
-    cat["spans"] = LS_SPANS
     # the LS reference is the thesis's: held line ends, slackening droppers
     for key in (
         "boundary",
@@ -64,7 +74,8 @@ def ls_case(eff: Case) -> Case:
         cat.pop(key, None)
     ss_params = _params(eff)
     # the LS pantograph starts at the same position relative to the masts as in the SS
-    cat["start_position"] = 2 * ss_params.span + ss_params.start_position % ss_params.span
+    cat["start_position"] = start = 2 * ss_params.span + ss_params.start_position % ss_params.span
+    cat["spans"] = ls_spans(start, ss_params.speed_kmh, eff.simulation.t_end, ss_params.span)
     return ls
 
 
@@ -72,6 +83,16 @@ def _params(eff):
     from master.registry import catenary_values
 
     return catenary_values(eff)[1]
+
+
+def _ls_spans_of(folder: Path):
+    """The spans of the LS run in ``folder`` (its case.toml), None where it does not say."""
+    import tomllib
+
+    try:
+        return tomllib.loads((folder / "case.toml").read_text())["catenary"].get("spans")
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return None
 
 
 def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = False) -> dict:
@@ -115,7 +136,7 @@ def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = F
         curves.append((name, f, pxx))
     result = {
         "case": eff.name,
-        "ls_spans": LS_SPANS,
+        "ls_spans": _ls_spans_of(reference),
         "fit": fits,
         "fit_definition": "1 - ||x - x_ref||^2 / ||x_ref - mean(x_ref)||^2, x = SS, x_ref = LS",
         "contact_wire_fit": {
