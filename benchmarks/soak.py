@@ -15,7 +15,8 @@ no temporary files, no shared-memory segments, no processes).
 Each command runs with its own empty TMPDIR; afterwards the benchmark lists what is in it,
 what is new in /dev/shm, any process of the command's tree still alive, and the files of the
 output folder that are not results. "flat" compares the mean RSS over the last tenth of the
-progress with that over the second tenth (the first holds the start-up).
+progress with that over the fifth (the start holds the start-up: the post-processing workers
+import their modules at the lowest priority while the run goes).
 """
 
 from __future__ import annotations
@@ -110,14 +111,14 @@ def watch(cmd: list[str], progress, label: str) -> dict:
         time.sleep(0.1)
     shm_new = sorted(set(os.listdir("/dev/shm")) - shm_before) if shm_before else []
     left_tmp = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*"))
-    second = [s[2] for s in samples if 0.1 <= s[1] < 0.2]
+    second = [s[2] for s in samples if 0.4 <= s[1] < 0.5]
     last = [s[2] for s in samples if 0.9 <= s[1] < 1.0] or [s[2] for s in samples[-2:]]
     return {
         "code": proc.returncode,
         "stderr": err,
         "wall_s": wall,
         "peak_mib": max((s[2] for s in samples), default=0.0),
-        "second_tenth_mib": sum(second) / len(second) if second else 0.0,
+        "fifth_tenth_mib": sum(second) / len(second) if second else 0.0,
         "last_tenth_mib": sum(last) / len(last) if last else 0.0,
         "alive": alive,
         "shm_new": shm_new,
@@ -126,10 +127,10 @@ def watch(cmd: list[str], progress, label: str) -> dict:
 
 
 def report(name: str, res: dict, extra: list[str]) -> None:
-    growth = res["last_tenth_mib"] - res["second_tenth_mib"]
+    growth = res["last_tenth_mib"] - res["fifth_tenth_mib"]
     print(
         f"{name}: exit {res['code']}, wall {res['wall_s']:.1f} s, peak RSS "
-        f"{res['peak_mib']:.0f} MiB; mean RSS second tenth {res['second_tenth_mib']:.0f} MiB, "
+        f"{res['peak_mib']:.0f} MiB; mean RSS fifth tenth {res['fifth_tenth_mib']:.0f} MiB, "
         f"last tenth {res['last_tenth_mib']:.0f} MiB ({growth:+.0f} MiB)"
     )
     print(
