@@ -159,6 +159,8 @@ STEP_COST = ["python", "benchmarks/step_cost.py"]
 END_TO_END = ["python", "benchmarks/end_to_end.py", "--repeat", "3"]
 GROWTH = ["python", "benchmarks/growth.py"]
 SOAK = ["python", "benchmarks/soak.py"]
+#: the cases whose discretisation error docs/validation.md shows
+CONVERGENCE_CASES = ("en50318", "en50318-300", "thesis-tc1-ls")
 
 
 def gen_headline(r: Runner) -> str:
@@ -365,6 +367,15 @@ def gen_growth(r: Runner) -> str:
     return table(head, rows) + "\n" + note(res)
 
 
+def gen_convergence(r: Runner) -> str:
+    parts = []
+    for case in CONVERGENCE_CASES:
+        res = r.run(["python", "-m", "master", "convergence", case, "--out", "<tmp>"])
+        table_lines = [x for x in res["stdout"].splitlines() if x.startswith("|")]
+        parts.append(f"**`{case}`**\n\n" + "\n".join(table_lines) + "\n" + note(res))
+    return "\n\n".join(parts)
+
+
 def gen_soak(r: Runner) -> str:
     res = r.run(SOAK)
     lines = [x for x in res["stdout"].splitlines() if x.strip() and not x.startswith("  run ")]
@@ -382,6 +393,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "end-to-end": (END_TO_END, gen_end_to_end),
     "growth": (GROWTH, gen_growth),
     "soak": (SOAK, gen_soak),
+    "convergence": (["python", "-m", "master", "convergence", "CASE"], gen_convergence),
 }
 
 

@@ -148,6 +148,18 @@ def _cmd_validate(args) -> int:
     return 0 if res["all_ls_pass"] else 1
 
 
+def _cmd_convergence(args) -> int:
+    from master.case import load_case
+    from master.studies.convergence import convergence, format_table
+
+    eff = load_case(args.case, args.set or [])
+    out = Path(args.out) if args.out else Path("runs") / f"convergence-{eff.name}"
+    res = convergence(eff, out, levels=args.levels)
+    print(format_table(res))
+    print(f"results in {out}/convergence.json")
+    return 0
+
+
 def _cmd_report(args) -> int:
     from master.studies.report import thesis_report
 
@@ -298,6 +310,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="also rerun the LS with one modelling choice changed at a time",
     )
     va.set_defaults(func=_cmd_validate)
+    cv = sub.add_parser(
+        "convergence",
+        help="the case on grids refined together (dx, dt halved) and dt halved alone: "
+        "observed order, extrapolated value and error of every statistic",
+    )
+    cv.add_argument("case", help="built-in case name or a .toml case file")
+    cv.add_argument("--levels", type=int, default=3, help="grids refined together (3-5)")
+    cv.add_argument("--out", help="output folder (default runs/convergence-<case>)")
+    cv.add_argument("--set", action="append", metavar="KEY=VALUE")
+    cv.set_defaults(func=_cmd_convergence)
     f = sub.add_parser(
         "reflection",
         help="reflection coefficient of the SS boundaries against wavenumber (figure and JSON)",

@@ -1,0 +1,204 @@
+"""``python -m master convergence CASE``: a case's discretisation error, measured.
+
+The case runs on ``levels`` grids refined together, dx / 2^k and dt / 2^k (k = 0 .. levels-1:
+the Courant number v dt / dx and the wave Courant numbers c dt / dx stay as they are), and
+once more with dt / 2 alone on the case's dx (how much of the error is the time step's). For
+every statistic the run reports (the filtered contact force's mean, standard deviation,
+statistical and actual maximum and minimum, contact loss, the uplift at the support) it gives:
+
+- the value per level;
+- the observed order p = log2(|f_{k-2} - f_{k-1}| / |f_{k-1} - f_k|) from the three finest
+  levels, where the two differences have one sign and shrink (monotone convergence;
+  otherwise the values oscillate or drift, p is not defined and the statistic is marked as
+  not in the asymptotic range);
+- the Richardson-extrapolated value f_inf = f_k + (f_k - f_{k-1}) / (2^p - 1);
+- the estimated error of the case's own grid (level 0), |f_0 - f_inf|, and of the finest, the
+  grid convergence index 1.25 |f_k - f_{k-1}| / (2^p - 1) (Roache's safety factor 1.25 for
+  three grids). Where p is not defined, the error of level 0 is bounded by the spread
+  max_k |f_0 - f_k| (no extrapolation), and the finest's by |f_k - f_{k-1}|.
+
+``p`` is clipped to [0.5, 4] for the extrapolation (an order outside it says the levels are
+not in the asymptotic range, and the extrapolation would amplify noise); the order itself is
+reported as observed. The runs are ordinary runs (``runs/convergence-<case>/<level>/``):
+every one can be looked at; a level whose run fails (an unstable grid) is reported as failed,
+and no estimate is made from it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from master.case import Case
+from master.errors import CaseError, CoSimError
+from master.files import write_json
+from master.run import run_case
+
+#: the statistics studied: (key in the result, label, unit, how to read it from a summary)
+STATISTICS: tuple[tuple[str, str, str, Any], ...] = (
+    ("mean", "mean contact force", "N", lambda s: s["contact_force"]["mean"]),
+    ("std", "standard deviation", "N", lambda s: s["contact_force"]["std"]),
+    ("stat_max", "statistical maximum", "N", lambda s: s["contact_force"]["stat_max"]),
+    ("stat_min", "statistical minimum", "N", lambda s: s["contact_force"]["stat_min"]),
+    ("max", "actual maximum", "N", lambda s: s["contact_force"]["max"]),
+    ("min", "actual minimum", "N", lambda s: s["contact_force"]["min"]),
+    ("loss_percent", "contact loss", "%", lambda s: s["contact_force"]["loss_percent"]),
+    ("uplift_mm", "uplift at the support", "mm", lambda s: s["uplift_at_support_max_mm"]),
+)
+
+#: the range of the observed order used to extrapolate
+ORDER_RANGE = (0.5, 4.0)
+#: Roache's safety factor of the grid convergence index (three grids)
+SAFETY = 1.25
+
+
+def estimate(values: list[float], ratio: float = 2.0) -> dict:
+    """The observed order, the extrapolated value and the error estimates of a sequence of
+    values on grids refined by ``ratio`` each (coarsest first, at least three)."""
+    if len(values) < 3:
+        raise ValueError("three or more levels are needed for an order")
+    f0, (a, b, c) = values[0], values[-3:]
+    d1, d2 = b - a, c - b
+    res: dict[str, Any] = {"values": list(values)}
+    if d2 == 0.0 and d1 == 0.0:  # converged to round-off (e.g. a contact loss of 0)
+        res.update(order=None, monotone=True, extrapolated=c, error_default=abs(f0 - c),
+                   error_finest=0.0)  # fmt: skip
+        return res
+    monotone = d1 * d2 > 0.0 and abs(d2) < abs(d1)
+    if monotone:
+        p = math.log(abs(d1 / d2)) / math.log(ratio)
+        q = min(max(p, ORDER_RANGE[0]), ORDER_RANGE[1])
+        ext = c + d2 / (ratio**q - 1.0)
+        res.update(order=p, monotone=True, extrapolated=ext, error_default=abs(f0 - ext),
+                   error_finest=SAFETY * abs(d2) / (ratio**q - 1.0))  # fmt: skip
+    else:
+        res.update(order=None, monotone=False, extrapolated=None,
+                   error_default=max(abs(f0 - v) for v in values[1:]),
+                   error_finest=abs(d2))  # fmt: skip
+    return res
+
+
+def _level_case(eff: Case, dx: float, dt: float, step_factor: float, name: str) -> Case:
+    case = eff.copy(name=name)
+    case.catenary["dx"] = dx
+    case.catenary["dt"] = dt
+    if case.simulation.step:
+        case.simulation.step = case.simulation.step * step_factor
+    return case
+
+
+def convergence(eff: Case, out: Path, levels: int = 3, quiet: bool = False) -> dict:
+    """Run ``eff`` on ``levels`` refined grids and dt / 2 alone; write ``convergence.json``,
+    ``convergence.md`` and a figure per statistic into ``out``; return the result."""
+    from master.registry import catenary_values
+
+    if not 3 <= levels <= 5:
+        raise CaseError(f"--levels = {levels} must be 3, 4 or 5 (three grids give an order)")
+    params = catenary_values(eff)[1]
+    dx0, dt0 = params.dx, params.dt
+    n_span = params.span / dx0
+    if abs(n_span * 2 ** (levels - 1) - round(n_span * 2 ** (levels - 1))) > 1e-6:
+        raise CaseError(f"catenary.dx = {dx0:g} m halved {levels - 1} times must divide the span")
+    runs = []
+    for k in range(levels):
+        f = 2.0**-k
+        runs.append((f"dx{dx0 * f:g}-dt{dt0 * f:g}", dx0 * f, dt0 * f, f))
+    runs.append((f"dx{dx0:g}-dt{dt0 / 2:g}", dx0, dt0 / 2, 0.5))
+    summaries: dict[str, dict | None] = {}
+    failed = {}
+    for label, dx, dt, f in runs:
+        case = _level_case(eff, dx, dt, f, f"{eff.name}-{label}")
+        try:
+            summaries[label] = run_case(case, out / label, quiet=quiet, force=True)
+        except CoSimError as err:  # a level that fails is a result too: no estimate from it
+            summaries[label], failed[label] = None, str(err)
+    labels = [r[0] for r in runs]
+    grid, dt_only = labels[:levels], labels[levels]
+    result: dict[str, Any] = {
+        "case": eff.name,
+        "formulation": params.formulation,
+        "speed_kmh": params.speed_kmh,
+        "levels": [
+            {"label": lb, "dx": r[1], "dt": r[2]} for lb, r in zip(labels, runs, strict=True)
+        ],
+        "failed": failed,
+        "statistics": {},
+    }
+
+    def value(lb: str, read) -> float | None:
+        summary = summaries[lb]
+        return None if summary is None else float(read(summary))
+
+    for key, label, unit, read in STATISTICS:
+        values = [value(lb, read) for lb in grid]
+        if None in values:
+            est: dict[str, Any] = {"values": values, "order": None, "monotone": False,
+                                   "extrapolated": None, "error_default": None,
+                                   "error_finest": None}  # fmt: skip
+        else:
+            est = estimate([float(v) for v in values if v is not None])
+        est["dt_half_alone"] = value(dt_only, read)
+        est["label"], est["unit"] = label, unit
+        result["statistics"][key] = est
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "convergence.json", result)
+    (out / "convergence.md").write_text(format_table(result) + "\n")
+    _plots(result, out)
+    return result
+
+
+def format_table(result: dict) -> str:
+    """The convergence table (markdown): values per level, order, extrapolated value, the
+    error of the case's grid, dt / 2 alone."""
+    levels = result["levels"]
+    grid = levels[:-1]
+    head = [
+        "statistic",
+        *[f"dx {lv['dx']:g}, dt {lv['dt']:g}" for lv in grid],
+        "order",
+        "extrapolated",
+        f"error at dx {grid[0]['dx']:g}",
+        f"dt {levels[-1]['dt']:g} alone",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for est in result["statistics"].values():
+        unit = est["unit"]
+        p = est["order"]
+        ext = est["extrapolated"]
+        err = est["error_default"]
+        cells = [f"{est['label']} [{unit}]", *[_num(v) for v in est["values"]],
+                 "—" if p is None else f"{p:.2f}",
+                 "—" if ext is None else f"{ext:.4g}",
+                 "—" if err is None else f"{err:.3g}" + ("" if est["monotone"] else " (spread)"),
+                 _num(est["dt_half_alone"])]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    for label, why in result["failed"].items():
+        lines.append(f"\n{label} failed: {why}")
+    return "\n".join(lines)
+
+
+def _num(v: float | None) -> str:
+    return "failed" if v is None else f"{v:.4g}"
+
+
+def _plots(result: dict, out: Path) -> None:
+    from master.post.plots import new_axes, save
+
+    grid = result["levels"][:-1]
+    h = [lv["dx"] for lv in grid]
+    for key, est in result["statistics"].items():
+        if None in est["values"]:
+            continue
+        fig, ax = new_axes()
+        ax.plot(h, est["values"], "o-", label=f"dx, dt refined together ({result['case']})")
+        if est["dt_half_alone"] is not None:
+            ax.plot([grid[0]["dx"]], [est["dt_half_alone"]], "s", label="dt / 2 alone")
+        if est["extrapolated"] is not None:
+            order = "converged" if est["order"] is None else f"order {est['order']:.2f}"
+            ax.axhline(est["extrapolated"], ls="--", color="k", lw=0.8,
+                       label=f"extrapolated ({order})")  # fmt: skip
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("dx [m] (dt scaled with it)")
+        ax.set_ylabel(f"{est['label']} [{est['unit']}]")
+        save(fig, ax, out / f"convergence_{key}.png")
