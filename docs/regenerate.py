@@ -159,6 +159,8 @@ STEP_COST = ["python", "benchmarks/step_cost.py"]
 END_TO_END = ["python", "benchmarks/end_to_end.py", "--repeat", "3"]
 GROWTH = ["python", "benchmarks/growth.py"]
 SOAK = ["python", "benchmarks/soak.py"]
+ENVELOPE = ["python", "-m", "master", "accuracy", "--speeds", "150", "200", "250", "300", "350",
+            "--out", "<tmp>"]  # fmt: skip
 #: the cases whose discretisation error docs/validation.md shows
 CONVERGENCE_CASES = ("en50318", "en50318-300", "thesis-tc1-ls")
 
@@ -376,6 +378,12 @@ def gen_convergence(r: Runner) -> str:
     return "\n\n".join(parts)
 
 
+def gen_envelope(r: Runner) -> str:
+    res = r.run(ENVELOPE)
+    lines = [x for x in res["stdout"].splitlines() if x.startswith("|")]
+    return "\n".join(lines) + "\n" + note(res)
+
+
 def gen_soak(r: Runner) -> str:
     res = r.run(SOAK)
     lines = [x for x in res["stdout"].splitlines() if x.strip() and not x.startswith("  run ")]
@@ -393,6 +401,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "end-to-end": (END_TO_END, gen_end_to_end),
     "growth": (GROWTH, gen_growth),
     "soak": (SOAK, gen_soak),
+    "envelope": (ENVELOPE, gen_envelope),
     "convergence": (["python", "-m", "master", "convergence", "CASE"], gen_convergence),
 }
 

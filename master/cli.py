@@ -196,6 +196,13 @@ def _cmd_accuracy(args) -> int:
     from master.studies.accuracy import accuracy_study
 
     out = Path(args.out) if args.out else Path("runs") / "accuracy"
+    if args.speeds:
+        from master.studies.accuracy import envelope_study, envelope_table
+
+        env = envelope_study(out, args.speeds, t_end=args.t_end if args.t_end != 10.0 else 7.0)
+        print(envelope_table(env["rows"]))
+        print(f"results in {out}/ (envelope.json, envelope.md, envelope.png)")
+        return 0
     res = accuracy_study(out, t_end=args.t_end)
     print((out / "accuracy.md").read_text())
     print(f"results in {out}/ (accuracy.json, accuracy.md, frontier.png, reflection.png)")
@@ -289,6 +296,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ac.add_argument("--out", help="output folder (default runs/accuracy)")
     ac.add_argument("--t-end", type=float, default=10.0, help="simulated time [s]")
+    ac.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        metavar="KMH",
+        help="the speed envelope instead: the SS default against the LS at these speeds on "
+        "TC1, TC2 and the EN 50318 model (7 s runs unless --t-end)",
+    )
     ac.set_defaults(func=_cmd_accuracy)
     va = sub.add_parser("validate", help="validation against a standard: en50318")
     va.add_argument("standard", choices=["en50318"])

@@ -192,3 +192,28 @@ def test_compare_sizes_its_reference_line_to_the_run(speed, t_end, spans):
     start, n = ls.catenary["start_position"], ls.catenary["spans"]
     assert n == spans
     assert start + speed / 3.6 * t_end + 60.0 <= n * 60.0
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_envelope_ls_reference_is_validates_run(all_fmus, tmp_path, monkeypatch):
+    """The speed envelope's EN 50318 LS statistics (in-process cores) are those of the FMU run
+    `validate en50318` makes of the same reference case (to round-off), and its rows hold a
+    fit and a relative difference per statistic."""
+    from master.run import run_case
+    from master.studies.accuracy import ENVELOPE_STATISTICS, envelope_study
+    from master.studies.validate import reference_case
+
+    monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
+    res = envelope_study(tmp_path / "env", [250.0], cases=("EN50318",))
+    (row,) = res["rows"]
+    summary = run_case(reference_case(250.0, "LS"), tmp_path / "ls", quiet=True)
+    for key in ENVELOPE_STATISTICS:
+        assert row["ls"][key] == pytest.approx(summary["contact_force"][key], rel=1e-7, abs=1e-6)
+        assert row[f"rel_{key}"] == pytest.approx(
+            (row["ss"][key] - row["ls"][key]) / abs(row["ls"][key])
+        )
+    assert 0.8 < row["fit_head_displacement"] <= 1.0 and row["v_over_c"] == pytest.approx(
+        250.0 / 3.6 / 121.7, rel=0.01
+    )
+    assert (tmp_path / "env" / "envelope.png").stat().st_size > 10000

@@ -234,3 +234,122 @@ def _plot_reflection(path: Path, treatments):
 
 def _wave_boundary(boundary: str) -> str:
     return {"thesis-abc": "abc", "thesis-abc-springs": "abc"}.get(boundary, boundary)
+
+
+# ---------------------------------------------------------------------------- speed envelope
+#: the cases of the speed envelope: TC1 and TC2 (the SS default against its LS reference of
+#: ``compare``) and the EN 50318 reference model of ``validate`` (SS and LS)
+ENVELOPE_CASES = ("TC1", "TC2", "EN50318")
+#: the statistics compared, as ``validate en50318`` reports them
+ENVELOPE_STATISTICS = ("mean", "std", "stat_max", "stat_min", "max", "min")
+
+
+def _envelope_pair(name: str, speed: float, t_end: float):
+    """(SS case, LS case, analysis window) of an envelope case at ``speed``."""
+    from master.case import load_case
+    from master.studies.compare import ls_case
+    from master.studies.validate import reference_case
+
+    if name == "EN50318":
+        ls = reference_case(speed, "LS")
+        return reference_case(speed, "SS"), ls, tuple(ls.simulation.analysis_window)
+    base = {"TC1": "thesis-tc1", "TC2": "thesis-tc2"}[name]
+    eff = load_case(base, [f"catenary.speed_kmh={speed}", f"simulation.t_end={t_end}"])
+    for key in ("spans", "boundary", "slack_droppers", "pantograph_position"):
+        eff.catenary.pop(key, None)  # the SS default, not the thesis's set-up
+    return eff, ls_case(eff), (2.0, t_end)
+
+
+def _core_run(eff):
+    """The case through the in-process cores (the master's Jacobi loop, one step = dt):
+    run_in_process's rows, and the catenary's parameters."""
+    from dataclasses import replace
+
+    from fmus.catenary import make_catenary
+    from fmus.pantograph.core import TwoMassPantograph
+    from master.cosim import run_in_process
+    from master.registry import catenary_values, pantograph_values
+
+    cat_params = catenary_values(eff)[1]
+    pan_params = pantograph_values(eff, cat_params.dt)[1]
+    cat = make_catenary(cat_params)
+    pan_params = replace(pan_params, initial_head_displacement=cat.contact_wire_at_pantograph())
+    rows = run_in_process(cat, TwoMassPantograph(pan_params, cat_params.dt), eff.simulation.t_end,
+                          cat_params.dt)  # fmt: skip
+    return rows, cat_params
+
+
+def _statistics(rows, dt: float, window) -> dict:
+    t = rows[:, 0]
+    stats = post.contact_statistics(rows[:, 1], t, dt, window)["contact_force"]
+    sel = post.window_mask(t, dt, window)
+    stats["uplift_mm"] = float(rows[sel, 5].max() * 1e3)
+    return stats
+
+
+def envelope_study(out: Path, speeds, t_end: float = 7.0, cases=ENVELOPE_CASES) -> dict:
+    """The SS default against the LS per speed: for each case and speed, the fits (head
+    displacement, filtered contact force; whole run), the relative difference (SS - LS) / LS
+    of each EN 50318 statistic over the analysis window, the spurious contact loss (SS's minus
+    LS's, percentage points) and the uplift's relative difference. ``envelope.json``,
+    ``envelope.md``, ``envelope.png`` (fits against v / c)."""
+    rows_out = []
+    for name in cases:
+        for speed in speeds:
+            ss_case, ls_case_, window = _envelope_pair(name, float(speed), t_end)
+            ss, params = _core_run(ss_case)
+            ls, _ = _core_run(ls_case_)
+            n = min(len(ss), len(ls))
+            ss, ls = ss[:n], ls[:n]
+            dt = params.dt
+            s_ss, s_ls = _statistics(ss, dt, window), _statistics(ls, dt, window)
+            c = min(params.carrier_wire.wave_speed, params.contact_wire.wave_speed)
+            row = {
+                "case": name,
+                "speed_kmh": float(speed),
+                "v_over_c": float(speed) / 3.6 / c,
+                "fit_head_displacement": post.fit(ss[:, 2], ls[:, 2]),
+                "fit_contact_force": post.fit(
+                    post.lowpass(ss[:, 1], dt), post.lowpass(ls[:, 1], dt)
+                ),
+                "spurious_contact_loss_percent": s_ss["loss_percent"] - s_ls["loss_percent"],
+                "ss": s_ss,
+                "ls": s_ls,
+            }
+            for key in (*ENVELOPE_STATISTICS, "uplift_mm"):
+                row[f"rel_{key}"] = (s_ss[key] - s_ls[key]) / abs(s_ls[key])
+            rows_out.append(row)
+    result = {"t_end_s": t_end, "ss": "the SS default (2 spans, damping layers)", "rows": rows_out}
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "envelope.json", result)
+    (out / "envelope.md").write_text(envelope_table(rows_out) + "\n")
+    _plot_envelope(out / "envelope.png", rows_out)
+    return result
+
+
+def envelope_table(rows) -> str:
+    head = ["case", "km/h", "v/c", "fit head", "fit force", "std", "mean", "stat max", "stat min",
+            "max", "min", "uplift", "spurious loss [%]"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        rel = [f"{100 * r[f'rel_{k}']:+.1f} %" for k in ("std", "mean", "stat_max", "stat_min",
+                                                          "max", "min", "uplift_mm")]  # fmt: skip
+        lines.append("| " + " | ".join([r["case"], f"{r['speed_kmh']:g}", f"{r['v_over_c']:.2f}",
+                     f"{r['fit_head_displacement']:.3f}", f"{r['fit_contact_force']:.3f}", *rel,
+                     f"{r['spurious_contact_loss_percent']:+.2f}"]) + " |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _plot_envelope(path: Path, rows) -> None:
+    fig, axes = plots.new_axes(rows=2, sharex=True, figsize=(8.0, 6.0))
+    for name in dict.fromkeys(r["case"] for r in rows):
+        rs = [r for r in rows if r["case"] == name]
+        x = [r["v_over_c"] for r in rs]
+        axes[0].plot(x, [r["fit_head_displacement"] for r in rs], "o-", label=name)
+        axes[1].plot(x, [r["fit_contact_force"] for r in rs], "o-", label=name)
+    axes[0].axhline(0.95, ls="--", color="k", lw=0.8)
+    axes[1].axhline(0.9, ls="--", color="k", lw=0.8)
+    axes[0].set_ylabel("fit, head displacement")
+    axes[1].set_ylabel("fit, filtered contact force")
+    axes[1].set_xlabel("v / c (c: the smaller wave speed of the two wires)")
+    plots.save(fig, axes, path)
