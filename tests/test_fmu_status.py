@@ -213,12 +213,19 @@ def test_pantograph_refuses_booleans():
 
 # ---------------------------------------------------------------- SS size limit (item 7)
 def test_ss_domain_too_large_is_refused_up_front():
-    """Not a MemoryError traceback: a ValueError naming spans, the memory and the limit."""
+    """Not a MemoryError traceback: a ValueError naming spans, the memory and the limit. The
+    mast constraints keep 2 (spans + 2) + 2 columns of A_carrier^-1 of 150 spans + 1 values
+    (dx = 0.4 m): 667 spans fit in 1 GiB, 668 do not; 60 spans (refused while A_carrier^-1
+    was held whole) now build."""
     from fmus.catenary.moving import make_catenary
 
-    for spans in (60, 1000):
-        with pytest.raises(ValueError, match=rf"spans = {spans} .* MiB .*spans <= 54"):
+    assert 8 * (2 * 669 + 2) * (150 * 667 + 1) <= 2**30 < 8 * (2 * 670 + 2) * (150 * 668 + 1)
+    for spans in (668, 1000):
+        with pytest.raises(
+            ValueError, match=rf"spans = {spans} .* MiB .*limit 1024 MiB.*spans <= 667 at dx"
+        ):
             make_catenary(CatenaryParams(spans=spans))
+    assert make_catenary(CatenaryParams(spans=60), compiled=False).N == 60 * 150 + 1
 
 
 @pytest.mark.fmu

@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.linalg import lapack
 
-from fmus.catenary import CatenaryParams, kernels, make_catenary
+from fmus.catenary import CatenaryParams, kernels, make_catenary, moving
+from fmus.catenary.beam import beam_operators
 
 REPO = Path(__file__).resolve().parent.parent
 needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not importable")
@@ -104,6 +106,157 @@ def test_compiled_state_restore_refreshes_outputs():
     assert cat.monitors()[0] == cat.contact_wire_at_pantograph()
     again = [cat.step(0.01) for _ in range(20)] + list(cat.monitors())
     assert first == again
+
+
+# ------------------------------------------------- SS mast columns (issue 13, item 7)
+PATHS = [False, pytest.param(True, marks=needs_numba)]
+MAST_CASES = ["SS-thesis", "SS-nearest-node-masts", "SS-3-spans"]
+
+
+@pytest.fixture(params=["on-demand", "whole"])
+def column_mode(request, monkeypatch):
+    """The cache of columns of A_carrier^-1 as a long domain has it (two per mast and two
+    spare, solved on demand) or as a small one (every column, solved up front)."""
+    if request.param == "on-demand":
+        monkeypatch.setattr(moving, "FULL_INVERSE_BYTES", 0)
+    return request.param
+
+
+def _carrier_inverse(cat):
+    """A_carrier^-1 of an SS model with 'thesis-abc' boundaries, N x N: the dense inverse of
+    the carrier's tridiagonal matrix, assembled here from beam_operators (numpy.linalg.inv,
+    not the model's LU factors)."""
+    p = cat.p
+    assert p.boundary in ("thesis-abc", "thesis-abc-springs")
+    op = beam_operators(p.carrier_wire, cat.v, p.dx, p.dt, cat.N, "abc")
+    A = np.diag(op.a_diag) + np.diag(op.a_lower, -1) + np.diag(op.a_upper, 1)
+    return np.linalg.inv(A)
+
+
+def _full_inverse_reference(params):
+    """The numpy path as it was with the N x N matrix: every column of A_carrier^-1 solved
+    up front (LAPACK dgttrs(A_c, I)), slot n holding column n, no cache."""
+    ref = make_catenary(params, compiled=False)
+    G = lapack.dgttrs(*ref._lu_c, np.eye(ref.N))[0]
+    ref._cols = np.ascontiguousarray(G.T)  # row n = column n of G
+    ref._carrier_columns = lambda nodes: np.asarray(nodes)
+    return ref, G
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+@pytest.mark.parametrize("name", MAST_CASES)
+def test_mast_columns_are_columns_of_the_carrier_inverse(name, compiled, column_mode):
+    """The SS mast constraints use cached columns of A_carrier^-1: on demand, two per mast
+    and two spare (N values each), a column solved when a mast first needs it; along a run in
+    which the masts cross a span's nodes and leave and enter the domain (many more distinct
+    columns than slots), every cached column is the column of the dense inverse (1e-12 of its
+    largest entry) and of the N x N matrix dgttrs(A_c, I) the model held before (numpy: bit
+    for bit; compiled, dgtts2's operations in the kernel: to 1e-15); the run agrees with the
+    whole-inverse reference."""
+    params = CASES[name]
+    cat = make_catenary(params, compiled=compiled)
+    ref, G = _full_inverse_reference(params)
+    inv = _carrier_inverse(cat)
+    scale = np.abs(inv).max()
+    np.testing.assert_allclose(G, inv, rtol=0, atol=1e-12 * scale)
+    N = cat.N
+    slots = 2 * (params.spans + 2) + 2 if column_mode == "on-demand" else N
+    assert cat._cols.shape == (slots, N)
+    if column_mode == "whole":
+        assert np.array_equal(cat._col_node, np.arange(N))
+    seen: set[int] = set()
+    for k in range(1400):  # 68 m: more than a span
+        cat.step(_head(ref, k))
+        ref.step(_head(ref, k))
+        if column_mode == "whole" and k < 1399:  # solved up front, never changes: at the end
+            continue
+        held = cat._col_node >= 0
+        nodes = cat._col_node[held]
+        seen.update(nodes.tolist())
+        assert np.unique(nodes).size == nodes.size
+        assert np.array_equal(cat._slot_of[nodes], np.flatnonzero(held))
+        assert np.count_nonzero(cat._slot_of >= 0) == nodes.size
+        np.testing.assert_allclose(cat._cols[held], inv.T[nodes], rtol=0, atol=1e-12 * scale)
+        if compiled:
+            np.testing.assert_allclose(cat._cols[held], G.T[nodes], rtol=0, atol=1e-15 * scale)
+        else:
+            assert np.array_equal(cat._cols[held], G.T[nodes])
+    if column_mode == "on-demand":
+        assert len(seen) > 3 * slots  # columns were evicted and solved again as masts moved
+    u = ref.get_state()["U"]
+    assert np.abs(cat.get_state()["U"] - u).max() <= 1e-12 * np.abs(u).max()
+
+
+@pytest.mark.parametrize("name", MAST_CASES + ["SS-TC3-springs"])
+def test_cached_mast_columns_run_as_the_full_inverse(name, column_mode):
+    """The numpy path with its column cache runs bit for bit as with the whole N x N
+    A_carrier^-1 (the reference above), and the compiled path to 1e-12, over 2000 steps."""
+    params = CASES[name]
+    ref, _ = _full_inverse_reference(params)
+    cat = make_catenary(params, compiled=False)
+    fast = make_catenary(params, compiled=True) if kernels.AVAILABLE else None
+    for k in range(2000):
+        w = _head(ref, k)
+        f = ref.step(w)
+        assert cat.step(w) == f
+        if fast is not None:
+            assert fast.step(w) == pytest.approx(f, rel=1e-12, abs=1e-9)
+    u = ref.get_state()["U"]
+    assert np.array_equal(cat.get_state()["U"], u)
+    assert np.array_equal(cat.monitors(), ref.monitors())
+    if fast is not None:
+        assert np.abs(fast.get_state()["U"] - u).max() <= 1e-12 * np.abs(u).max()
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_state_restore_is_independent_of_the_column_cache(compiled, monkeypatch):
+    """get_state/set_state (the FMU's get/setFMUstate and serialization) carry U and j, not
+    the column cache (solved on demand here): restored into the same model (its cache holding
+    the columns of later steps) and into a fresh one (an empty cache), the steps after repeat
+    bit for bit."""
+    monkeypatch.setattr(moving, "FULL_INVERSE_BYTES", 0)
+    params = CASES["SS-3-spans"]
+    cat = make_catenary(params, compiled=compiled)
+    for k in range(300):
+        cat.step(_head(cat, k))
+    saved = cat.get_state()
+    before = cat._col_node.copy()
+
+    def go_on(model):
+        return [model.step(_head(model, 300 + k)) for k in range(900)] + [
+            *model.monitors(),
+            *model.get_state()["U"],
+        ]
+
+    first = go_on(cat)
+    assert not np.array_equal(np.sort(cat._col_node), np.sort(before))  # the cache moved on
+    cat.set_state(saved)
+    fresh = make_catenary(params, compiled=compiled)
+    fresh.set_state(saved)
+    assert np.all(fresh._col_node == -1)
+    assert go_on(cat) == first
+    assert go_on(fresh) == first
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_long_ss_domain_memory_is_linear_in_nodes(compiled):
+    """40 spans (6001 nodes) held A_carrier^-1 twice (N x N, 550 MiB); the column cache of its
+    up to 41 masts is 86 x 6001 values (4 MiB): building the model and stepping it (every
+    column solved in the first step) stays under 32 MiB of Python allocations (tracemalloc)."""
+    import tracemalloc
+
+    params = CatenaryParams(spans=40)
+    make_catenary(CatenaryParams(), compiled=compiled).advance(0.0)  # first-call costs
+    tracemalloc.start()
+    try:
+        cat = make_catenary(params, compiled=compiled)
+        for _ in range(20):
+            cat.advance(120.0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert cat._cols.shape == (86, 6001)  # not every column: 6001^2 doubles are 275 MiB
+    assert peak < 32 * 2**20, peak / 2**20
 
 
 @pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])

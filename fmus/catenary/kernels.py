@@ -12,6 +12,11 @@ SS, dynamic parts u = [carrier | contact] (moving.py)::
     A w = r                                          LAPACK dgtts2 with the dgttrf factors
     w_c += sum_m g_m lambda_m,  S lambda = -resid    mast Lagrange constraints, g_m = A_c^-1 e_m
 
+    the columns of A_c^-1 the masts need, cached: a column is solved (dgtts2 with the carrier's
+    own dgttrf factors) when a mast first needs it and kept while one does (masts move ~0.1
+    node per step), so a long domain holds N values per mast, not A_c^-1 whole (a small one
+    has every column, solved up front: moving.FULL_INVERSE_BYTES)
+
 LS, total displacement (fixed.py)::
 
     f = -rho A g + droppers max(., 0) (slack) + contact force
@@ -99,13 +104,13 @@ class Packed:
         off = 0
         for k, ((name, a), n) in enumerate(zip(floats, f_sizes, strict=True)):
             self.ia[2 * k : 2 * k + 2] = off, n
-            self.fa[off : off + n] = np.ravel(a)
+            self.fa[off : off + n].reshape(np.shape(a))[...] = a  # no copy of a first
             self._views[name] = self.fa[off : off + n]
             off += n
         off = header
         for k, ((name, a), n) in enumerate(zip(ints, i_sizes, strict=True), start=len(floats)):
             self.ia[2 * k : 2 * k + 2] = off, n
-            self.ia[off : off + n] = np.ravel(a)
+            self.ia[off : off + n].reshape(np.shape(a))[...] = a
             self._views[name] = self.ia[off : off + n]
             off += n
 
@@ -305,8 +310,11 @@ SS_FLOATS = (
     "lu_d",
     "lu_du",
     "lu_du2",
-    "GT",
-    "g",
+    "lu_c_dl",
+    "lu_c_d",
+    "lu_c_du",
+    "lu_c_du2",
+    "cols",
     "S",
     "xm",
     "am",
@@ -320,7 +328,17 @@ SS_FLOATS = (
     "out",
     "par",
 )
-SS_INTS = ("M_offsets", "lu_ipiv", "nm", "ipar")
+SS_INTS = (
+    "M_offsets",
+    "lu_ipiv",
+    "lu_c_ipiv",
+    "nm",
+    "col_node",
+    "slot_of",
+    "col_used",
+    "mast_cols",
+    "ipar",
+)
 # slot indices (numba compiles global ints in as constants)
 (
     _U,
@@ -331,8 +349,11 @@ SS_INTS = ("M_offsets", "lu_ipiv", "nm", "ipar")
     _LU_D,
     _LU_DU,
     _LU_DU2,
-    _GT,
-    _GM,
+    _LU_C_DL,
+    _LU_C_D,
+    _LU_C_DU,
+    _LU_C_DU2,
+    _COLS,
     _S,
     _XM,
     _AM,
@@ -347,7 +368,12 @@ SS_INTS = ("M_offsets", "lu_ipiv", "nm", "ipar")
     _SS_PAR,
     _SS_M_OFFSETS,
     _LU_IPIV,
+    _LU_C_IPIV,
     _NM,
+    _COL_NODE,
+    _SLOT_OF,
+    _COL_USED,
+    _MAST_COLS,
     _SS_IPAR,
 ) = range(len(SS_FLOATS) + len(SS_INTS))
 #: Scalars in ``par`` and ``ipar`` (SmallScaleCatenary._pack fills them in this order).
@@ -414,6 +440,58 @@ def _ss_masts(par, ipar, j, xm):
             xm[m] = x
             m += 1
     return m
+
+
+@njit
+def _carrier_columns(fa, ia, nm, m, N):
+    """The columns n_b and n_b + 1 of G = A_c^-1 that the m masts need (moving.py's
+    ``_carrier_columns``): their slots in ``cols`` into mast_cols[2 b], mast_cols[2 b + 1]
+    (``slot_of[n]``: the slot holding column n, -1 none; ``col_node[s]``: the column in slot
+    s). A cached column is reused; a missing one is solved into a slot whose column no mast
+    needs this step (dgtts2 on the unit vector with the carrier's factors: the operations
+    LAPACK's dgttrs(A_c, I) does for that column). ``cols`` has more slots than two per mast,
+    so such a slot always exists; which slot a column sits in changes nothing computed."""
+    slot_of, mast_cols = _islot(ia, _SLOT_OF), _islot(ia, _MAST_COLS)
+    missing = False
+    for q in range(2 * m):
+        s = slot_of[nm[q >> 1] + (q & 1)]
+        mast_cols[q] = s
+        if s < 0:
+            missing = True
+    if not missing:
+        return
+    cols, col_node, used = _fslot(fa, ia, _COLS), _islot(ia, _COL_NODE), _islot(ia, _COL_USED)
+    for s in range(col_node.size):
+        used[s] = 0
+    for q in range(2 * m):
+        if mast_cols[q] >= 0:
+            used[mast_cols[q]] = 1
+    free = 0
+    for q in range(2 * m):
+        node = nm[q >> 1] + (q & 1)
+        if slot_of[node] >= 0:  # cached, or solved a moment ago for another mast
+            mast_cols[q] = slot_of[node]
+            continue
+        while used[free]:
+            free += 1
+        if col_node[free] >= 0:  # evicted
+            slot_of[col_node[free]] = -1
+        col = cols[free * N : (free + 1) * N]
+        for i in range(N):
+            col[i] = 0.0
+        col[node] = 1.0
+        _gttrs(
+            _fslot(fa, ia, _LU_C_DL),
+            _fslot(fa, ia, _LU_C_D),
+            _fslot(fa, ia, _LU_C_DU),
+            _fslot(fa, ia, _LU_C_DU2),
+            _islot(ia, _LU_C_IPIV),
+            col,
+        )
+        col_node[free] = node
+        slot_of[node] = free
+        used[free] = 1
+        mast_cols[q] = free
 
 
 @_njit_cached
@@ -528,8 +606,8 @@ def ss_step(fa, ia, j, force):
     nm = _islot(ia, _NM)
     m = _ss_masts(par, ipar, j + 1, xm)
     if m:
-        # GT: the columns of G = A_c^-1 as rows; g and S row-major
-        GT, S = _fslot(fa, ia, _GT), _fslot(fa, ia, _S)
+        # cols: columns of G = A_c^-1 as rows (slots mast_cols); S row-major
+        cols, S = _fslot(fa, ia, _COLS), _fslot(fa, ia, _S)
         ld = xm.size
         for b in range(m):
             nm[b], am[b] = _node_weights(xm[b], dx, N)
@@ -539,14 +617,16 @@ def ss_step(fa, ia, j, force):
                 am[b] = 0.0
                 if nm[b] > N - 2:
                     nm[b], am[b] = N - 2, 1.0
-        # g_b = (1 - alpha_b) GT[n_b] + alpha_b GT[n_b + 1], evaluated where it is needed (at
-        # the constraint nodes for S, then in the correction) instead of stored whole
+        _carrier_columns(fa, ia, nm, m, N)
+        mast_cols = _islot(ia, _MAST_COLS)
+        # g_b = (1 - alpha_b) G[:, n_b] + alpha_b G[:, n_b + 1], evaluated where it is needed
+        # (at the constraint nodes for S, then in the correction) instead of stored whole
         for a in range(m):
             for b in range(m):
-                c0, c1 = nm[b] * N, (nm[b] + 1) * N
+                c0, c1 = mast_cols[2 * b] * N, mast_cols[2 * b + 1] * N
                 i = nm[a]
-                g0 = GT[c0 + i] * (1 - am[b]) + GT[c1 + i] * am[b]
-                g1 = GT[c0 + i + 1] * (1 - am[b]) + GT[c1 + i + 1] * am[b]
+                g0 = cols[c0 + i] * (1 - am[b]) + cols[c1 + i] * am[b]
+                g1 = cols[c0 + i + 1] * (1 - am[b]) + cols[c1 + i + 1] * am[b]
                 S[a * ld + b] = (1 - am[a]) * g0 + am[a] * g1
             lam[a] = -((1 - am[a]) * w[nm[a]] + am[a] * w[nm[a] + 1])
             S[a * ld + a] += _mast_compliance(xm[a], L, par[12], dx)
@@ -555,19 +635,21 @@ def ss_step(fa, ia, j, force):
         else:
             lam[0] = lam[0] / S[0]
         if m == 2:  # one span: two masts (the common case), the loop unrolled
-            c0, c1, d0, d1 = nm[0] * N, (nm[0] + 1) * N, nm[1] * N, (nm[1] + 1) * N
+            c0, c1 = mast_cols[0] * N, mast_cols[1] * N
+            d0, d1 = mast_cols[2] * N, mast_cols[3] * N
             a0, a1, l0, l1 = am[0], am[1], lam[0], lam[1]
             for i in range(N):
                 acc = 0.0
-                acc += (GT[c0 + i] * (1 - a0) + GT[c1 + i] * a0) * l0
-                acc += (GT[d0 + i] * (1 - a1) + GT[d1 + i] * a1) * l1
+                acc += (cols[c0 + i] * (1 - a0) + cols[c1 + i] * a0) * l0
+                acc += (cols[d0 + i] * (1 - a1) + cols[d1 + i] * a1) * l1
                 w[i] += acc
         else:
             for i in range(N):
                 acc = 0.0
                 for b in range(m):
                     acc += (
-                        GT[nm[b] * N + i] * (1 - am[b]) + GT[(nm[b] + 1) * N + i] * am[b]
+                        cols[mast_cols[2 * b] * N + i] * (1 - am[b])
+                        + cols[mast_cols[2 * b + 1] * N + i] * am[b]
                     ) * lam[b]
                 w[i] += acc
     if not math.isfinite(w[N + n_p]) or not _all_finite(w):

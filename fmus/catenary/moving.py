@@ -24,9 +24,13 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   (3.18): blend(x_bd) = x_bd/b - sin(2 pi x_bd/b)/(2 pi), x_bd = L - x^_d;
 - masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
   mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
-  with a Lagrange multiplier (the mast reaction) through precomputed columns of A_c^-1. As the
-  mast moves, alpha moves continuously, so its passage across the nodes is smooth; it enters
-  abruptly at x^ = L as in the thesis.
+  with a Lagrange multiplier (the mast reaction) through the columns n and n + 1 of A_c^-1
+  (A_c the carrier's block of A), cached: in a long domain two per mast (and two spare), one
+  solved with the carrier's LU factors when a mast first needs it and kept while a mast does
+  (a mast moves ~0.1 node per step), so memory is N values per mast, not N x N; where A_c^-1
+  is small (FULL_INVERSE_BYTES) every column, solved up front. As the mast moves, alpha moves
+  continuously, so its passage across the nodes is smooth; it enters abruptly at x^ = L as in
+  the thesis.
 A is constant and tridiagonal: factored once (LAPACK dgttrf), each step costs O(N).
 
 Two implementations of the step: :meth:`SmallScaleCatenary._advance_numpy` (numpy/scipy, the
@@ -56,9 +60,33 @@ def blend(x_bd: np.ndarray, width: float) -> np.ndarray:
     return s - np.sin(2 * np.pi * s) * (1.0 / (2 * np.pi))
 
 
-#: The most memory the SS mast constraints may take (A_carrier^-1, N x N, held twice): 1 GiB,
-#: 54 spans at the default dx (40 spans: 549 MiB).
-MAX_MAST_MATRIX_BYTES = 2**30
+#: The most memory the cached columns of A_carrier^-1 may take (mast_column_slots rows of N
+#: values): 1 GiB, 667 spans at the default dx (40 spans: 4 MiB, 200 spans: 93 MiB). Memory
+#: and the step's mast work both grow as N times the number of masts, i.e. as spans^2 (compiled,
+#: 2 cores: 0.01 ms a step at 2 spans, 1.4 ms at 40, 65 ms at 200, 310 ms at 400).
+MAX_MAST_COLUMNS_BYTES = 2**30
+
+#: Where A_carrier^-1 whole takes at most this (N <= 1024: up to 6 spans at the default dx, the
+#: default domain's is 0.7 MiB), the cache has a slot for every column and all are solved up
+#: front, as before the cache: solved on demand, the masts need a new column every ~4 steps at
+#: the default (one per mast and node crossed), each about the cost of the step's own solve
+#: (+12 % per step).
+FULL_INVERSE_BYTES = 8 * 2**20
+
+
+def mast_column_slots(spans: int, nodes: int) -> int:
+    """Slots of the cache of columns of A_carrier^-1: every column where that is small
+    (FULL_INVERSE_BYTES); else two per mast the domain can hold (at most spans + 1 are inside
+    it; the mast arrays have room for spans + 2) and two spare, so a slot whose column no mast
+    needs is always there to take a missing one."""
+    fewest = 2 * (spans + 2) + 2
+    return nodes if 8 * nodes * nodes <= FULL_INVERSE_BYTES or nodes <= fewest else fewest
+
+
+def mast_columns_bytes(spans: int, nodes_per_span: int) -> int:
+    """Memory of the column cache of an SS domain of ``spans`` spans [bytes]."""
+    nodes = spans * nodes_per_span + 1
+    return 8 * mast_column_slots(spans, nodes) * nodes
 
 
 class SmallScaleCatenary(CatenaryModel):
@@ -87,15 +115,18 @@ class SmallScaleCatenary(CatenaryModel):
                 f"choose a speed below {c_min * 3.6:.1f} km/h or raise the wire tensions"
             )
         self._check_dt(v)
-        need = 2 * 8 * N * N  # A_carrier^-1 (N x N) and its transpose in the kernel's buffer
-        if need > MAX_MAST_MATRIX_BYTES:
-            most = int(math.isqrt(MAX_MAST_MATRIX_BYTES // 16) - 1) // p.nodes_per_span
+        nps, slots = p.nodes_per_span, mast_column_slots(p.spans, N)
+        need = mast_columns_bytes(p.spans, nps)
+        if need > MAX_MAST_COLUMNS_BYTES:
+            most = 1
+            while mast_columns_bytes(most + 1, nps) <= MAX_MAST_COLUMNS_BYTES:
+                most += 1
             raise ValueError(
-                f"spans = {p.spans} gives an SS domain of {N} nodes, whose mast constraints "
-                f"need {need / 2**20:.0f} MiB (two {N} x {N} matrices; limit "
-                f"{MAX_MAST_MATRIX_BYTES / 2**20:.0f} MiB): give spans <= {most} at dx = "
-                f"{p.dx:g} m (the SS domain needs 2-3 spans), or the LS formulation for a "
-                "long line"
+                f"spans = {p.spans} gives an SS domain of {N} nodes and up to {p.spans + 1} "
+                f"masts, whose mast constraints need {need / 2**20:.0f} MiB ({slots} columns "
+                f"of A_carrier^-1 of {N} values; limit {MAX_MAST_COLUMNS_BYTES / 2**20:.0f} "
+                f"MiB; the step cost grows with them): give spans <= {most} at dx = {p.dx:g} m "
+                "(the SS domain needs 2-3 spans), or the LS formulation for a long line"
             )
         self.v = v
         self.L = p.length
@@ -127,9 +158,15 @@ class SmallScaleCatenary(CatenaryModel):
         B = sp.block_diag([ops[0].B, ops[1].B])
         C = sp.block_diag([ops[0].C, ops[1].C])
         self._prepare_matvec(sp.hstack([B, C]))
-        # columns of A_carrier^-1 for the mast constraints
-        lu_c = lapack.dgttrf(ops[0].a_lower, ops[0].a_diag, ops[0].a_upper)[:5]
-        self._G = lapack.dgttrs(*lu_c, np.eye(N))[0]
+        # the mast constraints: the carrier's LU factors and a cache of columns of A_carrier^-1
+        # (rows of _cols; _col_node[s]: the node whose column slot s holds, _slot_of[n]: the
+        # slot holding column n; -1: none)
+        self._lu_c = lapack.dgttrf(ops[0].a_lower, ops[0].a_diag, ops[0].a_upper)[:5]
+        # (compiled: a zero array of that shape without its memory, the buffer holds the cache)
+        shape = (slots, N)
+        self._cols = np.broadcast_to(0.0, shape) if self.compiled else np.zeros(shape)
+        self._col_node = np.full(slots, -1, dtype=np.int64)
+        self._slot_of = np.full(N, -1, dtype=np.int64)
 
         # pseudo-static span solution, extended periodically for shifted slices
         self.static = span_static(p)
@@ -168,12 +205,15 @@ class SmallScaleCatenary(CatenaryModel):
         self._abc_rows = np.array([0, N - 1, N, 2 * N - 1])
         if self.compiled:
             self._pack()
+        if slots == N:  # A_carrier^-1 whole (small): every column solved now, none on demand
+            self._carrier_columns(np.arange(N))
 
     def _pack(self):
         """The arrays of the compiled step (kernels.SS_FLOATS / SS_INTS) in two buffers."""
         p, N = self.p, self.N
         offsets, diagonals = kernels.diagonals(self._M)
         dl, d, du, du2, ipiv = self._lu
+        c_dl, c_d, c_du, c_du2, c_ipiv = self._lu_c
         n_masts = p.spans + 2
         springs = self._springs
         # the LU factors of the two wires' blocks do not couple: the kernel solves both at once
@@ -193,8 +233,11 @@ class SmallScaleCatenary(CatenaryModel):
             "lu_d": d,
             "lu_du": du,
             "lu_du2": du2,
-            "GT": self._G.T,
-            "g": np.zeros((n_masts, N)),
+            "lu_c_dl": c_dl,
+            "lu_c_d": c_d,
+            "lu_c_du": c_du,
+            "lu_c_du2": c_du2,
+            "cols": self._cols,
             "S": np.zeros((n_masts, n_masts)),
             "xm": np.zeros(n_masts),
             "am": np.zeros(n_masts),
@@ -224,7 +267,12 @@ class SmallScaleCatenary(CatenaryModel):
         ints = {
             "M_offsets": offsets,
             "lu_ipiv": ipiv,
+            "lu_c_ipiv": c_ipiv,
             "nm": np.zeros(n_masts, dtype=np.int64),
+            "col_node": self._col_node,
+            "slot_of": self._slot_of,
+            "col_used": np.zeros(self._col_node.size, dtype=np.int64),
+            "mast_cols": np.zeros(2 * n_masts, dtype=np.int64),
             "ipar": [
                 N,
                 p.spans,
@@ -240,6 +288,9 @@ class SmallScaleCatenary(CatenaryModel):
         assert len(floats["par"]) == len(kernels.SS_PAR)
         self._packed = kernels.Packed(list(floats.items()), list(ints.items()))
         self._U = self._packed.view("U")
+        self._cols = self._packed.view("cols").reshape(self._cols.shape)  # the same cache
+        self._col_node = self._packed.view("col_node")
+        self._slot_of = self._packed.view("slot_of")
         self._out = self._packed.view("out")
         self._kernel = kernels.ss_step
         self._kernel_outputs = kernels.ss_outputs
@@ -344,6 +395,32 @@ class SmallScaleCatenary(CatenaryModel):
         return np.maximum(forces, 0.0) if self._slack else forces
 
     # ------------------------------------------------------------------ time step
+    def _carrier_columns(self, nodes: np.ndarray) -> np.ndarray:
+        """The slots of ``_cols`` that hold the columns ``nodes`` of A_carrier^-1 (the numpy
+        reference of kernels._carrier_columns). A missing column is solved (LAPACK dgttrs with
+        the carrier's factors on the unit vector: each right-hand side is solved alone with
+        the same operations, so the column equals that of dgttrs(A_c, I)) into a slot whose
+        column none of ``nodes`` is; which slot a column sits in changes nothing computed."""
+        slot_of = self._slot_of
+        slots = slot_of[nodes]
+        if min(slots.tolist()) >= 0:  # all cached (a list: quicker than numpy for a few)
+            return slots
+        col_node = self._col_node
+        used = np.zeros(col_node.size, dtype=bool)
+        used[slots[slots >= 0]] = True
+        missing = np.unique(nodes[slots < 0])
+        free = np.flatnonzero(~used)[: missing.size]
+        gone = col_node[free]
+        slot_of[gone[gone >= 0]] = -1
+        for k in range(0, missing.size, 32):  # 32 at a time: the scratch stays 32 x N
+            todo, into = missing[k : k + 32], free[k : k + 32]
+            block = np.zeros((todo.size, self.N))  # unit vectors as rows, solved in place
+            block[np.arange(todo.size), todo] = 1.0
+            self._cols[into] = lapack.dgttrs(*self._lu_c, block.T, overwrite_b=1)[0].T
+        col_node[free] = missing
+        slot_of[missing] = free
+        return slot_of[nodes]
+
     def _advance_numpy(self, force: float) -> None:
         """One step (the numpy reference of kernels.ss_step); ``force`` checked by advance."""
         p, N, dx = self.p, self.N, self.dx
@@ -385,8 +462,9 @@ class SmallScaleCatenary(CatenaryModel):
                 am = np.zeros_like(am)
                 last = nm > N - 2
                 nm[last], am[last] = N - 2, 1.0
-            G = self._G
-            g = G[:, nm] * (1 - am) + G[:, nm + 1] * am  # N x m
+            m, cols = xm.size, self._cols
+            slots = self._carrier_columns(np.concatenate([nm, nm + 1]))
+            g = cols[slots[:m]].T * (1 - am) + cols[slots[m:]].T * am  # N x m
             S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
             resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(xm.size)] += [
