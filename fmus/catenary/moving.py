@@ -403,7 +403,7 @@ class SmallScaleCatenary(CatenaryModel):
         column none of ``nodes`` is; which slot a column sits in changes nothing computed."""
         slot_of = self._slot_of
         slots = slot_of[nodes]
-        if min(slots.tolist()) >= 0:  # all cached (a list: quicker than numpy for a few)
+        if slots.min() >= 0:
             return slots
         col_node = self._col_node
         used = np.zeros(col_node.size, dtype=bool)
@@ -462,9 +462,12 @@ class SmallScaleCatenary(CatenaryModel):
                 am = np.zeros_like(am)
                 last = nm > N - 2
                 nm[last], am[last] = N - 2, 1.0
-            m, cols = xm.size, self._cols
-            slots = self._carrier_columns(np.concatenate([nm, nm + 1]))
-            g = cols[slots[:m]].T * (1 - am) + cols[slots[m:]].T * am  # N x m
+            slot_of = self._slot_of
+            s0, s1 = slot_of[nm], slot_of[nm + 1]
+            if min(s0.tolist() + s1.tolist()) < 0:  # a column missing (a list: quick for few)
+                s0, s1 = np.split(self._carrier_columns(np.concatenate([nm, nm + 1])), 2)
+            cols = self._cols
+            g = cols[s0].T * (1 - am) + cols[s1].T * am  # N x m
             S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
             resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(xm.size)] += [
