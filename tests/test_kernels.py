@@ -139,7 +139,7 @@ def _full_inverse_reference(params):
     ref = make_catenary(params, compiled=False)
     G = lapack.dgttrs(*ref._lu_c, np.eye(ref.N))[0]
     ref._cols = np.ascontiguousarray(G.T)  # row n = column n of G
-    ref._carrier_columns = lambda nodes: np.asarray(nodes)
+    ref._whole_inverse = True  # G[:, nm] as the model did (also where the test solves on demand)
     return ref, G
 
 

@@ -205,7 +205,8 @@ class SmallScaleCatenary(CatenaryModel):
         self._abc_rows = np.array([0, N - 1, N, 2 * N - 1])
         if self.compiled:
             self._pack()
-        if slots == N:  # A_carrier^-1 whole (small): every column solved now, none on demand
+        self._whole_inverse = slots == N
+        if self._whole_inverse:  # A_carrier^-1 whole (small): every column solved now
             self._carrier_columns(np.arange(N))
 
     def _pack(self):
@@ -462,12 +463,16 @@ class SmallScaleCatenary(CatenaryModel):
                 am = np.zeros_like(am)
                 last = nm > N - 2
                 nm[last], am[last] = N - 2, 1.0
-            slot_of = self._slot_of
-            s0, s1 = slot_of[nm], slot_of[nm + 1]
-            if min(s0.tolist() + s1.tolist()) < 0:  # a column missing (a list: quick for few)
-                s0, s1 = np.split(self._carrier_columns(np.concatenate([nm, nm + 1])), 2)
-            cols = self._cols
-            g = cols[s0].T * (1 - am) + cols[s1].T * am  # N x m
+            # g[:, b] = A_c^-1 (constraint b), N x m; both ways give the same values
+            cols, m = self._cols, xm.size
+            if self._whole_inverse:  # slot n holds column n: as with the N x N matrix
+                g = cols[nm].T * (1 - am) + cols[nm + 1].T * am
+            else:  # a long domain: the slots from the cache, g by rows (no m x N temporaries)
+                slots = self._carrier_columns(np.concatenate([nm, nm + 1]))
+                g = np.empty((m, N))
+                for b in range(m):
+                    g[b] = cols[slots[b]] * (1 - am[b]) + cols[slots[m + b]] * am[b]
+                g = g.T
             S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
             resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(xm.size)] += [
