@@ -401,6 +401,7 @@ SS_IPAR = (
     "two_blocks",
     "slack",
     "mast_nearest_node",
+    "whole_inverse",
 )
 
 
@@ -617,8 +618,12 @@ def ss_step(fa, ia, j, force):
                 am[b] = 0.0
                 if nm[b] > N - 2:
                     nm[b], am[b] = N - 2, 1.0
-        _carrier_columns(fa, ia, nm, m, N)
         mast_cols = _islot(ia, _MAST_COLS)
+        if ipar[8]:  # every column cached, slot n holding column n (no look-up: 2 % a step)
+            for q in range(2 * m):
+                mast_cols[q] = nm[q >> 1] + (q & 1)
+        else:
+            _carrier_columns(fa, ia, nm, m, N)
         # g_b = (1 - alpha_b) G[:, n_b] + alpha_b G[:, n_b + 1], evaluated where it is needed
         # (at the constraint nodes for S, then in the correction) instead of stored whole
         for a in range(m):

@@ -283,10 +283,12 @@ class SmallScaleCatenary(CatenaryModel):
                 int(two_blocks),
                 int(self._slack),
                 int(p.mast_constraint == "nearest-node"),
+                int(self._col_node.size == N),  # every column cached (filled after packing)
             ],
         }
         assert tuple(floats) == kernels.SS_FLOATS and tuple(ints) == kernels.SS_INTS
         assert len(floats["par"]) == len(kernels.SS_PAR)
+        assert len(ints["ipar"]) == len(kernels.SS_IPAR)
         self._packed = kernels.Packed(list(floats.items()), list(ints.items()))
         self._U = self._packed.view("U")
         self._cols = self._packed.view("cols").reshape(self._cols.shape)  # the same cache
