@@ -39,13 +39,12 @@ def status(key):
 
 rss0 = status("VmRSS:")
 tracemalloc.start()
-out = {"spans": spans}
+out = {"spans": spans, "nodes": CatenaryParams(spans=spans).nodes}
 try:
     cat = make_catenary(CatenaryParams(spans=spans), compiled=compiled)
 except (ValueError, MemoryError) as err:
     out["refused"] = f"{type(err).__name__}: {err}"
 else:
-    out["nodes"] = cat.N
     t0 = time.perf_counter()
     for _ in range(steps):
         cat.advance(120.0)
@@ -84,7 +83,7 @@ def main(argv=None):
             head = f"{spans:>6}{r.get('nodes', ''):>8}  {path:<9}"
             mem = f"{r['traced_mib']:>11.1f}{r['rss_mib']:>9.1f}"
             if "refused" in r:
-                print(f"{head}{mem}  refused: {r['refused'][:110]}")
+                print(f"{head}{mem}  refused: {r['refused']}")
             else:
                 print(f"{head}{mem}{r['ms_per_step']:>9.3f}")
 

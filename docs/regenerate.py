@@ -158,6 +158,7 @@ ACCURACY = ["python", "-m", "master", "accuracy", "--out", "<tmp>"]
 STEP_COST = ["python", "benchmarks/step_cost.py"]
 END_TO_END = ["python", "benchmarks/end_to_end.py", "--repeat", "3"]
 GROWTH = ["python", "benchmarks/growth.py"]
+SS_MEMORY = ["python", "benchmarks/ss_memory.py"]
 
 
 def gen_headline(r: Runner) -> str:
@@ -364,6 +365,22 @@ def gen_growth(r: Runner) -> str:
     return table(head, rows) + "\n" + note(res)
 
 
+def gen_ss_memory(r: Runner) -> str:
+    res = r.run(SS_MEMORY)
+    head = ["spans", "nodes", "path", "traced [MiB]", "peak RSS [MiB]", "ms per step"]
+    rows = []
+    for line in res["stdout"].splitlines():
+        m = re.match(r"^\s*(\d+)\s+(\d+)\s+(compiled|numpy)\s+(\S+)\s+(\S+)\s*(.*)$", line)
+        if m:
+            last = m.group(6)
+            if last.startswith("refused:"):  # what the message says, in short
+                need = re.search(r"need (\d+) MiB.*limit (\d+) MiB.*(spans <= \d+)", last)
+                if need:
+                    last = "refused: {} MiB > {} MiB, {}".format(*need.groups())
+            rows.append([*m.group(1, 2, 3, 4, 5), last])
+    return table(head, rows) + "\n" + note(res)
+
+
 GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "headline": (REPORT, gen_headline),
     "thesis": (REPORT, gen_thesis),
@@ -373,6 +390,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "step-cost": (STEP_COST, gen_step_cost),
     "end-to-end": (END_TO_END, gen_end_to_end),
     "growth": (GROWTH, gen_growth),
+    "ss-memory": (SS_MEMORY, gen_ss_memory),
 }
 
 
