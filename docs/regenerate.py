@@ -163,6 +163,7 @@ ENVELOPE = ["python", "-m", "master", "accuracy", "--speeds", "150", "200", "250
             "--out", "<tmp>"]  # fmt: skip
 #: the cases whose discretisation error docs/validation.md shows
 CONVERGENCE_CASES = ("en50318", "en50318-300", "thesis-tc1-ls")
+SS_MEMORY = ["python", "benchmarks/ss_memory.py"]
 
 
 def gen_headline(r: Runner) -> str:
@@ -391,6 +392,22 @@ def gen_soak(r: Runner) -> str:
     return "```\n" + "\n".join(lines) + "\n```\n" + note(res)
 
 
+def gen_ss_memory(r: Runner) -> str:
+    res = r.run(SS_MEMORY)
+    head = ["spans", "nodes", "path", "traced [MiB]", "peak RSS [MiB]", "ms per step"]
+    rows = []
+    for line in res["stdout"].splitlines():
+        m = re.match(r"^\s*(\d+)\s+(\d+)\s+(compiled|numpy)\s+(\S+)\s+(\S+)\s*(.*)$", line)
+        if m:
+            last = m.group(6)
+            if last.startswith("refused:"):  # what the message says, in short
+                need = re.search(r"need (\d+) MiB.*limit (\d+) MiB.*(spans <= \d+)", last)
+                if need:
+                    last = "refused: {} MiB > {} MiB, {}".format(*need.groups())
+            rows.append([*m.group(1, 2, 3, 4, 5), last])
+    return table(head, rows) + "\n" + note(res)
+
+
 GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "headline": (REPORT, gen_headline),
     "thesis": (REPORT, gen_thesis),
@@ -403,6 +420,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "soak": (SOAK, gen_soak),
     "envelope": (ENVELOPE, gen_envelope),
     "convergence": (["python", "-m", "master", "convergence", "CASE"], gen_convergence),
+    "ss-memory": (SS_MEMORY, gen_ss_memory),
 }
 
 
