@@ -21,12 +21,21 @@ the beta v w' term, and the middle entry of c has the opposite sign (moving the 
 
 Stencil (x = node used):                 Boundary rows:
     j+1      x  x  x                      - 'abc': row 0 / N-1 are the first-order absorbing
-    j     x  x  x  x  x                      conditions (3.4)/(3.5); rows 1 / N-2 use the
-    j-1      x  x  x                         one-sided fourth difference on nodes 0..4 / N-5..N-1
-          n-2   n  n+2                       (section 2.1.3, Fig. 2.2).
-                                          - 'pinned': row 0 / N-1 hold w (Dirichlet, value
-                                             given in the forcing), rows 1 / N-2 use the ghost
-                                             node w_{-1} = 2 w_0 - w_1 (zero moment).
+    j     x  x  x  x  x                      conditions (3.4)/(3.5);
+    j-1      x  x  x                      - 'pinned': row 0 / N-1 hold w (Dirichlet, value
+          n-2   n  n+2                       given in the forcing).
+                                          Both: rows 1 / N-2 take the fourth difference with
+                                          the ghost node w_{-1} = 2 w_0 - w_1 (zero moment).
+
+Rows 1 / N-2 and the thesis. Section 2.1.3 (Fig. 2.2) uses the one-sided fourth difference on
+nodes 0..4 at row 1, i.e. the stencil of row 2. For the node-scale (sawtooth) mode that stencil
+gives node 1 the stiffness -16 EI/dx^4 against +4 T*/dx^2 from the tension: once bending
+outweighs tension at the grid scale (the contact wire below dx ~ 0.12 m at 250 km/h) the row
+has a negative stiffness and the scheme grows a mode at the boundary at a rate that does not
+depend on dt (89 1/s at dx = 0.1 m, 250 km/h, for dt = 1.75e-4, 8.75e-5 and 4.4e-5 s). With
+the zero-moment ghost node the bending operator on the nodes 1..N-2 is that of a pinned beam,
+symmetric and positive definite, so the boundary rows add no growth and the scheme is stable
+wherever the interior is (:func:`stability_bound`, docs/model.md "Stability bound").
 """
 
 from __future__ import annotations
@@ -99,32 +108,27 @@ def beam_operators(
     interior = range(2, n - 2)
     for r in interior:
         put(r, (-2, -1, 0, 1, 2), b)
-    # rows 1 and N-2: second-order operators are central, the fourth difference is one-sided
+    # rows 1 and N-2: second-order operators are central, the fourth difference takes the
+    # ghost node w_{-1} = 2 w_0 - w_1 (zero moment at the end; module docstring):
+    # -EI (w_{-1} - 4w_0 + 6w_1 - 4w_2 + w_3) = -EI (-2w_0 + 5w_1 - 4w_2 + w_3)
     b2 = b.copy()
     b2[[0, 4]] = 0.0
     b2[1] -= 4 * ei4
     b2[2] += 6 * ei4
     b2[3] -= 4 * ei4  # b2 now holds everything but the EI part
+    d4 = -ei4 * np.array([-2.0, 5.0, -4.0, 1.0])
+    put(1, (-1, 0, 1, 2), d4)
+    put(1, (-1, 0, 1), b2[1:4])
+    put(n - 2, (-2, -1, 0, 1), d4[::-1])
+    put(n - 2, (-1, 0, 1), b2[1:4])
     if boundary == "abc":
-        # fourth difference centred on node 2 (resp. N-3): nodes 0..4 (N-5..N-1)
-        d4 = -ei4 * np.array([1.0, -4.0, 6.0, -4.0, 1.0])
-        put(1, (-1, 0, 1, 2, 3), d4)
-        put(1, (-1, 0, 1), b2[1:4])
-        put(n - 2, (-3, -2, -1, 0, 1), d4)
-        put(n - 2, (-1, 0, 1), b2[1:4])
         cw = wire.wave_speed
         r_left = (cw + v) * dt / dx  # left (rear) boundary: waves leave at c + v, eq. (3.4)
         r_right = (cw - v) * dt / dx  # right (front) boundary: waves leave at c - v, eq. (3.5)
         put(0, (0, 1), (1.0 - r_left, r_left))
         put(n - 1, (-1, 0), (r_right, 1.0 - r_right))
     elif boundary == "pinned":
-        # ghost node w_{-1} = 2 w_0 - w_1: -EI (w_{-1} - 4w_0 + 6w_1 - 4w_2 + w_3)
-        d4 = -ei4 * np.array([-2.0, 5.0, -4.0, 1.0])
-        put(1, (-1, 0, 1, 2), d4)
-        put(1, (-1, 0, 1), b2[1:4])
-        put(n - 2, (-2, -1, 0, 1), d4[::-1])
-        put(n - 2, (-1, 0, 1), b2[1:4])
-        # rows 0 and N-1: w held, value supplied by the forcing; B row is zero
+        pass  # rows 0 and N-1: w held, value supplied by the forcing; B row is zero
     else:
         raise ValueError(f"boundary {boundary!r} unknown; use 'abc' or 'pinned'")
     B = sp.csr_array((vals, (rows, cols)), shape=(n, n))
