@@ -6,7 +6,8 @@ is not importable) and the monitoring outputs at the new time level, in scalar l
 
 SS, dynamic parts u = [carrier | contact] (moving.py)::
 
-    f = droppers (3.16) with blending (3.18) + contact force (3.22); ABC rows zeroed
+    f = droppers (3.16) with blending (3.18), on four nodes each (moving.dropper_weights)
+        + contact force (3.22); ABC rows zeroed
     r = B u^j + C u^{j-1} + f                        (2.15), [B C] stored by diagonals
     r_0 /= 1 + g_rear k(s), r_{N-1} /= 1 + g_front k(s)      TC3 boundary springs (4.2)
     A w = r                                          LAPACK dgtts2 with the dgttrf factors
@@ -141,6 +142,36 @@ def _node_weights(x, dx, nodes):
     s = x / dx
     n = min(max(int(s // 1.0), 0), nodes - 2)
     return n, s - n
+
+
+@njit
+def _dropper_node(n, k, nodes):
+    """Node k (0..3) of a dropper's four nodes n-1..n+2, an end node for one outside."""
+    return min(max(n - 1 + k, 0), nodes - 1)
+
+
+@njit
+def _dropper_weight(a, k):
+    """Weight k of a dropper's four nodes (moving.dropper_weights): (1 - a, 2 - a, 1 + a,
+    a)/4."""
+    if k == 0:
+        return (1.0 - a) * 0.25
+    if k == 1:
+        return (2.0 - a) * 0.25
+    if k == 2:
+        return (1.0 + a) * 0.25
+    return a * 0.25
+
+
+@njit
+def _dropper_dw(U, n, a, N):
+    """w_c - w_w at a dropper, with the weights of moving.dropper_weights (same order)."""
+    acc = 0.0
+    for k in range(4):
+        i = _dropper_node(n, k, N)
+        term = (U[i] - U[N + i]) * _dropper_weight(a, k)
+        acc = term if k == 0 else acc + term
+    return acc
 
 
 @njit
@@ -456,8 +487,7 @@ def ss_outputs(fa, ia, j):
         out[3 + d] = static_forces[d]
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
-            out[3 + d] += kd * _blend(L - x, bw) * dw
+            out[3 + d] += kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
         if ipar[6] and out[3 + d] < 0.0:
             out[3 + d] = 0.0
 
@@ -474,7 +504,8 @@ def ss_step(fa, ia, j, force):
     N, n_p, springs = ipar[0], ipar[3], ipar[4]
     for i in range(f.size):
         f[i] = 0.0
-    # droppers (3.16): k_d blend (w_c - w_w) on the dynamic parts, carrier down, contact up
+    # droppers (3.16): k_d blend (w_c - w_w) on the dynamic parts, carrier down, contact up,
+    # on four nodes each (moving.dropper_weights)
     sig = _ss_offset(par, j) % span
     dropper_xi = _fslot(fa, ia, _DROPPER_XI)
     static_forces, slack = _fslot(fa, ia, _STATIC_FORCES), ipar[6]
@@ -483,15 +514,15 @@ def ss_step(fa, ia, j, force):
         x = dropper_xi[d] - sig
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
-            fd = kd * _blend(L - x, bw) * dw
+            fd = kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
             if slack and fd < -static_forces[d % n_per_span]:
                 fd = -static_forces[d % n_per_span]  # slack: static + dynamic tension is 0
             fd /= dx
-            f[n] -= (1 - a) * fd
-            f[n + 1] -= a * fd
-            f[N + n] += (1 - a) * fd
-            f[N + n + 1] += a * fd
+            for k in range(4):  # distributed with the same weights (moving.dropper_weights)
+                i = _dropper_node(n, k, N)
+                share = _dropper_weight(a, k) * fd
+                f[i] -= share
+                f[N + i] += share
     # contact force on the contact wire (3.22): force density F phi / dx (3.13)
     fc = force / dx
     f[N + n_p] += (1.0 - ap) * fc

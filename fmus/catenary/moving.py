@@ -19,9 +19,16 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   spring of the equivalent stiffness k(xi) of eq. (4.2): the boundary condition becomes
   T w' = Z w_t + k w with the boundary impedance Z = T / (c +- v) (k = 0 is (3.3)), applied
   implicitly in the boundary row;
-- droppers: springs k_d * blend (w_c - w_w) on the dynamic parts (3.8)-(3.17), linear
-  interpolation / distribution, stiffness blended in over ``blend_width`` b after entering
-  (3.18): blend(x_bd) = x_bd/b - sin(2 pi x_bd/b)/(2 pi), x_bd = L - x^_d;
+- droppers: springs k_d * blend (w_c - w_w) on the dynamic parts (3.8)-(3.17), stiffness
+  blended in over ``blend_width`` b after entering (3.18): blend(x_bd) = x_bd/b -
+  sin(2 pi x_bd/b)/(2 pi), x_bd = L - x^_d. Interpolation and distribution: the linear weights
+  (1 - alpha, alpha) of (3.9)-(3.14) averaged once more with (1/4, 1/2, 1/4), so each dropper
+  acts on four nodes n-1..n+2 (:func:`dropper_weights`). The average's response
+  cos^2(theta/2) is 0 for the node-scale wave (theta = pi): in the moving-frame scheme the
+  shortest waves move through the grid slower than the catenary does, and a dropper sweeping
+  through the grid at v, interpolated linearly, couples to them and pumps them (the thesis
+  set-up grew without bound from about 310 km/h on every grid; docs/model.md "Stability
+  bound");
 - masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
   mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
   with a Lagrange multiplier (the mast reaction) through precomputed columns of A_c^-1. As the
@@ -50,10 +57,31 @@ from .params import CatenaryParams
 from .static import carrier_equivalent_stiffness, node_weights, span_static
 
 
+def dropper_weights(x: np.ndarray, dx: float, nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (k x 4) and weights (k x 4) of droppers at x^ = x: the linear weights
+    (1 - alpha, alpha) on nodes n, n+1 (3.9)-(3.14) averaged with (1/4, 1/2, 1/4) (module
+    docstring), i.e. (1 - alpha, 2 - alpha, 1 + alpha, alpha)/4 on n-1..n+2. They are positive,
+    sum to 1 and keep the first moment (a linear field is interpolated exactly); near an end a
+    node outside the domain is replaced by the end node."""
+    n, a = node_weights(np.asarray(x, dtype=float), dx, nodes)
+    idx = n[:, None] + np.arange(-1, 3)
+    np.clip(idx, 0, nodes - 1, out=idx)
+    w = np.stack([(1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25], axis=-1)
+    return idx, w
+
+
 def blend(x_bd: np.ndarray, width: float) -> np.ndarray:
     """Dropper-stiffness blending (3.18): 0 at the boundary, 1 from ``width`` on."""
     s = np.minimum(np.maximum(np.asarray(x_bd) * (1.0 / width), 0.0), 1.0)
     return s - np.sin(2 * np.pi * s) * (1.0 / (2 * np.pi))
+
+
+def _weighted(values: np.ndarray, wt: np.ndarray) -> np.ndarray:
+    """Row sums of values * wt over a dropper's nodes, in the kernel's order."""
+    acc = values[:, 0] * wt[:, 0]
+    for k in range(1, wt.shape[1]):
+        acc += values[:, k] * wt[:, k]
+    return acc
 
 
 #: The most memory the SS mast constraints may take (A_carrier^-1, N x N, held twice): 1 GiB,
@@ -337,9 +365,9 @@ class SmallScaleCatenary(CatenaryModel):
         inside = (x >= 0.0) & (x <= self.L)
         if np.any(inside):
             N = self.N
-            n, a = node_weights(x[inside], self.dx, N)
+            idx, wt = dropper_weights(x[inside], self.dx, N)
             U = self._U
-            dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
+            dw = _weighted(U[idx] - U[N + idx], wt)
             forces[inside] += self._kd * blend(self.L - x[inside], p.blend_width) * dw
         return np.maximum(forces, 0.0) if self._slack else forces
 
@@ -352,16 +380,15 @@ class SmallScaleCatenary(CatenaryModel):
         f.fill(0.0)
         # droppers (3.16): dynamic dropper forces, carrier pulled down, contact wire up
         xd, ids = self._active_droppers()
-        n, a = node_weights(xd, dx, N)
-        dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
+        idx, wt = dropper_weights(xd, dx, N)
+        dw = _weighted(U[idx] - U[N + idx], wt)
         fd = self._kd * blend(self.L - xd, p.blend_width) * dw
         if self._slack:  # a slack dropper: the dynamic part cancels the static tension
             np.maximum(fd, -self._static_dropper_forces[ids], out=fd)
         fd /= dx
-        f[n] -= (1 - a) * fd
-        f[n + 1] -= a * fd
-        f[N + n] += (1 - a) * fd
-        f[N + n + 1] += a * fd
+        share = wt * fd[:, None]
+        np.subtract.at(f, idx, share)
+        np.add.at(f, N + idx, share)
         # contact force on the contact wire (3.22)
         fc = force / dx
         f[N + self._np] += (1.0 - self._ap) * fc
