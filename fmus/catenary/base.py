@@ -64,6 +64,12 @@ class CatenaryModel:
 
     # ------------------------------------------------------------------ helpers
     def _check_dt(self, v: float):
+        """The stability bound, checked before the run (docs/model.md "Stability bound"): dt at
+        most the closed-form von Neumann bound of each wire's interior scheme
+        (:func:`~fmus.catenary.beam.stability_bound`) with the largest stiffness a dropper and
+        the contact spring add at a node, and, in SS, (c + v) dt / dx <= 1 for the explicit
+        absorbing boundary (3.4). Sets ``dt_bound``; a ValueError names dt, the bound, what sets
+        it and the fix."""
         p = self.p
         extra_c = (
             p.dropper_stiffness
@@ -75,19 +81,24 @@ class CatenaryModel:
             * (1 + p.contact_wire.mass_per_length / p.carrier_wire.mass_per_length)
             + p.contact_stiffness
         ) / p.dx
-        bound = min(
-            stability_bound(p.carrier_wire, v, p.dx, extra_c),
-            stability_bound(p.contact_wire, v, p.dx, extra_w),
-        )
+        limits = {
+            "the carrier wire's interior scheme (tension and droppers)": stability_bound(
+                p.carrier_wire, v, p.dx, extra_c
+            ),
+            "the contact wire's interior scheme (bending, tension, droppers and contact spring)": (
+                stability_bound(p.contact_wire, v, p.dx, extra_w)
+            ),
+        }
         if self.formulation == "SS":
             cmax = max(p.carrier_wire.wave_speed, p.contact_wire.wave_speed) + v
-            bound = min(bound, p.dx / cmax)  # explicit absorbing boundary (3.4): (c+v)dt/dx <= 1
+            limits["the absorbing boundaries ((c + v) dt/dx <= 1, eq. 3.4)"] = p.dx / cmax
+        what, bound = min(limits.items(), key=lambda item: item[1])
         self.dt_bound = bound
         if p.dt > bound:
             raise ValueError(
                 f"dt = {p.dt:g} s exceeds the stability bound {bound:.4g} s of the "
-                f"{self.formulation} scheme at dx = {p.dx:g} m, v = "
-                f"{p.speed_kmh:g} km/h; choose dt <= {bound:.4g} s"
+                f"{self.formulation} scheme at dx = {p.dx:g} m, v = {p.speed_kmh:g} km/h, set by "
+                f"{what}; choose dt <= {bound:.4g} s"
             )
 
     def _prepare_matvec(self, M):

@@ -40,6 +40,7 @@ wherever the interior is (:func:`stability_bound`, docs/model.md "Stability boun
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,35 +225,37 @@ def amplification_radius(
     b_k = b[0] / kap**2 + b[1] / kap + b[2] + b[3] * kap + b[4] * kap**2
     c_k = c[0] / kap + c[1] + c[2] * kap
     disc = np.sqrt(b_k * b_k + 4 * a_k * c_k)
-    r1 = np.abs((b_k + disc) / (2 * a_k))
-    r2 = np.abs((b_k - disc) / (2 * a_k))
-    return float(max(r1.max(), r2.max()))
+    # the larger root without cancellation, the other from the product -c/a of the roots
+    q = np.where(np.abs(b_k + disc) >= np.abs(b_k - disc), b_k + disc, b_k - disc)
+    r1 = q / (2 * a_k)
+    r2 = -c_k / (a_k * r1)
+    return float(max(np.abs(r1).max(), np.abs(r2).max()))
 
 
 def stability_bound(wire: WireParams, v: float, dx: float, extra_stiffness: float = 0.0) -> float:
-    """Largest stable dt [s] of the interior scheme (bisection on :func:`amplification_radius`).
+    """Largest stable dt [s] of the interior scheme, in closed form (docs/model.md "Stability
+    bound").
 
-    Damping is left out (it only helps), so the bound is that of the undamped scheme.
+    Damping left out (it only moves the roots inwards), w_n^j = kappa^n tau^j in (2.11) gives
+    a tau^2 - b tau + conj(a) = 0 with a = rhoA/dt^2 - i v rhoA sin(theta)/(dx dt) and b real,
+    b = 2 rhoA/dt^2 - K(theta), K = 16 EI s^4/dx^4 + 4 (T - rhoA v^2) s^2/dx^2 + k_e,
+    s = sin(theta/2), k_e = ``extra_stiffness``. The product of the roots has modulus 1, so both
+    lie on the unit circle iff |b| <= 2|a|, i.e. K (K - 4 rhoA/dt^2) <= 4 (v rhoA sin(theta) /
+    (dx dt))^2 for every theta. The right side vanishes at theta = pi, where K is largest, so
+
+        dt <= 2 sqrt(rhoA / (16 EI/dx^4 + 4 (T - rhoA v^2)/dx^2 + k_e)).
+
+    The convection terms enter only through T - rhoA v^2; 0 where that is negative (v at or
+    above the wave speed: no stable dt).
     """
-    undamped = WireParams(
-        wire.mass_per_length, wire.tension, wire.bending_stiffness, 0.0, wire.name
-    )
-
-    def stable(dt):
-        return amplification_radius(undamped, v, dx, dt, extra_stiffness) <= 1.0 + 1e-9
-
-    lo, hi = 1e-8, 1.0
-    if not stable(lo):
+    rho = wire.mass_per_length
+    t_star = wire.tension - rho * v * v
+    if t_star < 0.0:
         return 0.0
-    while stable(hi) and hi < 1e3:
-        hi *= 2
-    for _ in range(60):
-        mid = np.sqrt(lo * hi)
-        if stable(mid):
-            lo = mid
-        else:
-            hi = mid
-    return float(lo)
+    k_max = 16.0 * wire.bending_stiffness / dx**4 + 4.0 * t_star / dx**2 + extra_stiffness
+    if k_max <= 0.0:
+        return math.inf
+    return 2.0 * math.sqrt(rho / k_max)
 
 
 def layer_damping_profile(

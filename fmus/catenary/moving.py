@@ -84,6 +84,11 @@ def _weighted(values: np.ndarray, wt: np.ndarray) -> np.ndarray:
     return acc
 
 
+#: The SS runs at speeds up to this fraction of the smaller wave speed (docs/model.md "Stability
+#: bound"): checked on every grid of the stated dt bound up to 400 km/h (0.91 c for Table 4.1's
+#: wires); above about 0.93 c a three-span thesis set-up grows at dx = 0.4 m.
+SPEED_LIMIT = 0.9
+
 #: The most memory the SS mast constraints may take (A_carrier^-1, N x N, held twice): 1 GiB,
 #: 54 spans at the default dx (40 spans: 549 MiB).
 MAX_MAST_MATRIX_BYTES = 2**30
@@ -113,6 +118,15 @@ class SmallScaleCatenary(CatenaryModel):
                 f"speed_kmh = {p.speed_kmh:g} km/h is at or above the smaller wave speed "
                 f"{c_min * 3.6:.1f} km/h: the moving-frame scheme has no valid solution there; "
                 f"choose a speed below {c_min * 3.6:.1f} km/h or raise the wire tensions"
+            )
+        if v > SPEED_LIMIT * c_min:
+            raise ValueError(
+                f"speed_kmh = {p.speed_kmh:g} km/h is above {100 * SPEED_LIMIT:.0f} % of the "
+                f"smaller wave speed {c_min * 3.6:.1f} km/h, beyond which the SS scheme is not "
+                "stable on every grid (droppers sweeping through the grid pump its shortest "
+                f'waves; docs/model.md "Stability bound"); choose speed_kmh <= '
+                f"{SPEED_LIMIT * c_min * 3.6:.1f} km/h, raise the wire tensions, or use the LS "
+                "formulation"
             )
         self._check_dt(v)
         need = 2 * 8 * N * N  # A_carrier^-1 (N x N) and its transpose in the kernel's buffer
