@@ -51,6 +51,9 @@ class CatenaryModel:
         self.N = params.nodes
         self.j = 0
         self.last_contact_force = 0.0
+        #: contact force [N] of a head kernels.BLOWUP_DISPLACEMENT into the wire: beyond it a
+        #: step fails (a blow-up of the catenary, the pantograph or the coupling)
+        self._force_limit = params.contact_stiffness * kernels.BLOWUP_DISPLACEMENT
         self._M = None
         if compiled is None:
             compiled = kernels.AVAILABLE
@@ -111,12 +114,66 @@ class CatenaryModel:
         """A new vector M @ U (scipy's public product; the caller may change it)."""
         return self._M @ U
 
-    def _fail_nonfinite(self):
+    def _dynamic_part(self, w: np.ndarray) -> np.ndarray:
+        """The departure from the static catenary of a state w (2N values): SS states are it."""
+        return w
+
+    def _likely_cause(self, node: int | None, head: bool = False) -> str:
+        """What probably made the state (or, ``head``, the contact force) grow, for the failure
+        messages; ``node`` the index of the largest value in the state."""
+        p = self.p
+        if self.dt > self.dt_bound:  # only where the check before the run was bypassed
+            return (
+                f"likely cause: dt = {self.dt:g} s above the stability bound {self.dt_bound:.4g} s"
+            )
+        c_min = min(p.carrier_wire.wave_speed, p.contact_wire.wave_speed)
+        scheme = (
+            f"dt = {self.dt:g} s is within the stability bound {self.dt_bound:.4g} s at "
+            f"v = {p.speed_kmh:g} km/h, {100 * p.speed / c_min:.0f} % of the wave speed"
+        )
+        if head:
+            return f"likely cause: the pantograph model or the coupling diverged ({scheme})"
+        where = ""
+        if node is not None and self.formulation == "SS":
+            k = node % self.N
+            if min(k, self.N - 1 - k) <= 3:
+                where = f" at the {'rear' if k <= 3 else 'front'} boundary"
+        return (
+            f"likely cause: an instability{where} outside what the checks before the run "
+            f"cover, or a diverging pantograph or coupling ({scheme})"
+        )
+
+    def _fail_unstable(self, w: np.ndarray | None = None):
+        """Raise FloatingPointError for the new state w of step j -> j+1 (not committed): a
+        value not finite, or a dynamic displacement beyond kernels.BLOWUP_DISPLACEMENT; the
+        message names the time, the step, where and the likely cause."""
+        t, step = (self.j + 1) * self.dt, self.j + 1
+        dyn = None if w is None else self._dynamic_part(np.asarray(w, dtype=float))
+        if dyn is None or not np.all(np.isfinite(dyn)):
+            raise FloatingPointError(
+                f"the {self.formulation} catenary state became non-finite at t = {t:.6g} s "
+                f"(step {step}); the scheme is unstable for these parameters (dt = "
+                f"{self.dt:g} s, stability bound about {self.dt_bound:.4g} s) or an input was "
+                "extreme"
+            )
+        i = int(np.argmax(np.abs(dyn)))
+        wire = "carrier" if i < self.N else "contact"
+        coord = "x^" if self.formulation == "SS" else "x"
         raise FloatingPointError(
-            f"the {self.formulation} catenary state became non-finite at t = "
-            f"{(self.j + 1) * self.dt:.6g} s (step {self.j + 1}); the scheme is unstable for "
-            f"these parameters (dt = {self.dt:g} s, stability bound about "
-            f"{self.dt_bound:.4g} s) or an input was extreme"
+            f"the {self.formulation} catenary blew up at t = {t:.6g} s (step {step}): the "
+            f"{wire} wire's dynamic displacement reached {dyn[i]:+.3g} m at {coord} = "
+            f"{(i % self.N) * self.dx:.4g} m, beyond the {kernels.BLOWUP_DISPLACEMENT:g} m "
+            f"that no catenary reaches; {self._likely_cause(i)}"
+        )
+
+    def _fail_force(self, w_head: float, force: float):
+        """Raise FloatingPointError for a contact force beyond the penetration bound."""
+        raise FloatingPointError(
+            f"the contact force reached {force:.4g} N at t = {self.t:.6g} s (step {self.j}): "
+            f"the pantograph head (head_displacement = {w_head:.4g} m) is "
+            f"{force / self.p.contact_stiffness:.3g} m above the contact wire, beyond the "
+            f"{kernels.BLOWUP_DISPLACEMENT:g} m (contact force {self._force_limit:.4g} N) that "
+            f"no pantograph reaches; {self._likely_cause(None, head=True)}"
         )
 
     @staticmethod
@@ -149,6 +206,8 @@ class CatenaryModel:
         if not math.isfinite(w_head):  # the message's time only when it is needed
             self._check_input("head_displacement", w_head, self.t)
         force = self.contact_force(w_head)
+        if force > self._force_limit:  # the head far into the wire: a blow-up
+            self._fail_force(w_head, force)
         self.advance(force)
         return force
 
@@ -172,7 +231,9 @@ class CatenaryModel:
         raise NotImplementedError
 
     def _kernel_failed(self, status: int):
-        self._fail_nonfinite()
+        """NONFINITE or BLOWUP: the kernel left the new state in its ``r`` buffer."""
+        assert self._packed is not None
+        self._fail_unstable(self._packed.view("r"))
 
     def _refresh_outputs(self):
         """Compiled mode: recompute the monitoring outputs of the present state."""

@@ -24,8 +24,11 @@ parameters: see :data:`PARAMETERS` (name, default, unit, description); the dropp
 ``carrier@X`` and ``contact@X`` for each node coordinate X [m] (SS: moving-frame coordinate from
 the rear boundary; LS: line coordinate from the first mast).
 
-A communication step must be a positive whole multiple of ``dt``; otherwise, for a non-finite
-input or an unstable state, ``do_step`` logs the reason and returns False (fmi2Discard).
+A communication step must be a positive whole multiple of ``dt``; otherwise, or for a
+non-finite input, ``do_step`` logs the reason and returns False (fmi2Discard). A state that
+became non-finite or grew beyond a physical bound (a blow-up: a dynamic displacement or a
+contact-wire penetration beyond ``kernels.BLOWUP_DISPLACEMENT``) is refused with fmi2Error, the
+message naming the time, the step and the likely cause.
 
 Speed: pythonfmu's ``get_real`` / ``set_real`` call one registered getter / setter per value;
 here the outputs and the input take a direct path (``get_real`` of any subset of the outputs
@@ -398,7 +401,10 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
                     core.step(w_head)
                     if fields is not None and core.j % self._fields_every == 0:
                         self._write_fields()
-        except (ValueError, FloatingPointError) as err:
+        except FloatingPointError as err:  # the state non-finite or blown up: fmi2Error
+            self._fail(f"at t = {current_time!r} s: {err}")
+            return False
+        except ValueError as err:  # a non-finite input, the LS pantograph off the line
             self.log(f"at t = {current_time!r} s: {err}", Fmi2Status.discard)
             return False
         self._row_step = -1

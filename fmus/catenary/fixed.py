@@ -20,8 +20,6 @@ numba is importable), equal to round-off.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -134,7 +132,10 @@ class LargeScaleCatenary(CatenaryModel):
     def _kernel_failed(self, status: int):
         if status == kernels.OUTSIDE:
             self._check_position(self.pantograph_x)
-        self._fail_nonfinite()
+        super()._kernel_failed(status)
+
+    def _dynamic_part(self, w: np.ndarray) -> np.ndarray:
+        return w - self.static_u
 
     def _static_solution(self, ops) -> np.ndarray:
         p, N = self.p, self.N
@@ -237,7 +238,7 @@ class LargeScaleCatenary(CatenaryModel):
         r += f
         r *= self._inv_a
         r[self._fixed_idx] = self._fixed_val
-        if not math.isfinite(r[N + n_p]) or not np.isfinite(r.sum()):
-            self._fail_nonfinite()
+        if not np.abs(r - self.static_u).max() <= kernels.BLOWUP_DISPLACEMENT:  # also NaN
+            self._fail_unstable(r)
         U[2 * N :] = U[: 2 * N]
         U[: 2 * N] = r

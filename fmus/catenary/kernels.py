@@ -79,8 +79,17 @@ def _njit_cached(fn):
         return njit(fn)
 
 
-#: Status codes returned by the step kernels.
-OK, NONFINITE, OUTSIDE = 0, 1, 2
+#: Status codes returned by the step kernels: BLOWUP, a dynamic displacement beyond
+#: :data:`BLOWUP_DISPLACEMENT` (the state left at j, as for NONFINITE).
+OK, NONFINITE, OUTSIDE, BLOWUP = 0, 1, 2, 3
+
+#: The largest dynamic displacement [m] (departure from the static catenary) of either wire
+#: that a run may reach: beyond it the run is a blow-up, reported as a failure while it grows.
+#: 2 m is more than the system height (1.2 m, carrier above contact wire at a mast) and ten
+#: times the uplift a catenary is designed for (EN 50119: twice the computed uplift, about
+#: 0.1-0.2 m); a stable run stays two orders of magnitude below it. The same bound on the
+#: pantograph head's penetration into the wire bounds the contact force (base.CatenaryModel).
+BLOWUP_DISPLACEMENT = 2.0
 
 
 class Packed:
@@ -318,11 +327,24 @@ def _shift(U, w):
 
 
 @njit
-def _all_finite(w):
+def _state_status(w, ref):
+    """OK, NONFINITE (a value not finite) or BLOWUP (|w - ref| beyond BLOWUP_DISPLACEMENT at a
+    node) for a new state w; ``ref`` is the static state (LS) or has size 0 (SS: w is the
+    dynamic part)."""
     acc = 0.0
+    big = 0.0
+    rel = ref.size > 0
     for i in range(w.size):
-        acc += w[i]
-    return math.isfinite(acc)
+        x = w[i]
+        acc += x
+        d = abs(x - ref[i]) if rel else abs(x)
+        if d > big:
+            big = d
+    if not math.isfinite(acc):
+        return NONFINITE
+    if big > BLOWUP_DISPLACEMENT:
+        return BLOWUP
+    return OK
 
 
 # ---------------------------------------------------------------------------- SS
@@ -496,8 +518,8 @@ def ss_outputs(fa, ia, j):
 def ss_step(fa, ia, j, force):
     """One SS step from j to j+1 with the contact force ``force`` [N] (moving.py: (2.15)/(3.22)
     with the droppers (3.16)/(3.18), the absorbing boundaries (3.3)-(3.5), the TC3 springs (4.2)
-    and the mast constraints), then the outputs at j+1. Returns OK, or NONFINITE with the state
-    left at j."""
+    and the mast constraints), then the outputs at j+1. Returns OK, or NONFINITE / BLOWUP
+    (:func:`_state_status`) with the state left at j and the new state in ``r``."""
     U, f, r = _fslot(fa, ia, _U), _fslot(fa, ia, _F), _fslot(fa, ia, _R)
     par, ipar = _fslot(fa, ia, _SS_PAR), _islot(ia, _SS_IPAR)
     dx, span, L, kd, bw, ap = par[0], par[4], par[5], par[6], par[7], par[9]
@@ -601,8 +623,9 @@ def ss_step(fa, ia, j, force):
                         GT[nm[b] * N + i] * (1 - am[b]) + GT[(nm[b] + 1) * N + i] * am[b]
                     ) * lam[b]
                 w[i] += acc
-    if not math.isfinite(w[N + n_p]) or not _all_finite(w):
-        return NONFINITE
+    status = _state_status(w, w[:0])
+    if status != OK:
+        return status
     _shift(U, w)
     ss_outputs(fa, ia, j + 1)
     return OK
@@ -683,7 +706,8 @@ def ls_outputs(fa, ia, j):
 @_njit_cached
 def ls_step(fa, ia, j, force):
     """One LS step from j to j+1 (fixed.py): A diagonal, so explicit; then the outputs at j+1.
-    Returns OK, NONFINITE, or OUTSIDE when the pantograph is off the line (state left at j)."""
+    Returns OK, NONFINITE / BLOWUP (:func:`_state_status`; the new state in ``r``), or OUTSIDE
+    when the pantograph is off the line (state left at j)."""
     U, f, r = _fslot(fa, ia, _LS_U), _fslot(fa, ia, _LS_F), _fslot(fa, ia, _LS_R)
     par, ipar = _fslot(fa, ia, _LS_PAR), _islot(ia, _LS_IPAR)
     dx, dt, v, xp0, L, kd = par[0], par[1], par[2], par[3], par[4], par[6]
@@ -715,8 +739,9 @@ def ls_step(fa, ia, j, force):
     fixed_idx, fixed_val = _islot(ia, _FIXED_IDX), _fslot(fa, ia, _FIXED_VAL)
     for k in range(fixed_idx.size):  # Dirichlet rows: carrier at the masts, line ends
         r[fixed_idx[k]] = fixed_val[k]
-    if not math.isfinite(r[N + n_p]) or not _all_finite(r):
-        return NONFINITE
+    status = _state_status(r, _fslot(fa, ia, _STATIC_U))
+    if status != OK:
+        return status
     _shift(U, r)
     ls_outputs(fa, ia, j + 1)
     return OK

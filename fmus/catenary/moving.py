@@ -435,8 +435,8 @@ class SmallScaleCatenary(CatenaryModel):
             ]
             lam = np.linalg.solve(S, -resid) if xm.size > 1 else -resid / S[0]
             w[:N] += g @ lam
-        if not math.isfinite(w[N + self._np]) or not np.isfinite(w.sum()):
-            self._fail_nonfinite()
+        if not np.abs(w).max() <= kernels.BLOWUP_DISPLACEMENT:  # also NaN: non-finite
+            self._fail_unstable(w)
         U[2 * N :] = U[: 2 * N]
         U[: 2 * N] = w
 

@@ -471,10 +471,12 @@ __attribute__((visibility("default"))) void fmi2FreeInstance(void *c) {
     ((free_t)pantocat_fwd[I_fmi2FreeInstance])(c);
 }
 
+/* fmi2Error where the adapter called pantocat_fail (the catenary's state blew up), else
+   pythonfmu's status (fmi2Discard for a refused step) */
 __attribute__((visibility("default"))) int fmi2DoStep(void *c, double t, double h,
                                                       int no_set_prior) {
     if (!thread_ready) python_thread();
-    return ((step_t)pantocat_fwd[I_fmi2DoStep])(c, t, h, no_set_prior);
+    PANTOCAT_STATUS(((step_t)pantocat_fwd[I_fmi2DoStep])(c, t, h, no_set_prior));
 }
 
 __attribute__((visibility("default"))) int fmi2GetReal(void *c, const unsigned int *vr,
