@@ -343,7 +343,9 @@ def test_tc3_boundary_springs_run():
     "changes, words",
     [
         ({"speed_kmh": 450.0}, ["speed_kmh", "wave speed"]),
-        ({"dt": 5e-3}, ["dt", "stability bound"]),
+        ({"speed_kmh": 420.0}, ["speed_kmh", "90 % of the smaller wave speed", "394.4"]),
+        ({"dt": 5e-3}, ["dt", "stability bound", "absorbing boundaries"]),
+        ({"dx": 0.1}, ["dt", "stability bound", "contact wire's interior scheme"]),
         ({"dx": 0.37}, ["dx", "divide"]),
         ({"span": -60.0}, ["span", "> 0"]),
         ({"dropper_stiffness": 0.0}, ["dropper_stiffness"]),

@@ -76,6 +76,8 @@ class Instance:
 BAD_CATENARY = [
     ("contact_wire.tension", -5.0, "contact_wire.tension = -5 N must be > 0"),
     ("speed_kmh", 500.0, "speed_kmh = 500 km/h is at or above the smaller wave speed"),
+    ("speed_kmh", 420.0, "speed_kmh = 420 km/h is above 90 % of the smaller wave speed"),
+    ("dx", 0.1, "dt = 0.0007 s exceeds the stability bound 0.0004098 s"),
     ("formulation", "XX", "formulation = 'XX' is not known"),
     ("droppers.count", 20, "droppers.count = 20 must be between 1 and 16"),
     ("dt", 0.0, "dt = 0 s must be > 0"),

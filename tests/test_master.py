@@ -353,6 +353,8 @@ def test_cases_listed(tmp_path):
         (["run", "no-such-case"], ["unknown case", "thesis-tc1"]),
         (["run", "--set", "catenary.speed_kmh=500"], ["speed_kmh", "wave speed"]),
         (["run", "--set", "catenary.dt=0.01"], ["dt", "stability bound"]),
+        (["run", "--set", "catenary.dx=0.1"], ["dt = 0.0007 s", "bound 0.0004098 s", "dt <="]),
+        (["run", "--set", "catenary.speed_kmh=420"], ["speed_kmh = 420", "90 %", "394.4"]),
         (["run", "--set", "simulation.t_ends=3"], ["unknown simulation key", "t_end"]),
         (["run", "--set", "pantograph.head.mas=7"], ["unknown pantograph key", "head.mass"]),
         (["run", "--set", 'pantograph.parameter_set="foo"'], ["parameter set", "thesis-table"]),

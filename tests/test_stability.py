@@ -1,0 +1,249 @@
+"""Stability of the SS scheme on fine grids (issue 14): the stated dt bound against an
+independent amplification-factor computation, the boundary rows and the moving droppers that
+made fine grids and high speeds grow, the grid convergence of the default SS and the thesis
+set-up, and the detection of a blow-up while it grows."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from fmus.catenary import CatenaryParams, kernels, make_catenary
+from fmus.catenary.base import CatenaryModel
+from fmus.catenary.beam import beam_operators, interior_stencil, stability_bound
+from fmus.catenary.moving import dropper_weights
+from fmus.catenary.params import WireParams
+from fmus.pantograph.core import TwoMassPantograph, parameter_set
+
+CARRIER = WireParams(1.07, 16000.0, 0.0, 0.0, "carrier_wire")
+CONTACT = WireParams(1.35, 20000.0, 150.0, 0.0, "contact_wire")
+COURANT = 7e-4 / 0.4  # dt / dx of the default grid
+
+
+def _largest_root(wire, v, dx, dt, extra):
+    """max |tau| over theta of (2.11) with w = kappa^n tau^j, from numpy's polynomial roots
+    of a tau^2 - b tau - c (a, b, c the stencil's symbols; an extra stiffness density on the
+    diagonal of B), computed here without the model's own von Neumann code."""
+    a, b, c = interior_stencil(wire, v, dx, dt)
+    b = b.copy()
+    b[2] -= extra
+    worst = 0.0
+    for th in np.linspace(0.0, np.pi, 1201):
+        k = np.exp(1j * th) ** np.arange(-2, 3)
+        ak, bk, ck = a @ k[1:4], b @ k, c @ k[1:4]
+        worst = max(worst, np.abs(np.roots([ak / ak, -bk / ak, -ck / ak])).max())
+    return worst
+
+
+@pytest.mark.parametrize("wire", [CARRIER, CONTACT], ids=["carrier", "contact"])
+@pytest.mark.parametrize("kmh", [0.0, 250.0, 350.0])
+@pytest.mark.parametrize("dx", [0.4, 0.1, 0.025])
+def test_stated_bound_is_the_von_neumann_bound(wire, kmh, dx):
+    """Just below the closed-form bound every amplification factor of the undamped interior
+    scheme lies on or inside the unit circle (to the round-off of the double root tau = 1 at
+    theta = 0); just above it one lies well outside."""
+    v = kmh / 3.6
+    for extra in (0.0, 3e6):
+        bound = stability_bound(wire, v, dx, extra)
+        assert _largest_root(wire, v, dx, 0.99 * bound, extra) <= 1.0 + 1e-7
+        assert _largest_root(wire, v, dx, 1.01 * bound, extra) > 1.0 + 1e-2
+
+
+def test_bound_formula():
+    """dt <= 2 sqrt(rhoA / (16 EI/dx^4 + 4 (T - rhoA v^2)/dx^2 + k_e)); none above the wave
+    speed."""
+    v, dx, ke = 250 / 3.6, 0.1, 2.0e6
+    k = 16 * 150.0 / dx**4 + 4 * (20000.0 - 1.35 * v * v) / dx**2 + ke
+    assert stability_bound(CONTACT, v, dx, ke) == pytest.approx(2 * math.sqrt(1.35 / k))
+    assert stability_bound(CONTACT, 130.0, dx) == 0.0
+
+
+def _spectral_radius(wire, v, dx, dt, nodes=151):
+    """Spectral radius of one SS wire's whole step (interior, rows 1 / N-2, absorbing rows)."""
+    o = beam_operators(wire, v, dx, dt, nodes, "abc")
+    A = np.diag(o.a_diag) + np.diag(o.a_lower, -1) + np.diag(o.a_upper, 1)
+    Ai = np.linalg.inv(A)
+    M = np.block(
+        [[Ai @ o.B.toarray(), Ai @ o.C.toarray()], [np.eye(nodes), np.zeros((nodes, nodes))]]
+    )
+    return np.abs(sla.eigvals(M)).max()
+
+
+@pytest.mark.parametrize("kmh", [0.0, 250.0, 350.0])
+@pytest.mark.parametrize("dx", [0.4, 0.1, 0.05])
+def test_boundary_rows_add_no_growth(kmh, dx):
+    """The contact wire's step with its boundary rows has spectral radius 1 (the constant
+    mode) on fine grids too, at the default Courant number and at 0.95 of the bound (the
+    thesis's one-sided fourth difference at rows 1 / N-2: 1.0157 per step at dx = 0.1 m,
+    250 km/h, for any dt)."""
+    v = kmh / 3.6
+    dts = [COURANT * dx, 0.95 * stability_bound(CONTACT, v, dx)]
+    for dt in dts:
+        if dt <= dx / (CONTACT.wave_speed + v):
+            assert _spectral_radius(CONTACT, v, dx, dt) <= 1.0 + 1e-8, dt
+
+
+def test_dropper_weights():
+    """Four positive weights that sum to 1, keep the first moment and give the node-scale
+    wave (a sawtooth) zero at every position between two nodes."""
+    dx, nodes = 0.4, 40
+    x = np.linspace(4.0, 5.2, 13)
+    idx, w = dropper_weights(x, dx, nodes)
+    assert idx.shape == w.shape == (13, 4) and (w >= 0).all()
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose((w * idx * dx).sum(axis=1), x, rtol=1e-14)
+    saw = (-1.0) ** np.arange(nodes)
+    np.testing.assert_allclose((w * saw[idx]).sum(axis=1), 0.0, atol=1e-15)
+    ends, _ = dropper_weights(np.array([0.1, 15.9]), dx, nodes)
+    assert ends.min() == 0 and ends.max() == nodes - 1
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.skipif(
+    not kernels.AVAILABLE, reason="numba not importable"))])  # fmt: skip
+def test_moving_droppers_do_not_pump(compiled):
+    """The thesis set-up without slackening (linear, the worst case) under a constant 120 N at
+    350 km/h stays bounded (with linearly interpolated droppers it grew x6 per 0.5 s)."""
+    p = CatenaryParams.thesis_ss(speed_kmh=350.0)
+    cat = make_catenary(p, compiled=compiled)
+    n = round(3.0 / p.dt)
+    early = late = 0.0
+    for k in range(n):
+        cat.advance(120.0)
+        if k > n // 3:
+            big = float(np.abs(cat._U).max())
+            if k < 2 * n // 3:
+                early = max(early, big)
+            else:
+                late = max(late, big)
+    assert late < 1.2 * early < 0.5
+
+
+def _run(params, t_end, uplift=340.0):
+    """The contact force and the uplift at the support of a coupled run (the cores, Jacobi)."""
+    from master.cosim import run_in_process
+
+    cat = make_catenary(params)
+    pan = TwoMassPantograph(
+        parameter_set(
+            "en50318",
+            static_uplift=uplift,
+            initial_head_displacement=cat.contact_wire_at_pantograph(),
+        ),
+        params.dt,
+    )
+    rows = run_in_process(cat, pan, t_end, params.dt)
+    return rows[:, 0], rows[:, 1], rows[:, 5]
+
+
+def test_issue_case_stays_bounded():
+    """The issue's case: the default SS at 250 km/h on a grid 4x finer (dx 0.1 m, dt 1.75e-4
+    s) passed 2 kN at t = 0.82 s; now it stays near the default grid's forces."""
+    t, force, _ = _run(CatenaryParams(dx=0.1, dt=1.75e-4), 1.2)
+    assert force.max() < 300.0 and abs(force[t > 0.5].mean() - 120.0) < 10.0
+
+
+SETUPS = {"default": CatenaryParams, "thesis": CatenaryParams.thesis_ss}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kmh", [0.0, 250.0, 350.0])
+@pytest.mark.parametrize("setup", list(SETUPS))
+def test_grid_convergence(setup, kmh):
+    """dx = 0.4, 0.2, 0.1, 0.05 m, dt scaled with dx (the default Courant number), 2 s: every
+    run stays bounded, the contact force (sampled at the coarse grid's times, 0.5-2 s) changes
+    less from each grid to the next, and its standard deviation and the largest uplift at the
+    support agree within 3 % on the two finest grids."""
+    dxs = (0.4, 0.2, 0.1, 0.05)
+    force, uplift = {}, {}
+    for dx in dxs:
+        p = SETUPS[setup](speed_kmh=kmh, dx=dx, dt=COURANT * dx)
+        t, f, u = _run(p, 2.0)
+        every = round(0.4 / dx)
+        sel = t[::every] >= 0.5
+        force[dx], uplift[dx] = f[::every][sel], u[::every][sel]
+        assert np.abs(f).max() < 1000.0 and np.abs(u).max() < 0.2, (dx, f.max())
+    n = min(len(f) for f in force.values())
+    pairs = zip(dxs, dxs[1:], strict=False)
+    diffs = [np.sqrt(np.mean((force[a][:n] - force[b][:n]) ** 2)) for a, b in pairs]
+    assert diffs[0] > diffs[1] > diffs[2], diffs
+    assert force[0.1].std() == pytest.approx(force[0.05].std(), rel=0.03)
+    peak = {dx: np.abs(u).max() for dx, u in uplift.items()}
+    assert peak[0.1] == pytest.approx(peak[0.05], rel=0.03)
+
+
+def _unchecked(monkeypatch, bound):
+    """Build models without the check before the run (dt_bound set to ``bound``)."""
+
+    def no_check(self, v):
+        self.dt_bound = bound
+
+    monkeypatch.setattr(CatenaryModel, "_check_dt", no_check)
+
+
+@pytest.mark.parametrize("formulation", ["SS", "LS"])
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.skipif(
+    not kernels.AVAILABLE, reason="numba not importable"))])  # fmt: skip
+def test_blowup_is_detected_while_it_grows(monkeypatch, formulation, compiled):
+    """dt 5 % above the bound (the check bypassed): the step whose state passes the physical
+    bound fails with the time, the step, the wire, where and the likely cause, long before the
+    state overflows, and leaves the model at the last good step."""
+    _unchecked(monkeypatch, 4.1e-4)
+    p = CatenaryParams(formulation=formulation, dx=0.1, dt=4.3e-4)
+    cat = make_catenary(p, compiled=compiled)
+    with pytest.raises(FloatingPointError) as err:
+        for _ in range(5000):
+            cat.advance(120.0)
+    msg = str(err.value)
+    step = cat.j + 1
+    assert f"blew up at t = {step * p.dt:.6g} s (step {step})" in msg
+    assert "dynamic displacement reached" in msg and "beyond the 2 m" in msg
+    assert "likely cause: dt = 0.00043 s above the stability bound 0.00041 s" in msg
+    u = cat._U[: 2 * cat.N] - (cat.static_u if formulation == "LS" else 0.0)
+    assert np.isfinite(u).all() and np.abs(u).max() <= kernels.BLOWUP_DISPLACEMENT
+
+
+def test_contact_force_beyond_the_bound_fails():
+    """A head far above the wire (a diverging pantograph): the step fails naming the force,
+    the penetration, the time and the step; up to the bound the force is applied."""
+    cat = make_catenary(CatenaryParams())
+    wire = cat.contact_wire_at_pantograph()
+    assert cat.step(wire + 1.9) == pytest.approx(50e3 * 1.9)
+    with pytest.raises(FloatingPointError) as err:
+        cat.step(cat.contact_wire_at_pantograph() + 2.5)
+    msg = str(err.value)
+    assert "contact force reached 1.25e+05 N at t = 0.0007 s (step 1)" in msg
+    assert "2.5 m above the contact wire" in msg and "pantograph model or the coupling" in msg
+    assert cat.j == 1
+
+
+@pytest.mark.fmu
+def test_blowup_run_is_reported_failed(all_fmus, tmp_path):
+    """A run that blows up (a pantograph pushing with 20 kN drives the wire beyond 2 m): the
+    catenary FMU refuses that doStep with fmi2Error naming the time, the step and the likely
+    cause; the master reports the run failed (exit 1, status failed) and keeps every row up
+    to it, none of them beyond the bound."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from master.files import read_timeseries_csv
+
+    out = tmp_path / "blowup"
+    run = subprocess.run(
+        [sys.executable, "-m", "master", "run", "thesis-tc2", "--set",
+         "pantograph.static_uplift=20000", "--t-end", "1", "--out", str(out)],
+        cwd=tmp_path, env=dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus)),
+        capture_output=True, text=True,
+    )  # fmt: skip
+    err = run.stderr
+    assert run.returncode == 1, err
+    assert "catenary FMU" in err and "fmi2DoStep" in err and "status 3" in err, err
+    assert "the SS catenary blew up at t = " in err and "(step " in err, err
+    assert "beyond the 2 m" in err and "likely cause" in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "blew up" in summary["error"]
+    ts = read_timeseries_csv(out / "timeseries.csv")
+    assert len(ts["time"]) == round(summary["t_reached"] / 7e-4) + 1 > 10
+    assert np.abs(ts["contact_force"]).max() < 50e3 * kernels.BLOWUP_DISPLACEMENT
