@@ -330,19 +330,23 @@ def _shift(U, w):
 def _state_status(w, ref):
     """OK, NONFINITE (a value not finite) or BLOWUP (|w - ref| beyond BLOWUP_DISPLACEMENT at a
     node) for a new state w; ``ref`` is the static state (LS) or has size 0 (SS: w is the
-    dynamic part)."""
+    dynamic part). One pass: the sum of |w - ref| is finite iff every value is, and the
+    comparisons do not lengthen its chain of additions."""
     acc = 0.0
-    big = 0.0
-    rel = ref.size > 0
-    for i in range(w.size):
-        x = w[i]
-        acc += x
-        d = abs(x - ref[i]) if rel else abs(x)
-        if d > big:
-            big = d
+    over = False
+    if ref.size > 0:
+        for i in range(w.size):
+            d = abs(w[i] - ref[i])
+            acc += d
+            over |= d > BLOWUP_DISPLACEMENT
+    else:
+        for i in range(w.size):
+            d = abs(w[i])
+            acc += d
+            over |= d > BLOWUP_DISPLACEMENT
     if not math.isfinite(acc):
         return NONFINITE
-    if big > BLOWUP_DISPLACEMENT:
+    if over:
         return BLOWUP
     return OK
 
