@@ -15,7 +15,9 @@ The calls refused this way: ``fmi2ExitInitializationMode`` with invalid paramete
 adapter's own check), ``fmi2Set{Real,Integer,Boolean,String}`` of a fixed parameter after
 exitInitializationMode (none is tunable: the change would be silently ignored), of an unknown
 value reference or of one of another type, ``fmi2DeSerializeFMUstate`` of bytes that are no
-saved state of the FMU and ``fmi2SetFMUstate`` of a state that does not fit it.
+saved state of the FMU, ``fmi2SetFMUstate`` of a state that does not fit it, and the catenary's
+``fmi2DoStep`` whose state became non-finite or blew up (the adapter's ``do_step`` then returns
+False, which alone would be fmi2Discard).
 
 :class:`FmiStatus` goes first in an adapter's bases (before ``SteppedSlave``); the adapter
 names ``_state_key`` (its core's entry in the saved state), implements ``_restore_state``

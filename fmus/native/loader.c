@@ -521,8 +521,9 @@ __attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned i
 /* fmi2Error, not fmi2Fatal. pythonfmu turns every Python exception into fmi2Fatal (which
    says that all instances are corrupted) and has no way to fail a call otherwise. An adapter
    that refuses a call (bad parameters at exitInitializationMode, a fixed parameter set after
-   it, bytes that are no saved state) logs the reason, calls pantocat_fail() and returns
-   normally (fmus/fastio/status.py); these functions then answer fmi2Error. The flag is per
+   it, bytes that are no saved state, a doStep whose catenary state blew up) logs the reason,
+   calls pantocat_fail() and returns normally (fmus/fastio/status.py); these functions (and
+   fmi2DoStep above) then answer fmi2Error. The flag is per
    thread: pythonfmu runs the adapter on the calling thread. */
 typedef int (*c_t)(void *);
 typedef int (*seti_t)(void *, const unsigned int *, size_t, const int *);
