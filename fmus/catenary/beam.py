@@ -21,16 +21,26 @@ the beta v w' term, and the middle entry of c has the opposite sign (moving the 
 
 Stencil (x = node used):                 Boundary rows:
     j+1      x  x  x                      - 'abc': row 0 / N-1 are the first-order absorbing
-    j     x  x  x  x  x                      conditions (3.4)/(3.5); rows 1 / N-2 use the
-    j-1      x  x  x                         one-sided fourth difference on nodes 0..4 / N-5..N-1
-          n-2   n  n+2                       (section 2.1.3, Fig. 2.2).
-                                          - 'pinned': row 0 / N-1 hold w (Dirichlet, value
-                                             given in the forcing), rows 1 / N-2 use the ghost
-                                             node w_{-1} = 2 w_0 - w_1 (zero moment).
+    j     x  x  x  x  x                      conditions (3.4)/(3.5);
+    j-1      x  x  x                      - 'pinned': row 0 / N-1 hold w (Dirichlet, value
+          n-2   n  n+2                       given in the forcing).
+                                          Both: rows 1 / N-2 take the fourth difference with
+                                          the ghost node w_{-1} = 2 w_0 - w_1 (zero moment).
+
+Rows 1 / N-2 and the thesis. Section 2.1.3 (Fig. 2.2) uses the one-sided fourth difference on
+nodes 0..4 at row 1, i.e. the stencil of row 2. For the node-scale (sawtooth) mode that stencil
+gives node 1 the stiffness -16 EI/dx^4 against +4 T*/dx^2 from the tension: once bending
+outweighs tension at the grid scale (the contact wire below dx ~ 0.12 m at 250 km/h) the row
+has a negative stiffness and the scheme grows a mode at the boundary at a rate that does not
+depend on dt (89 1/s at dx = 0.1 m, 250 km/h, for dt = 1.75e-4, 8.75e-5 and 4.4e-5 s). With
+the zero-moment ghost node the bending operator on the nodes 1..N-2 is that of a pinned beam,
+symmetric and positive definite, so the boundary rows add no growth and the scheme is stable
+wherever the interior is (:func:`stability_bound`, docs/model.md "Stability bound").
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,32 +109,27 @@ def beam_operators(
     interior = range(2, n - 2)
     for r in interior:
         put(r, (-2, -1, 0, 1, 2), b)
-    # rows 1 and N-2: second-order operators are central, the fourth difference is one-sided
+    # rows 1 and N-2: second-order operators are central, the fourth difference takes the
+    # ghost node w_{-1} = 2 w_0 - w_1 (zero moment at the end; module docstring):
+    # -EI (w_{-1} - 4w_0 + 6w_1 - 4w_2 + w_3) = -EI (-2w_0 + 5w_1 - 4w_2 + w_3)
     b2 = b.copy()
     b2[[0, 4]] = 0.0
     b2[1] -= 4 * ei4
     b2[2] += 6 * ei4
     b2[3] -= 4 * ei4  # b2 now holds everything but the EI part
+    d4 = -ei4 * np.array([-2.0, 5.0, -4.0, 1.0])
+    put(1, (-1, 0, 1, 2), d4)
+    put(1, (-1, 0, 1), b2[1:4])
+    put(n - 2, (-2, -1, 0, 1), d4[::-1])
+    put(n - 2, (-1, 0, 1), b2[1:4])
     if boundary == "abc":
-        # fourth difference centred on node 2 (resp. N-3): nodes 0..4 (N-5..N-1)
-        d4 = -ei4 * np.array([1.0, -4.0, 6.0, -4.0, 1.0])
-        put(1, (-1, 0, 1, 2, 3), d4)
-        put(1, (-1, 0, 1), b2[1:4])
-        put(n - 2, (-3, -2, -1, 0, 1), d4)
-        put(n - 2, (-1, 0, 1), b2[1:4])
         cw = wire.wave_speed
         r_left = (cw + v) * dt / dx  # left (rear) boundary: waves leave at c + v, eq. (3.4)
         r_right = (cw - v) * dt / dx  # right (front) boundary: waves leave at c - v, eq. (3.5)
         put(0, (0, 1), (1.0 - r_left, r_left))
         put(n - 1, (-1, 0), (r_right, 1.0 - r_right))
     elif boundary == "pinned":
-        # ghost node w_{-1} = 2 w_0 - w_1: -EI (w_{-1} - 4w_0 + 6w_1 - 4w_2 + w_3)
-        d4 = -ei4 * np.array([-2.0, 5.0, -4.0, 1.0])
-        put(1, (-1, 0, 1, 2), d4)
-        put(1, (-1, 0, 1), b2[1:4])
-        put(n - 2, (-2, -1, 0, 1), d4[::-1])
-        put(n - 2, (-1, 0, 1), b2[1:4])
-        # rows 0 and N-1: w held, value supplied by the forcing; B row is zero
+        pass  # rows 0 and N-1: w held, value supplied by the forcing; B row is zero
     else:
         raise ValueError(f"boundary {boundary!r} unknown; use 'abc' or 'pinned'")
     B = sp.csr_array((vals, (rows, cols)), shape=(n, n))
@@ -220,35 +225,37 @@ def amplification_radius(
     b_k = b[0] / kap**2 + b[1] / kap + b[2] + b[3] * kap + b[4] * kap**2
     c_k = c[0] / kap + c[1] + c[2] * kap
     disc = np.sqrt(b_k * b_k + 4 * a_k * c_k)
-    r1 = np.abs((b_k + disc) / (2 * a_k))
-    r2 = np.abs((b_k - disc) / (2 * a_k))
-    return float(max(r1.max(), r2.max()))
+    # the larger root without cancellation, the other from the product -c/a of the roots
+    q = np.where(np.abs(b_k + disc) >= np.abs(b_k - disc), b_k + disc, b_k - disc)
+    r1 = q / (2 * a_k)
+    r2 = -c_k / (a_k * r1)
+    return float(max(np.abs(r1).max(), np.abs(r2).max()))
 
 
 def stability_bound(wire: WireParams, v: float, dx: float, extra_stiffness: float = 0.0) -> float:
-    """Largest stable dt [s] of the interior scheme (bisection on :func:`amplification_radius`).
+    """Largest stable dt [s] of the interior scheme, in closed form (docs/model.md "Stability
+    bound").
 
-    Damping is left out (it only helps), so the bound is that of the undamped scheme.
+    Damping left out (it only moves the roots inwards), w_n^j = kappa^n tau^j in (2.11) gives
+    a tau^2 - b tau + conj(a) = 0 with a = rhoA/dt^2 - i v rhoA sin(theta)/(dx dt) and b real,
+    b = 2 rhoA/dt^2 - K(theta), K = 16 EI s^4/dx^4 + 4 (T - rhoA v^2) s^2/dx^2 + k_e,
+    s = sin(theta/2), k_e = ``extra_stiffness``. The product of the roots has modulus 1, so both
+    lie on the unit circle iff |b| <= 2|a|, i.e. K (K - 4 rhoA/dt^2) <= 4 (v rhoA sin(theta) /
+    (dx dt))^2 for every theta. The right side vanishes at theta = pi, where K is largest, so
+
+        dt <= 2 sqrt(rhoA / (16 EI/dx^4 + 4 (T - rhoA v^2)/dx^2 + k_e)).
+
+    The convection terms enter only through T - rhoA v^2; 0 where that is negative (v at or
+    above the wave speed: no stable dt).
     """
-    undamped = WireParams(
-        wire.mass_per_length, wire.tension, wire.bending_stiffness, 0.0, wire.name
-    )
-
-    def stable(dt):
-        return amplification_radius(undamped, v, dx, dt, extra_stiffness) <= 1.0 + 1e-9
-
-    lo, hi = 1e-8, 1.0
-    if not stable(lo):
+    rho = wire.mass_per_length
+    t_star = wire.tension - rho * v * v
+    if t_star < 0.0:
         return 0.0
-    while stable(hi) and hi < 1e3:
-        hi *= 2
-    for _ in range(60):
-        mid = np.sqrt(lo * hi)
-        if stable(mid):
-            lo = mid
-        else:
-            hi = mid
-    return float(lo)
+    k_max = 16.0 * wire.bending_stiffness / dx**4 + 4.0 * t_star / dx**2 + extra_stiffness
+    if k_max <= 0.0:
+        return math.inf
+    return 2.0 * math.sqrt(rho / k_max)
 
 
 def layer_damping_profile(

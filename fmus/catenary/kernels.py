@@ -6,7 +6,8 @@ is not importable) and the monitoring outputs at the new time level, in scalar l
 
 SS, dynamic parts u = [carrier | contact] (moving.py)::
 
-    f = droppers (3.16) with blending (3.18) + contact force (3.22); ABC rows zeroed
+    f = droppers (3.16) with blending (3.18), on four nodes each (moving.dropper_weights)
+        + contact force (3.22); ABC rows zeroed
     r = B u^j + C u^{j-1} + f                        (2.15), [B C] stored by diagonals
     r_0 /= 1 + g_rear k(s), r_{N-1} /= 1 + g_front k(s)      TC3 boundary springs (4.2)
     A w = r                                          LAPACK dgtts2 with the dgttrf factors
@@ -83,8 +84,17 @@ def _njit_cached(fn):
         return njit(fn)
 
 
-#: Status codes returned by the step kernels.
-OK, NONFINITE, OUTSIDE = 0, 1, 2
+#: Status codes returned by the step kernels: BLOWUP, a dynamic displacement beyond
+#: :data:`BLOWUP_DISPLACEMENT` (the state left at j, as for NONFINITE).
+OK, NONFINITE, OUTSIDE, BLOWUP = 0, 1, 2, 3
+
+#: The largest dynamic displacement [m] (departure from the static catenary) of either wire
+#: that a run may reach: beyond it the run is a blow-up, reported as a failure while it grows.
+#: 2 m is more than the system height (1.2 m, carrier above contact wire at a mast) and ten
+#: times the uplift a catenary is designed for (EN 50119: twice the computed uplift, about
+#: 0.1-0.2 m); a stable run stays two orders of magnitude below it. The same bound on the
+#: pantograph head's penetration into the wire bounds the contact force (base.CatenaryModel).
+BLOWUP_DISPLACEMENT = 2.0
 
 
 class Packed:
@@ -146,6 +156,36 @@ def _node_weights(x, dx, nodes):
     s = x / dx
     n = min(max(int(s // 1.0), 0), nodes - 2)
     return n, s - n
+
+
+@njit
+def _dropper_node(n, k, nodes):
+    """Node k (0..3) of a dropper's four nodes n-1..n+2, an end node for one outside."""
+    return min(max(n - 1 + k, 0), nodes - 1)
+
+
+@njit
+def _dropper_weight(a, k):
+    """Weight k of a dropper's four nodes (moving.dropper_weights): (1 - a, 2 - a, 1 + a,
+    a)/4."""
+    if k == 0:
+        return (1.0 - a) * 0.25
+    if k == 1:
+        return (2.0 - a) * 0.25
+    if k == 2:
+        return (1.0 + a) * 0.25
+    return a * 0.25
+
+
+@njit
+def _dropper_dw(U, n, a, N):
+    """w_c - w_w at a dropper, with the weights of moving.dropper_weights (same order)."""
+    acc = 0.0
+    for k in range(4):
+        i = _dropper_node(n, k, N)
+        term = (U[i] - U[N + i]) * _dropper_weight(a, k)
+        acc = term if k == 0 else acc + term
+    return acc
 
 
 @njit
@@ -292,11 +332,28 @@ def _shift(U, w):
 
 
 @njit
-def _all_finite(w):
+def _state_status(w, ref):
+    """OK, NONFINITE (a value not finite) or BLOWUP (|w - ref| beyond BLOWUP_DISPLACEMENT at a
+    node) for a new state w; ``ref`` is the static state (LS) or has size 0 (SS: w is the
+    dynamic part). One pass: the sum of |w - ref| is finite iff every value is, and the
+    comparisons do not lengthen its chain of additions."""
     acc = 0.0
-    for i in range(w.size):
-        acc += w[i]
-    return math.isfinite(acc)
+    over = False
+    if ref.size > 0:
+        for i in range(w.size):
+            d = abs(w[i] - ref[i])
+            acc += d
+            over |= d > BLOWUP_DISPLACEMENT
+    else:
+        for i in range(w.size):
+            d = abs(w[i])
+            acc += d
+            over |= d > BLOWUP_DISPLACEMENT
+    if not math.isfinite(acc):
+        return NONFINITE
+    if over:
+        return BLOWUP
+    return OK
 
 
 # ---------------------------------------------------------------------------- SS
@@ -535,8 +592,7 @@ def ss_outputs(fa, ia, j):
         out[3 + d] = static_forces[d]
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
-            out[3 + d] += kd * _blend(L - x, bw) * dw
+            out[3 + d] += kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
         if ipar[6] and out[3 + d] < 0.0:
             out[3 + d] = 0.0
 
@@ -545,15 +601,16 @@ def ss_outputs(fa, ia, j):
 def ss_step(fa, ia, j, force):
     """One SS step from j to j+1 with the contact force ``force`` [N] (moving.py: (2.15)/(3.22)
     with the droppers (3.16)/(3.18), the absorbing boundaries (3.3)-(3.5), the TC3 springs (4.2)
-    and the mast constraints), then the outputs at j+1. Returns OK, or NONFINITE with the state
-    left at j."""
+    and the mast constraints), then the outputs at j+1. Returns OK, or NONFINITE / BLOWUP
+    (:func:`_state_status`) with the state left at j and the new state in ``r``."""
     U, f, r = _fslot(fa, ia, _U), _fslot(fa, ia, _F), _fslot(fa, ia, _R)
     par, ipar = _fslot(fa, ia, _SS_PAR), _islot(ia, _SS_IPAR)
     dx, span, L, kd, bw, ap = par[0], par[4], par[5], par[6], par[7], par[9]
     N, n_p, springs = ipar[0], ipar[3], ipar[4]
     for i in range(f.size):
         f[i] = 0.0
-    # droppers (3.16): k_d blend (w_c - w_w) on the dynamic parts, carrier down, contact up
+    # droppers (3.16): k_d blend (w_c - w_w) on the dynamic parts, carrier down, contact up,
+    # on four nodes each (moving.dropper_weights)
     sig = _ss_offset(par, j) % span
     dropper_xi = _fslot(fa, ia, _DROPPER_XI)
     static_forces, slack = _fslot(fa, ia, _STATIC_FORCES), ipar[6]
@@ -562,15 +619,15 @@ def ss_step(fa, ia, j, force):
         x = dropper_xi[d] - sig
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
-            fd = kd * _blend(L - x, bw) * dw
+            fd = kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
             if slack and fd < -static_forces[d % n_per_span]:
                 fd = -static_forces[d % n_per_span]  # slack: static + dynamic tension is 0
             fd /= dx
-            f[n] -= (1 - a) * fd
-            f[n + 1] -= a * fd
-            f[N + n] += (1 - a) * fd
-            f[N + n + 1] += a * fd
+            for k in range(4):  # distributed with the same weights (moving.dropper_weights)
+                i = _dropper_node(n, k, N)
+                share = _dropper_weight(a, k) * fd
+                f[i] -= share
+                f[N + i] += share
     # contact force on the contact wire (3.22): force density F phi / dx (3.13)
     fc = force / dx
     f[N + n_p] += (1.0 - ap) * fc
@@ -657,8 +714,9 @@ def ss_step(fa, ia, j, force):
                         + cols[mast_cols[2 * b + 1] * N + i] * am[b]
                     ) * lam[b]
                 w[i] += acc
-    if not math.isfinite(w[N + n_p]) or not _all_finite(w):
-        return NONFINITE
+    status = _state_status(w, w[:0])
+    if status != OK:
+        return status
     _shift(U, w)
     ss_outputs(fa, ia, j + 1)
     return OK
@@ -739,7 +797,8 @@ def ls_outputs(fa, ia, j):
 @_njit_cached
 def ls_step(fa, ia, j, force):
     """One LS step from j to j+1 (fixed.py): A diagonal, so explicit; then the outputs at j+1.
-    Returns OK, NONFINITE, or OUTSIDE when the pantograph is off the line (state left at j)."""
+    Returns OK, NONFINITE / BLOWUP (:func:`_state_status`; the new state in ``r``), or OUTSIDE
+    when the pantograph is off the line (state left at j)."""
     U, f, r = _fslot(fa, ia, _LS_U), _fslot(fa, ia, _LS_F), _fslot(fa, ia, _LS_R)
     par, ipar = _fslot(fa, ia, _LS_PAR), _islot(ia, _LS_IPAR)
     dx, dt, v, xp0, L, kd = par[0], par[1], par[2], par[3], par[4], par[6]
@@ -771,8 +830,9 @@ def ls_step(fa, ia, j, force):
     fixed_idx, fixed_val = _islot(ia, _FIXED_IDX), _fslot(fa, ia, _FIXED_VAL)
     for k in range(fixed_idx.size):  # Dirichlet rows: carrier at the masts, line ends
         r[fixed_idx[k]] = fixed_val[k]
-    if not math.isfinite(r[N + n_p]) or not _all_finite(r):
-        return NONFINITE
+    status = _state_status(r, _fslot(fa, ia, _STATIC_U))
+    if status != OK:
+        return status
     _shift(U, r)
     ls_outputs(fa, ia, j + 1)
     return OK
