@@ -8,11 +8,11 @@ start and holds it over the step (the thesis's separate solve, section 3.4). For
 held force, one step maps (y, v) with the matrix [[1 - a/2, h], [-(k/m) h, 1]], a = (w h)^2,
 w = sqrt(k/m): its determinant is 1 + a/2, so the held force feeds energy into this mode at
 the rate w^2 h / 4 (amplitude, per second) for every h, and only the mode's damping (the
-wire's, the head's) takes it out. On the thesis's TC1 with lighter heads (``head.mass`` 0.05
-to 0.5 kg) the run at h = 0.7 ms gives 34 to 63 % spurious contact loss from w h = 0.31 on,
-while the same heads at h / 4 lose none or under 1 % (CHANGELOG, 0.2.0): refused above
-:data:`COUPLING_LIMIT`, a note above :data:`COUPLING_NOTE`. The default heads (7.2 kg on
-50 kN/m at 0.7 ms) give w h = 0.058.
+wire's, the head's) takes it out. On the thesis's TC1 (its SS) with lighter heads, the
+contact loss at h = 0.7 ms against h / 4 (tests/test_limits.py; CHANGELOG, 0.2.0): 0.09 / 0 %
+at w h = 0.18 (0.75 kg), 3.3 / 0.1 % at 0.22 (0.5 kg), 22 / 0.1 % at 0.27 (0.35 kg), 34 / 0.4 %
+at 0.31 (0.25 kg): refused above :data:`COUPLING_LIMIT`, a note above :data:`COUPLING_NOTE`.
+The default heads (7.2 kg on 50 kN/m at 0.7 ms) give w h = 0.058.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from master.errors import CaseError
 
 #: w h (w = sqrt(contact_stiffness / head mass), h the communication step) above which a run
 #: is refused: the explicit exchange is no longer damped out on the built-in lines
-COUPLING_LIMIT = 0.25
+COUPLING_LIMIT = 0.2
 #: w h above which the run notes that the coupling is near its limit
-COUPLING_NOTE = 0.15
+COUPLING_NOTE = 0.12
 
 #: without ``--allow-large``: the most communication steps of one run (10^8: 19 hours of
 #: simulated time at 0.7 ms) ...

@@ -49,31 +49,31 @@ def _contact_loss(head_mass: float, dt: float) -> float:
 
 @pytest.mark.slow
 def test_the_limit_separates_converged_from_spurious_contact_loss():
-    """Below the limit (w h = 0.22: a 0.5 kg head at 0.7 ms) the contact loss is that of a 4x
-    smaller step to within a percentage point; above it (w h = 0.31, 0.25 kg) the run at 0.7 ms
-    loses contact a fifth of the time or more where the smaller step (w h = 0.08) stays
-    within two per cent: the loss is the coupling's, not the physics'."""
+    """Below the limit (w h = 0.18: a 0.75 kg head at 0.7 ms) the contact loss is that of a 4x
+    smaller step to within half a percentage point; above it (w h = 0.27, 0.35 kg) the run at
+    0.7 ms loses contact a tenth of the time or more where the smaller step (w h = 0.07) stays
+    under one per cent: the loss is the coupling's, not the physics'."""
     k = 50e3
-    for mass, below in ((0.5, True), (0.25, False)):
+    for mass, below in ((0.75, True), (0.35, False)):
         wh = math.sqrt(k / mass) * 7e-4
         assert (wh <= limits.COUPLING_LIMIT) == below
         coarse, fine = _contact_loss(mass, 7e-4), _contact_loss(mass, 1.75e-4)
-        assert fine < 2.0, (mass, fine)
+        assert fine < 1.0, (mass, fine)
         if below:
-            assert abs(coarse - fine) < 1.0, (mass, coarse, fine)
+            assert abs(coarse - fine) < 0.5, (mass, coarse, fine)
         else:
-            assert coarse > 20.0, (mass, coarse, fine)
+            assert coarse > 10.0, (mass, coarse, fine)
 
 
 def test_check_coupling_refuses_notes_and_names_the_fix():
     k, h = 50e3, 7e-4
     assert limits.check_coupling(k, 7.2, h) is None  # the default head: w h = 0.058
-    note = limits.check_coupling(k, 0.5, h)  # w h = 0.22
+    note = limits.check_coupling(k, 1.0, h)  # w h = 0.16
     assert note is not None and "near the explicit coupling's limit" in note
     with pytest.raises(CaseError) as err:
         limits.check_coupling(k, 0.05, h)  # w h = 0.70
     msg = str(err.value)
-    assert "\n" not in msg and "= 0.7 exceeds 0.25" in msg
+    assert "\n" not in msg and "= 0.7 exceeds 0.2" in msg
     # each fix it names is at the limit (passes, with a note at most)
     step = float(msg.split("catenary.dt) <= ")[1].split(" s")[0])
     mass = float(msg.split("a head mass >= ")[1].split(" kg")[0])
