@@ -161,8 +161,15 @@ GROWTH = ["python", "benchmarks/growth.py"]
 SOAK = ["python", "benchmarks/soak.py"]
 ENVELOPE = ["python", "-m", "master", "accuracy", "--speeds", "150", "200", "250", "300", "350",
             "--out", "<tmp>"]  # fmt: skip
-#: the cases whose discretisation error docs/validation.md shows
-CONVERGENCE_CASES = ("en50318", "en50318-300", "thesis-tc1-ls")
+#: the cases whose discretisation error docs/validation.md shows (case, its --set items)
+CONVERGENCE_CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("en50318", ()),
+    ("en50318", ('catenary.formulation="SS"',)),
+    ("en50318-300", ()),
+    ("en50318-300", ('catenary.formulation="SS"',)),
+    ("thesis-tc1", ()),
+    ("thesis-tc1-ls", ()),
+)
 SS_MEMORY = ["python", "benchmarks/ss_memory.py"]
 
 
@@ -372,10 +379,12 @@ def gen_growth(r: Runner) -> str:
 
 def gen_convergence(r: Runner) -> str:
     parts = []
-    for case in CONVERGENCE_CASES:
-        res = r.run(["python", "-m", "master", "convergence", case, "--out", "<tmp>"])
+    for case, sets in CONVERGENCE_CASES:
+        extra = [x for item in sets for x in ("--set", item)]
+        res = r.run(["python", "-m", "master", "convergence", case, *extra, "--out", "<tmp>"])
         table_lines = [x for x in res["stdout"].splitlines() if x.startswith("|")]
-        parts.append(f"**`{case}`**\n\n" + "\n".join(table_lines) + "\n" + note(res))
+        title = " ".join([f"`{case}`", *(f"`--set {item}`" for item in sets)])
+        parts.append(f"**{title}**\n\n" + "\n".join(table_lines) + "\n" + note(res))
     return "\n\n".join(parts)
 
 
