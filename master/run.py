@@ -469,6 +469,11 @@ def _check_values_and_times(eff: Case, allow_large: bool = False):
     sim = eff.simulation
     notes = drop_ss_keys(eff)
     cat_values, cat_params = catenary_values(eff)
+    from fmus.catenary.moving import envelope_warning
+
+    warning = envelope_warning(cat_params)
+    if warning:
+        notes.append(f"catenary: {warning}")
     step = sim.step or cat_params.dt
     if abs(round(step / cat_params.dt) * cat_params.dt - step) > 1e-9 * step:
         raise CaseError(

@@ -282,3 +282,36 @@ def test_kernels_import_without_a_writable_cache(tmp_path):
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["True", str(pkg / "kernels.py")]
     assert run.stderr.count("numba cannot cache the catenary kernels") == 1, run.stderr
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    ("formulation", "speed", "warned"),
+    [("SS", 300.0, True), ("SS", 250.0, False), ("LS", 300.0, False)],
+)
+def test_ss_outside_its_envelope_warns(all_fmus, formulation, speed, warned):
+    """An SS above the speed up to which it was shown to match the LS initialises (fmi2OK) and
+    logs one warning naming the limit; inside it, or in the LS, nothing."""
+    WARNING = 1
+    fmu = Instance(all_fmus / "catenary.fmu")
+    fmu.set("formulation", formulation)
+    fmu.set("speed_kmh", speed)
+    fmu.log.clear()
+    fmu.fmu.exitInitializationMode()
+    warnings = [m for s, m in fmu.log if s == WARNING]
+    if warned:
+        assert len(warnings) == 1 and "v/c = 0.68" in warnings[0] and "above 0.6" in warnings[0]
+    else:
+        assert warnings == []
+    fmu.close()
+
+
+def test_the_master_notes_the_envelope():
+    """The same line is a note of the run (printed before it starts)."""
+    from master.case import load_case
+    from master.run import _check_values_and_times
+
+    notes = _check_values_and_times(load_case("thesis-tc2", ["catenary.speed_kmh=300"]))[6]
+    assert any(n.startswith("catenary: speed_kmh = 300 km/h is v/c = 0.68") for n in notes)
+    notes = _check_values_and_times(load_case("thesis-tc2"))[6]
+    assert not any(n.startswith("catenary:") for n in notes)

@@ -217,3 +217,17 @@ def test_envelope_ls_reference_is_validates_run(all_fmus, tmp_path, monkeypatch)
         250.0 / 3.6 / 121.7, rel=0.01
     )
     assert (tmp_path / "env" / "envelope.png").stat().st_size > 10000
+
+
+def test_validate_says_when_the_ss_is_outside_its_envelope():
+    """The SS's table at a speed outside its validated envelope carries the envelope's line;
+    the rows stay as they are (the parser reads them)."""
+    from master.studies.validate import format_tables
+
+    q = {"value": 30.0, "range": [0.0, 50.0], "pass": True}
+    result = {"300": {"SS": {"std": q, "_run": {"envelope_warning": "v/c = 0.68 ... above 0.6"}},
+                      "LS": {"std": q, "_run": {}}}}  # fmt: skip
+    text = format_tables(result)
+    assert "300 km/h, SS:\n(outside the SS's envelope: v/c = 0.68 ... above 0.6)" in text
+    assert "envelope" not in text.split("300 km/h, LS:")[1]
+    assert _parse_tables(text)["300 km/h, SS"]["rows"]["std"][3] == 30.0

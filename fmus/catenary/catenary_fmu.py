@@ -342,6 +342,9 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
         except (TypeError, ValueError) as err:
             self._core = None
             return self._fail(f"invalid catenary parameters: {err}")
+        warning = getattr(self._core, "envelope_warning", lambda: None)()
+        if warning:
+            self.log(warning, Fmi2Status.warning)
         path = str(self._v["fields_file"])
         if path:
             interval = self._v["fields_interval"]

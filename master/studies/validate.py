@@ -110,6 +110,13 @@ def validate_en50318(
                 "analysis_window_s": summary["analysis_window_s"],
                 "wall_time_s": summary["wall_time_s"],
             }
+            if form == "SS":  # outside the SS's validated envelope: the table says so
+                from fmus.catenary.moving import envelope_warning
+                from master.registry import catenary_values
+
+                warning = envelope_warning(catenary_values(eff)[1])
+                if warning:
+                    result[key][form]["_run"]["envelope_warning"] = warning
     result["all_ls_pass"] = all(
         q["pass"]
         for k in result
@@ -131,6 +138,9 @@ def format_tables(result: dict) -> str:
             continue
         for form, quantities in per_form.items():
             lines.append(f"{key} km/h, {form}:")
+            warning = quantities.get("_run", {}).get("envelope_warning")
+            if warning:
+                lines.append(f"(outside the SS's envelope: {warning})")
             rows = {q: v for q, v in quantities.items() if not q.startswith("_")}
             lines.append(
                 post.format_assessment_table(
