@@ -31,15 +31,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN_FILES = {
-    "timeseries.csv",
-    "summary.json",
-    "case.toml",
-    "contact_force.png",
-    "head_displacement.png",
-    "psd.png",
-    "wires.png",
-}
+sys.path.insert(0, str(ROOT))
+from master.run import RUN_FILES as _WRITTEN  # noqa: E402 - after the path
+
+#: what a run leaves when it ends well: what it writes, less its temporary files
+RUN_FILES = {name for name in _WRITTEN if not name.endswith((".raw", ".tmp"))}
 
 
 def _tree(pid: int) -> list[int]:

@@ -14,7 +14,6 @@ from fmus.catenary.base import CatenaryModel
 from fmus.catenary.beam import beam_operators, interior_stencil, stability_bound
 from fmus.catenary.moving import dropper_weights
 from fmus.catenary.params import WireParams
-from fmus.pantograph.core import TwoMassPantograph, parameter_set
 
 CARRIER = WireParams(1.07, 16000.0, 0.0, 0.0, "carrier_wire")
 CONTACT = WireParams(1.35, 20000.0, 150.0, 0.0, "contact_wire")
@@ -121,18 +120,9 @@ def test_moving_droppers_do_not_pump(compiled):
 
 def _run(params, t_end, uplift=340.0):
     """The contact force and the uplift at the support of a coupled run (the cores, Jacobi)."""
-    from master.cosim import run_in_process
+    from master.studies.accuracy import run_coupled
 
-    cat = make_catenary(params)
-    pan = TwoMassPantograph(
-        parameter_set(
-            "en50318",
-            static_uplift=uplift,
-            initial_head_displacement=cat.contact_wire_at_pantograph(),
-        ),
-        params.dt,
-    )
-    rows = run_in_process(cat, pan, t_end, params.dt)
+    rows = run_coupled(params, uplift, t_end)
     return rows[:, 0], rows[:, 1], rows[:, 5]
 
 

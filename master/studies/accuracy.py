@@ -57,7 +57,9 @@ SPANS = (1, 2, 3)
 DT = 7e-4
 
 
-def _run(cat_params, uplift, t_end):
+def run_coupled(cat_params, uplift, t_end):
+    """The catenary of ``cat_params`` and the EN 50318 pantograph reading (static uplift
+    ``uplift`` [N]) coupled in-process for ``t_end`` s: run_in_process's rows."""
     from fmus.catenary import make_catenary
     from fmus.pantograph.core import TwoMassPantograph, parameter_set
     from master.cosim import run_in_process
@@ -96,7 +98,7 @@ def accuracy_study(
     cases = cases or CASES
     rows = []
     for case, uplift in cases.items():
-        ref = _run(
+        ref = run_coupled(
             CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0), uplift, t_end
         )
         t = ref[:, 0]
@@ -106,7 +108,7 @@ def accuracy_study(
         for boundary, make in treatments.items():
             for n in spans:
                 p = make(n)
-                ss = _run(p, uplift, t_end)
+                ss = run_coupled(p, uplift, t_end)
                 f_ss = post.lowpass(ss[:, 1], DT)
                 rows.append(
                     {
