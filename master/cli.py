@@ -136,7 +136,9 @@ def _cmd_validate(args) -> int:
 
     out = Path(args.out) if args.out else Path("runs") / "validate-en50318"
     speeds = tuple(args.speed) if args.speed else (250.0, 300.0)
-    res = validate_en50318(out, speeds=speeds, overrides=args.set or [], spans=args.spans)
+    res = validate_en50318(
+        out, speeds=speeds, overrides=args.set or [], spans=args.spans, error_bars=args.error_bars
+    )
     print(format_tables(res))
     if args.sensitivity:
         from master.studies.validate import sensitivity_study
@@ -323,6 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--sensitivity",
         action="store_true",
         help="also rerun the LS with one modelling choice changed at a time",
+    )
+    va.add_argument(
+        "--error-bars",
+        action="store_true",
+        help="each quantity with its estimated discretisation error (the case also on two "
+        "refined grids, as `convergence` runs it)",
     )
     va.set_defaults(func=_cmd_validate)
     cv = sub.add_parser(

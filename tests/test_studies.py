@@ -231,3 +231,47 @@ def test_validate_says_when_the_ss_is_outside_its_envelope():
     assert "300 km/h, SS:\n(outside the SS's envelope: v/c = 0.68 ... above 0.6)" in text
     assert "envelope" not in text.split("300 km/h, LS:")[1]
     assert _parse_tables(text)["300 km/h, SS"]["rows"]["std"][3] == 30.0
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_validate_error_bars_are_the_convergence_study(fmus, tmp_path):
+    """`validate en50318 --error-bars` (4 spans, 250 km/h): each quantity's error is the
+    convergence study's estimate for the case's grid (its convergence.json), and the tables
+    print it in a last column."""
+    out = tmp_path / "val"
+    r = _cli(["validate", "en50318", "--out", str(out), "--spans", "4", "--speed", "250",
+              "--error-bars"], fmus, tmp_path)  # fmt: skip
+    res = json.loads((out / "en50318.json").read_text())
+    assert "numerical error" in r.stdout
+    for form in ("LS", "SS"):
+        conv = json.loads((out / f"convergence-{form}-250" / "convergence.json").read_text())
+        for q in QUANTITIES:
+            entry, est = res["250"][form][q], conv["statistics"][q]
+            assert entry["error"] == est["error_default"], (form, q)
+            assert entry["error_monotone"] == est["monotone"]
+            # the convergence study's coarsest level is the validate run itself
+            assert est["values"][0] == pytest.approx(entry["value"], rel=1e-12, abs=1e-12)
+        assert f"+- {res['250'][form]['std']['error']:.2f}" in r.stdout
+
+
+def test_assessment_table_with_error_column():
+    from master.post.stats import format_assessment_table
+
+    plain = format_assessment_table({"std": {"value": 30.0, "range": (26.0, 31.0), "pass": True}})
+    assert "numerical error" not in plain
+    text = format_assessment_table(
+        {"std": {"value": 30.0, "range": (26.0, 31.0), "pass": True, "error": 0.5}}
+    )
+    assert text.splitlines()[0].endswith("numerical error")
+    assert text.splitlines()[2].split() == [
+        "std",
+        "N",
+        "26",
+        "..",
+        "31",
+        "30.00",
+        "PASS",
+        "+-",
+        "0.50",
+    ]

@@ -40,7 +40,7 @@ Definitions used throughout
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import TypedDict
+from typing import NotRequired, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -457,7 +457,8 @@ EN50318_RANGES: dict[str, dict[str, tuple[float, float]]] = {
 
 #: One quantity of an ``en50318_assess`` result ("pass" is a keyword: the functional form).
 EN50318Quantity = TypedDict(
-    "EN50318Quantity", {"value": float, "range": tuple[float, float], "pass": bool}
+    "EN50318Quantity",
+    {"value": float, "range": tuple[float, float], "pass": bool, "error": NotRequired[float]},
 )
 
 _EN50318_UNITS = {
@@ -518,26 +519,34 @@ def _format_value(v: float) -> str:
 def format_assessment_table(assessment: Mapping[str, EN50318Quantity]) -> str:
     """Plain-text table of an ``en50318_assess`` result: quantity, unit, range, value, result.
 
-    The last line counts the passed quantities, e.g. ``overall: FAIL (6/8 pass)``.
+    The last line counts the passed quantities, e.g. ``overall: FAIL (6/8 pass)``. Where the
+    quantities carry an ``error`` (the estimated discretisation error), a last column gives it
+    as ``+- error``.
     """
-    header = ("quantity", "unit", "range", "value", "result")
+    with_errors = any("error" in a for a in assessment.values())
+    header: tuple[str, ...] = ("quantity", "unit", "range", "value", "result")
+    if with_errors:
+        header += ("numerical error",)
     rows = []
     for q, a in assessment.items():
         lo, hi = a["range"]
-        rows.append(
-            (
-                q,
-                _EN50318_UNITS.get(q, ""),
-                f"{lo:g} .. {hi:g}",
-                _format_value(float(a["value"])),
-                "PASS" if a["pass"] else "FAIL",
-            )
+        row: tuple[str, ...] = (
+            q,
+            _EN50318_UNITS.get(q, ""),
+            f"{lo:g} .. {hi:g}",
+            _format_value(float(a["value"])),
+            "PASS" if a["pass"] else "FAIL",
         )
+        if with_errors:
+            err = a.get("error")
+            row += ("" if err is None else f"+- {_format_value(float(err))}",)
+        rows.append(row)
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
 
     def line(r: Sequence[str]) -> str:
         left = [r[0].ljust(widths[0]), r[1].ljust(widths[1])]
         right = [r[i].rjust(widths[i]) for i in range(2, 4)] + [r[4].ljust(widths[4])]
+        right += [r[i].rjust(widths[i]) for i in range(5, len(r))]
         return "  ".join(left + right).rstrip()
 
     n_pass = sum(1 for a in assessment.values() if a["pass"])

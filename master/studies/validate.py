@@ -22,6 +22,7 @@ from master import post
 from master.case import Case, load_case
 from master.errors import CaseError
 from master.files import write_json
+from master.post.stats import EN50318Quantity
 from master.run import run_case
 
 SPEEDS = (250.0, 300.0)
@@ -77,11 +78,16 @@ def validate_en50318(
     overrides: list[str] | None = None,
     quiet: bool = False,
     spans: int = 10,
+    error_bars: bool = False,
 ) -> dict:
     """Run the reference model and assess it; writes ``en50318.json`` into ``out``.
 
     ``spans``: length of the LS line (10 for the standard's model; fewer only to test the
-    tool); the analysis section is always its two central spans."""
+    tool); the analysis section is always its two central spans. ``error_bars``: each
+    quantity also gets its estimated discretisation error (``error``), from
+    :func:`master.studies.convergence.convergence` of the same case (three grids, into
+    ``out/convergence-<form>-<speed>``): the Richardson estimate of the case's grid where the
+    levels converge monotonically, else the spread of the levels."""
     if spans < 4 or spans % 2:
         raise CaseError(f"spans = {spans} must be even and >= 4 (two central spans analysed)")
     central = (spans // 2, spans // 2 + 1)
@@ -106,6 +112,15 @@ def validate_en50318(
                 q: {"value": a["value"], "range": list(a["range"]), "pass": a["pass"]}
                 for q, a in assessment.items()
             }
+            if error_bars:
+                from master.studies.convergence import convergence
+
+                conv = convergence(eff, out / f"convergence-{form}-{key}", quiet=quiet)
+                for q, entry in result[key][form].items():
+                    est = conv["statistics"].get(q)
+                    if est is not None and est["error_default"] is not None:
+                        entry["error"] = est["error_default"]
+                        entry["error_monotone"] = est["monotone"]
             result[key][form]["_run"] = {
                 "analysis_window_s": summary["analysis_window_s"],
                 "wall_time_s": summary["wall_time_s"],
@@ -131,6 +146,13 @@ def validate_en50318(
     return result
 
 
+def _quantity(v: dict) -> EN50318Quantity:
+    q: EN50318Quantity = {"value": v["value"], "range": tuple(v["range"]), "pass": v["pass"]}
+    if "error" in v:
+        q["error"] = v["error"]
+    return q
+
+
 def format_tables(result: dict) -> str:
     lines = []
     for key, per_form in result.items():
@@ -142,14 +164,7 @@ def format_tables(result: dict) -> str:
             if warning:
                 lines.append(f"(outside the SS's envelope: {warning})")
             rows = {q: v for q, v in quantities.items() if not q.startswith("_")}
-            lines.append(
-                post.format_assessment_table(
-                    {
-                        q: {"value": v["value"], "range": tuple(v["range"]), "pass": v["pass"]}
-                        for q, v in rows.items()
-                    }
-                )
-            )
+            lines.append(post.format_assessment_table({q: _quantity(v) for q, v in rows.items()}))
             lines.append("")
     return "\n".join(lines)
 
