@@ -1,0 +1,89 @@
+"""An analytic check: a constant point load moving on a tensioned, damped beam on a Winkler
+foundation (docs/model.md, "An analytic check: a moving load on a beam on an elastic
+foundation"). The closed form (fmus.catenary.analytic) is checked on its own first; then the SS
+and the LS, with the foundation in place of the droppers, are compared with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmus.catenary.analytic import moving_load_roots, moving_load_solution
+
+# the contact wire of Table 4.1 with a heavier damping (the start transient decays at
+# beta / (2 rho A) = 37 1/s) on a foundation of k = 2e4 N/m^2 (decay length about 1 m)
+RHO, T, EI, BETA, K, P = 1.35, 20000.0, 150.0, 100.0, 2.0e4, 100.0
+C_WAVE = np.sqrt(T / RHO)
+RATIOS = (0.3, 0.6, 0.8)
+
+
+def _solution(ratio: float, beta: float = BETA):
+    return moving_load_solution(EI, T, RHO, beta, K, ratio * C_WAVE, P)
+
+
+# ---------------------------------------------------------------------- the closed form alone
+@pytest.mark.parametrize("ratio", (0.0, *RATIOS))
+@pytest.mark.parametrize("beta", (0.0, BETA))
+def test_closed_form_solves_the_equation(ratio, beta):
+    """Away from the load, the closed form satisfies EI w'''' - T* w'' - beta v w' + k w = 0
+    (derivatives by central differences of w itself, not the roots' own derivatives)."""
+    v = ratio * C_WAVE
+    w = _solution(ratio, beta)
+    h = 0.002  # the bending roots are ~ sqrt(T/EI) = 11.5 1/m: (r h)^2 / 6 ~ 1e-4
+    x = np.concatenate([np.linspace(-6.0, -0.2, 59), np.linspace(0.2, 6.0, 59)])
+    s = np.arange(-2, 3)[:, None] * h
+    W = w(x[None, :] + s)  # rows: x - 2h .. x + 2h
+    d1 = (W[0] - 8 * W[1] + 8 * W[3] - W[4]) / (12 * h)
+    d2 = (-W[0] + 16 * W[1] - 30 * W[2] + 16 * W[3] - W[4]) / (12 * h * h)
+    d4 = (W[0] - 4 * W[1] + 6 * W[2] - 4 * W[3] + W[4]) / h**4
+    t_star = T - RHO * v * v
+    terms = [EI * d4, -t_star * d2, -beta * v * d1, K * W[2]]
+    scale = np.max(np.abs(terms))
+    residual = np.abs(sum(terms)).max()
+    assert residual < 5e-4 * scale, (residual, scale)
+
+
+@pytest.mark.parametrize("ratio", (0.0, *RATIOS))
+def test_closed_form_conditions_at_the_load_and_decay(ratio):
+    """w, w', w'' continuous at the load, EI [w'''] = P there (upward load, upward w), decay at
+    both ends, and the foundation carries the whole load: k * integral of w = P."""
+    w = _solution(ratio)
+    eps = 1e-9
+    for m in range(3):
+        left, right = w.derivative(-eps, m), w.derivative(eps, m)
+        assert abs(right - left) <= 1e-6 * w(0.0) * 12.0**m, m  # 12 1/m: the largest root
+    jump = EI * (w.derivative(eps, 3) - w.derivative(-eps, 3))
+    assert jump == pytest.approx(P, rel=1e-6)
+    assert abs(w(-40.0)) < 1e-12 * w(0.0) and abs(w(40.0)) < 1e-12 * w(0.0)
+    x = np.linspace(-40.0, 40.0, 160001)
+    y = w(x)
+    integral = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
+    assert K * integral == pytest.approx(P, rel=1e-6)
+    assert w(0.0) > 0.0
+    roots = moving_load_roots(EI, T, RHO, BETA, K, ratio * C_WAVE)
+    assert np.sum(roots.real < 0) == 2 and np.sum(roots.real > 0) == 2
+
+
+def test_closed_form_static_limit_is_hetenyi():
+    """v = 0 and no tension: w = P b / (2k) e^{-b|x|} (cos bx + sin bx), b = (k / 4EI)^(1/4)."""
+    w = moving_load_solution(EI, 0.0, RHO, BETA, K, 0.0, P)
+    b = (K / (4 * EI)) ** 0.25
+    x = np.linspace(-10.0, 10.0, 401)
+    hetenyi = P * b / (2 * K) * np.exp(-b * np.abs(x)) * (np.cos(b * x) + np.sin(b * np.abs(x)))
+    np.testing.assert_allclose(w(x), hetenyi, rtol=0, atol=1e-12 * hetenyi.max())
+
+
+def test_closed_form_moves_the_response_behind_the_load():
+    """Damping puts the larger deflection behind the load (x < 0), the more so the faster."""
+    for ratio in RATIOS:
+        w = _solution(ratio)
+        assert w(-0.5) > w(0.5)
+    undamped = _solution(0.6, beta=0.0)
+    assert undamped(-0.5) == pytest.approx(undamped(0.5), rel=1e-9)
+
+
+def test_closed_form_rejects_what_it_cannot_solve():
+    with pytest.raises(ValueError, match="k > 0"):
+        moving_load_solution(EI, T, RHO, BETA, 0.0, 10.0, P)
+    with pytest.raises(ValueError, match="wave speed"):
+        moving_load_solution(EI, T, RHO, BETA, K, 1.1 * C_WAVE, P)
