@@ -9,6 +9,14 @@ import numpy as np
 import pytest
 
 from fmus.catenary.analytic import moving_load_roots, moving_load_solution
+from fmus.catenary.beam import (
+    amplification_radius,
+    beam_operators,
+    interior_stencil,
+    stability_bound,
+)
+from fmus.catenary.params import CatenaryParams, WireParams
+from fmus.catenary.static import span_static
 
 # the contact wire of Table 4.1 with a heavier damping (the start transient decays at
 # beta / (2 rho A) = 37 1/s) on a foundation of k = 2e4 N/m^2 (decay length about 1 m)
@@ -87,3 +95,82 @@ def test_closed_form_rejects_what_it_cannot_solve():
         moving_load_solution(EI, T, RHO, BETA, 0.0, 10.0, P)
     with pytest.raises(ValueError, match="wave speed"):
         moving_load_solution(EI, T, RHO, BETA, K, 1.1 * C_WAVE, P)
+
+
+# ---------------------------------------------------------------------- the foundation in the core
+def _wire(beta: float = BETA) -> WireParams:
+    return WireParams(RHO, T, EI, beta, name="contact_wire")
+
+
+def _params(formulation: str, ratio: float, dx: float, **changes) -> CatenaryParams:
+    """A catenary without droppers (k_d = 0) whose contact wire lies on the foundation K, no
+    gravity; dt 0.9 of the stability bound (which the foundation leaves as it is)."""
+    v = ratio * C_WAVE
+    base: dict = {
+        "formulation": formulation,
+        "spans": 1 if formulation == "SS" else 2,
+        "dx": dx,
+        "dt": 1.0,
+        "dropper_stiffness": 0.0,
+        "foundation_stiffness": K,
+        "gravity": 0.0,
+        "contact_wire": _wire(),
+        "speed_kmh": 3.6 * v,
+        "slack_droppers": False,
+    }
+    if formulation == "SS":  # one span, first-order ABCs, the load on the middle node
+        base.update(boundary="thesis-abc", pantograph_position=30.0)
+    else:  # the load starts 15 m into a line of 120 m
+        base.update(pantograph_position=15.0)
+    base.update(changes)
+    p = CatenaryParams(**{**base, "dt": 1e-3, "speed_kmh": 0.0})  # the grid, validated
+    frame_v = v if formulation == "SS" else 0.0
+    bound = min(stability_bound(w, frame_v, dx) for w in (p.carrier_wire, p.contact_wire))
+    if formulation == "SS":
+        bound = min(bound, dx / (max(p.carrier_wire.wave_speed, C_WAVE) + v))
+    return CatenaryParams(**{**base, "dt": 0.9 * bound})
+
+
+def test_foundation_parameter_checks():
+    """k_d = 0 needs a foundation; a negative foundation is refused by name."""
+    with pytest.raises(ValueError, match="dropper_stiffness"):
+        CatenaryParams(dropper_stiffness=0.0)
+    with pytest.raises(ValueError, match="foundation_stiffness"):
+        CatenaryParams(foundation_stiffness=-1.0)
+    assert CatenaryParams(dropper_stiffness=0.0, foundation_stiffness=K).dropper_stiffness == 0.0
+    assert CatenaryParams().foundation_stiffness == 0.0
+
+
+@pytest.mark.parametrize("v", (0.0, 0.8 * C_WAVE))
+@pytest.mark.parametrize("dx", (0.4, 0.05))
+def test_foundation_keeps_the_stability_bound(v, dx):
+    """k (w^{j+1} + 2 w^j + w^{j-1}) / 4 leaves the von Neumann bound as it is: at the bound of
+    the wire alone the scheme with a stiff foundation is still stable, and A - B - C (the
+    steady operator) gains exactly k on its diagonal."""
+    wire = _wire(beta=0.0)
+    dt = stability_bound(wire, v, dx)
+    for k in (K, 1e6, 1e9):  # just inside the bound (at it a double root: round-off ~ 1e-8)
+        assert amplification_radius(wire, v, dx, 0.999 * dt, foundation=k) <= 1.0 + 1e-12
+    assert amplification_radius(wire, v, dx, 1.01 * dt, foundation=K) > 1.0 + 1e-3
+    a, b, c = interior_stencil(wire, v, dx, dt)
+    af, bf, cf = interior_stencil(wire, v, dx, dt, foundation=K)
+    np.testing.assert_allclose((af - bf[1:4] - cf) - (a - b[1:4] - c), [0.0, K, 0.0], atol=1e-6)
+
+
+def test_foundation_zero_changes_nothing():
+    """The default (no foundation) gives the operators bit for bit as before."""
+    p = CatenaryParams()
+    for w in (p.carrier_wire, p.contact_wire):
+        o0 = beam_operators(w, p.speed, p.dx, p.dt, 40, "abc")
+        o1 = beam_operators(w, p.speed, p.dx, p.dt, 40, "abc", foundation=0.0)
+        assert np.array_equal(o0.a_diag, o1.a_diag)
+        assert (o0.B != o1.B).nnz == 0 and (o0.C != o1.C).nnz == 0
+
+
+def test_static_span_on_the_foundation():
+    """Without droppers and gravity the pseudo-static contact wire is flat at 0; with gravity
+    it sinks by rho A g / k (the foundation carries its weight)."""
+    p = _params("SS", 0.3, 0.4)
+    assert np.abs(span_static(p).contact).max() < 1e-12
+    g = span_static(p.with_changes(gravity=9.81))
+    np.testing.assert_allclose(g.contact, -RHO * 9.81 / K, rtol=1e-9)

@@ -71,8 +71,10 @@ class CatenaryModel:
         most the closed-form von Neumann bound of each wire's interior scheme
         (:func:`~fmus.catenary.beam.stability_bound`) with the largest stiffness a dropper and
         the contact spring add at a node, and, in SS, (c + v) dt / dx <= 1 for the explicit
-        absorbing boundary (3.4). Sets ``dt_bound``; a ValueError names dt, the bound, what sets
-        it and the fix."""
+        absorbing boundary (3.4). A foundation (``foundation_stiffness``, taken as the average
+        k (w^{j+1} + 2 w^j + w^{j-1}) / 4) leaves the bound as it is (``stability_bound``'s
+        docstring), so it adds nothing here. Sets ``dt_bound``; a ValueError names dt, the
+        bound, what sets it and the fix."""
         p = self.p
         extra_c = (
             p.dropper_stiffness

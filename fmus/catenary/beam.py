@@ -49,8 +49,15 @@ import scipy.sparse as sp
 from .params import WireParams
 
 
-def interior_stencil(wire: WireParams, v: float, dx: float, dt: float):
-    """The row vectors a, b, c of eq. (2.12)-(2.14), corrected (see module docstring)."""
+def interior_stencil(wire: WireParams, v: float, dx: float, dt: float, foundation: float = 0.0):
+    """The row vectors a, b, c of eq. (2.12)-(2.14), corrected (see module docstring).
+
+    ``foundation``: the stiffness k [N/m^2] of a Winkler foundation under the wire (a force
+    density -k w), taken as k (w^{j+1} + 2 w^j + w^{j-1}) / 4: k/4 on the middle entry of a,
+    -k/2 on that of b, -k/4 on that of c. The average is second order in dt, the steady state
+    of the moving frame sees k w whatever dt is, and the term leaves the stability bound as it
+    is (:func:`stability_bound`); 0 (the default) changes nothing.
+    """
     rho, beta, ei = wire.mass_per_length, wire.damping, wire.bending_stiffness
     ts = wire.tension - rho * v * v
     m = v * rho / (2 * dx * dt)
@@ -60,6 +67,10 @@ def interior_stencil(wire: WireParams, v: float, dx: float, dt: float):
     bv = beta * v / (2 * dx)
     b = np.array([-e4, 4 * e4 + t2 - bv, -6 * e4 - 2 * t2 + 2 * rho / dt**2, 4 * e4 + t2 + bv, -e4])
     c = np.array([m, -rho / dt**2 + beta / (2 * dt), -m])
+    if foundation:
+        a[1] += 0.25 * foundation
+        b[2] -= 0.5 * foundation
+        c[1] -= 0.25 * foundation
     return a, b, c
 
 
@@ -82,6 +93,7 @@ def beam_operators(
     nodes: int,
     boundary: str,
     extra_damping: np.ndarray | None = None,
+    foundation: float = 0.0,
 ) -> BeamOperators:
     """Assemble the operators of one wire on ``nodes`` nodes with the given boundary rows.
 
@@ -89,13 +101,15 @@ def beam_operators(
     ``extra_damping``: an additional damping coefficient per node [N s/m^2] on w_t (the
     moving-frame velocity), e.g. an absorbing layer: it adds extra/(2dt) to the middle entries
     of a and c at interior rows, like beta without its beta v w' part.
+    ``foundation``: a Winkler foundation's stiffness k [N/m^2] at the interior rows
+    (:func:`interior_stencil`; the boundary rows are the ABC / Dirichlet equations).
     """
     n = nodes
     if n < 6:
         raise ValueError(
             f"a wire needs at least 6 nodes, got {n}; make the domain longer or dx smaller"
         )
-    a, b, c = interior_stencil(wire, v, dx, dt)
+    a, b, c = interior_stencil(wire, v, dx, dt, foundation)
     ei4 = wire.bending_stiffness / dx**4
     rows, cols, vals = [], [], []
 
@@ -158,8 +172,11 @@ def beam_operators(
     return BeamOperators(a_lower, a_diag, a_upper, B, C)
 
 
-def static_stiffness(wire: WireParams, dx: float, nodes: int, periodic: bool) -> sp.csr_array:
-    """K = EI D4 - T D2 (force density per displacement), the v = 0 static operator.
+def static_stiffness(
+    wire: WireParams, dx: float, nodes: int, periodic: bool, foundation: float = 0.0
+) -> sp.csr_array:
+    """K = EI D4 - T D2 + k (force density per displacement), the v = 0 static operator;
+    k = ``foundation``, a Winkler foundation's stiffness [N/m^2] (default 0: none).
 
     It is exactly A - B - C of the fixed-frame scheme (3.23)-(3.24) at interior rows.
     ``periodic``: node ``nodes`` is node 0 again (contact wire of one span, eq. 3.24);
@@ -169,7 +186,7 @@ def static_stiffness(wire: WireParams, dx: float, nodes: int, periodic: bool) ->
     n = nodes
     e4 = wire.bending_stiffness / dx**4
     t2 = wire.tension / dx**2
-    k = np.array([e4, -4 * e4 - t2, 6 * e4 + 2 * t2, -4 * e4 - t2, e4])
+    k = np.array([e4, -4 * e4 - t2, 6 * e4 + 2 * t2 + foundation, -4 * e4 - t2, e4])
     rows, cols, vals = [], [], []
     if periodic:
         for r in range(n):
@@ -208,15 +225,17 @@ def amplification_radius(
     dt: float,
     extra_stiffness: float = 0.0,
     samples: int = 721,
+    foundation: float = 0.0,
 ) -> float:
     """Largest |tau| of the interior scheme over all wavenumbers (von Neumann analysis).
 
     Inserting w_n^j = kappa^n tau^j (2.27) into (2.11), with an extra stiffness density
     ``extra_stiffness`` [N/m^2] on the diagonal of B (droppers, contact spring), gives
     a(kappa) tau^2 - b(kappa) tau - c(kappa) = 0. The scheme is stable where both roots have
-    |tau| <= 1.
+    |tau| <= 1. ``foundation``: a Winkler foundation in the scheme's average
+    (:func:`interior_stencil`).
     """
-    a, b, c = interior_stencil(wire, v, dx, dt)
+    a, b, c = interior_stencil(wire, v, dx, dt, foundation)
     b = b.copy()
     b[2] -= extra_stiffness
     th = np.linspace(0.0, np.pi, samples)
@@ -247,6 +266,11 @@ def stability_bound(wire: WireParams, v: float, dx: float, extra_stiffness: floa
 
     The convection terms enter only through T - rhoA v^2; 0 where that is negative (v at or
     above the wave speed: no stable dt).
+
+    A Winkler foundation k, taken as k (w^{j+1} + 2 w^j + w^{j-1}) / 4 (:func:`interior_stencil`),
+    adds k/4 to a and to conj(a)'s place and -k/2 to b: the roots' product keeps modulus 1 and
+    |b - k/2| <= 2 |a + k/4| holds wherever |b| <= 2 |a| and b >= -2 rhoA/dt^2 does (at
+    theta = pi: K <= 4 rhoA/dt^2 either way), so the bound is the same with it.
     """
     rho = wire.mass_per_length
     t_star = wire.tension - rho * v * v

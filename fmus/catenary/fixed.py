@@ -53,8 +53,8 @@ class LargeScaleCatenary(CatenaryModel):
         self.L = p.length
         self.x = np.arange(N) * p.dx
         ops = [
-            beam_operators(w, 0.0, p.dx, p.dt, N, "pinned")
-            for w in (p.carrier_wire, p.contact_wire)
+            beam_operators(w, 0.0, p.dx, p.dt, N, "pinned", foundation=k)
+            for w, k in ((p.carrier_wire, 0.0), (p.contact_wire, p.foundation_stiffness))
         ]
         B = sp.block_diag([ops[0].B, ops[1].B])
         C = sp.block_diag([ops[0].C, ops[1].C])

@@ -188,8 +188,9 @@ class SmallScaleCatenary(CatenaryModel):
                 layer_damping_profile(w, self.x, self.L, p.layer_length, p.layer_damping)
                 if layer
                 else None,
+                foundation=k,
             )
-            for w in (p.carrier_wire, p.contact_wire)
+            for w, k in ((p.carrier_wire, 0.0), (p.contact_wire, p.foundation_stiffness))
         ]
         zero = np.zeros(1)
         dl = np.concatenate([ops[0].a_lower, zero, ops[1].a_lower])

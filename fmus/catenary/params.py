@@ -148,6 +148,12 @@ class CatenaryParams:
     mast_blend_width: float = 0.0  # SS: masts take hold over this distance [m]; 0 = abrupt
     mast_constraint: str = "interpolated"  # SS: "interpolated" (exact position) or
     # "nearest-node" (a Dirichlet condition on the node nearest to the mast)
+    #: a Winkler (elastic) foundation under the contact wire [N/m^2], a force density -k w on
+    #: its displacement (SS: on the dynamic part and in the pseudo-static span; LS: on the
+    #: total); default 0, none. With it > 0, ``dropper_stiffness`` may be 0: the contact wire
+    #: is then a beam on an elastic foundation alone, the carrier wire decoupled (the analytic
+    #: check of docs/model.md, :mod:`fmus.catenary.analytic`).
+    foundation_stiffness: float = 0.0
 
     def __post_init__(self):
         if self.formulation not in FORMULATIONS:
@@ -160,9 +166,20 @@ class CatenaryParams:
             )
         if self.boundary not in BOUNDARIES:
             raise ValueError(f"boundary = {self.boundary!r} is not known; use one of {BOUNDARIES}")
+        object.__setattr__(
+            self,
+            "foundation_stiffness",
+            _non_negative("foundation_stiffness", self.foundation_stiffness, "N/m^2"),
+        )
+        if self.foundation_stiffness > 0.0:  # droppers may be left out (k_d = 0)
+            object.__setattr__(
+                self,
+                "dropper_stiffness",
+                _non_negative("dropper_stiffness", self.dropper_stiffness, "N/m"),
+            )
         for name, unit in (
             ("span", "m"),
-            ("dropper_stiffness", "N/m"),
+            *(() if self.foundation_stiffness > 0.0 else (("dropper_stiffness", "N/m"),)),
             ("dx", "m"),
             ("dt", "s"),
             ("contact_stiffness", "N/m"),
@@ -422,6 +439,7 @@ def params_from_values(v: dict) -> CatenaryParams:
         span=get("span", d.span),
         mast_height=get("mast_height", d.mast_height),
         dropper_stiffness=get("dropper_stiffness", d.dropper_stiffness),
+        foundation_stiffness=get("foundation_stiffness", d.foundation_stiffness),
         gravity=get("gravity", d.gravity),
         speed_kmh=get("speed_kmh", d.speed_kmh),
         dx=get("dx", d.dx),

@@ -90,7 +90,7 @@ def span_static(p: CatenaryParams) -> SpanStatic:
     dx = p.dx
     g = p.gravity
     Kc = static_stiffness(p.carrier_wire, dx, ns + 1, periodic=False).tolil()
-    Kw = static_stiffness(p.contact_wire, dx, ns, periodic=True)
+    Kw = static_stiffness(p.contact_wire, dx, ns, periodic=True, foundation=p.foundation_stiffness)
     D, load = _dropper_coupling(
         p.dropper_positions, p.dropper_lengths, p.dropper_stiffness, dx, ns + 1, ns, ns + 1, ns
     )
