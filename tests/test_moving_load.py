@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fmus.catenary import kernels
 from fmus.catenary.analytic import moving_load_roots, moving_load_solution
 from fmus.catenary.beam import (
     amplification_radius,
@@ -15,6 +16,8 @@ from fmus.catenary.beam import (
     interior_stencil,
     stability_bound,
 )
+from fmus.catenary.fixed import LargeScaleCatenary
+from fmus.catenary.moving import SmallScaleCatenary
 from fmus.catenary.params import CatenaryParams, WireParams
 from fmus.catenary.static import span_static
 
@@ -174,3 +177,87 @@ def test_static_span_on_the_foundation():
     assert np.abs(span_static(p).contact).max() < 1e-12
     g = span_static(p.with_changes(gravity=9.81))
     np.testing.assert_allclose(g.contact, -RHO * 9.81 / K, rtol=1e-9)
+
+
+# ---------------------------------------------------------------------- SS and LS against it
+#: the run: the start transient decays at beta / (2 rho A) = 37 1/s, by e^-15 in 0.4 s
+RUN_TIME = 0.4
+GRIDS = (0.1, 0.05, 0.025)
+WINDOW = 5.0  # the contact wire's nodes within 5 m of the load are compared
+
+
+def _ss_error(ratio: float, dx: float, compiled: bool) -> float:
+    """Largest |w - w_closed| over the contact wire's nodes around the load once the SS (the
+    load P fixed in the moving domain, k_d = 0, no gravity) is steady. The SS state is the
+    dynamic part, the departure from the pseudo-static span, here flat at 0 (test above): the
+    response to P alone."""
+    cat = SmallScaleCatenary(_params("SS", ratio, dx), compiled=compiled)
+    for _ in range(round(RUN_TIME / cat.dt)):
+        cat.advance(P)
+    w = cat.dynamic_fields()[1]
+    x = cat.x - cat.xp
+    near = np.abs(x) <= WINDOW + 1e-9
+    assert np.abs(w[[0, 1, -2, -1]]).max() < 1e-6 * w.max()  # the ends are far away
+    return float(np.abs(w[near] - _solution(ratio)(x[near])).max())
+
+
+def _orders(errors):
+    return [float(np.log2(a / b)) for a, b in zip(errors, errors[1:], strict=False)]
+
+
+@pytest.mark.parametrize(
+    "compiled",
+    [
+        pytest.param(True, marks=pytest.mark.skipif(not kernels.AVAILABLE, reason="no numba")),
+        pytest.param(False, marks=pytest.mark.slow),
+    ],
+)
+@pytest.mark.parametrize("ratio", RATIOS)
+def test_ss_converges_to_the_closed_form_at_second_order(ratio, compiled):
+    """The SS on a foundation under a fixed load converges to the closed form at order ~2 on
+    dx, dx/2, dx/4 (observed orders printed: pytest -s)."""
+    errors = [_ss_error(ratio, dx, compiled) for dx in GRIDS]
+    orders = _orders(errors)
+    text = (
+        f"SS, v/c = {ratio}: max error near the load "
+        + ", ".join(f"{e:.3e} m (dx = {dx:g} m)" for e, dx in zip(errors, GRIDS, strict=True))
+        + "; observed orders "
+        + ", ".join(f"{o:.2f}" for o in orders)
+    )
+    print("\n" + text)
+    assert errors[-1] < 2e-3 * _solution(ratio)(0.0), text
+    assert min(orders) > 1.7, text
+
+
+def _ls_under_load(ratio: float, dx: float, compiled: bool) -> np.ndarray:
+    """The LS contact wire under the load (k_d = 0, no gravity: static state 0) over the last
+    fifth of the run, the load travelling from 15 m at v."""
+    cat = LargeScaleCatenary(_params("LS", ratio, dx), compiled=compiled)
+    n = round(RUN_TIME / cat.dt)
+    tail = []
+    for j in range(n):
+        cat.advance(P)
+        if j >= 0.8 * n:
+            tail.append(cat.contact_wire_at_pantograph())
+    return np.array(tail)
+
+
+@pytest.mark.parametrize(
+    "compiled",
+    [
+        pytest.param(True, marks=pytest.mark.skipif(not kernels.AVAILABLE, reason="no numba")),
+        pytest.param(False, marks=pytest.mark.slow),
+    ],
+)
+@pytest.mark.parametrize("ratio", RATIOS)
+def test_ls_reaches_the_closed_form_under_the_load(ratio, compiled):
+    """Once the start transient has passed, the LS displacement under the moving load stays
+    within 1.6 (dx / 1 m)^2 of w(0), relative (observed about 1.1 dx^2: 2.8e-3 at 0.05 m,
+    6.6e-4 at 0.025 m), on two grids."""
+    w0 = float(_solution(ratio)(0.0))
+    for dx in (0.05, 0.025):
+        tail = _ls_under_load(ratio, dx, compiled)
+        err = float(np.abs(tail - w0).max()) / w0
+        text = f"LS, v/c = {ratio}, dx = {dx:g} m: relative error under the load {err:.2e}"
+        print("\n" + text)
+        assert err < 1.6 * dx**2, text
