@@ -261,3 +261,16 @@ def test_ls_reaches_the_closed_form_under_the_load(ratio, compiled):
         text = f"LS, v/c = {ratio}, dx = {dx:g} m: relative error under the load {err:.2e}"
         print("\n" + text)
         assert err < 1.6 * dx**2, text
+
+
+def test_foundation_is_a_catenary_fmu_parameter():
+    """foundation_stiffness is a Real parameter of the catenary FMU (default 0) and reaches the
+    model through params_from_values, where it allows dropper_stiffness = 0."""
+    from fmus.catenary.catenary_fmu import PARAMETERS
+    from fmus.catenary.params import params_from_values
+
+    assert ("foundation_stiffness", 0.0) in [(n, d) for n, d, _, _ in PARAMETERS]
+    p = params_from_values({"foundation_stiffness": K, "dropper_stiffness": 0.0})
+    assert (p.foundation_stiffness, p.dropper_stiffness) == (K, 0.0)
+    with pytest.raises(ValueError, match="dropper_stiffness"):
+        params_from_values({"dropper_stiffness": 0.0})

@@ -93,6 +93,13 @@ PARAMETERS = [
     ("contact_wire.bending_stiffness", 150.0, "N.m2", "contact wire bending stiffness EI"),
     ("contact_wire.damping", 1.0, "N.s/m2", "contact wire viscous damping beta"),
     ("dropper_stiffness", _D.dropper_stiffness, "N/m", "dropper spring stiffness k_d"),
+    (
+        "foundation_stiffness",
+        _D.foundation_stiffness,
+        "N/m2",
+        "Winkler foundation under the contact wire k (0 = none); with it > 0 dropper_stiffness "
+        "may be 0 (no droppers)",
+    ),
     ("gravity", _D.gravity, "m/s2", "gravitational acceleration g"),
     ("speed_kmh", _D.speed_kmh, "km/h", "train (pantograph) speed v"),
     ("dx", _D.dx, "m", "spatial step; must divide the span"),
