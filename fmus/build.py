@@ -107,6 +107,7 @@ UNIT_DEFINITIONS: dict[str, dict[str, float]] = {
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
     "N.s/m2": {"kg": 1, "m": -1, "s": -1},
+    "N/m2": {"kg": 1, "m": -1, "s": -2},  # a foundation's stiffness per length of wire
     "N.m2": {"kg": 1, "m": 3, "s": -2},
     "Pa": {"kg": 1, "m": -1, "s": -2},
     "kg/m": {"kg": 1, "m": -1},

@@ -82,6 +82,8 @@ BAD_CATENARY = [
     ("droppers.count", 20, "droppers.count = 20 must be between 1 and 16"),
     ("dt", 0.0, "dt = 0 s must be > 0"),
     ("fields_file", "/nonexistent-pantocat/dir/f.csv", "folder '/nonexistent-pantocat/dir'"),
+    ("foundation_stiffness", -1.0, "foundation_stiffness = -1 N/m^2 must be >= 0"),
+    ("dropper_stiffness", 0.0, "dropper_stiffness = 0 N/m must be > 0"),  # no foundation
 ]
 
 
@@ -282,3 +284,23 @@ def test_kernels_import_without_a_writable_cache(tmp_path):
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["True", str(pkg / "kernels.py")]
     assert run.stderr.count("numba cannot cache the catenary kernels") == 1, run.stderr
+
+
+@pytest.mark.fmu
+def test_catenary_on_a_foundation_without_droppers(all_fmus):
+    """foundation_stiffness > 0 lets dropper_stiffness be 0 (docs/model.md, "An analytic
+    check"): the FMU initialises and steps; without gravity the wire starts flat at 0, so after
+    one step the contact force is a little below k_cont times the head displacement (the wire
+    has risen a little under it)."""
+    fmu = Instance(all_fmus / "catenary.fmu")
+    for name, value in (
+        ("foundation_stiffness", 2e4),
+        ("dropper_stiffness", 0.0),
+        ("gravity", 0.0),
+    ):
+        assert fmu.set(name, value) == (OK, [])
+    assert fmu.exit() == (OK, [])
+    assert fmu.set("head_displacement", 0.001) == (OK, [])
+    fmu.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=7e-4)
+    assert 40.0 < fmu.get("contact_force") < 50e3 * 0.001
+    fmu.close()
