@@ -245,9 +245,10 @@ def test_pseudo_static_shift_periodic():
 def test_pseudo_static_shifted_stays_in_equilibrium():
     """Shifted by a fraction of a node, the pseudo-static field is still the static shape of
     the catenary: against the span solution on a 4x finer grid sampled at the shifted points,
-    the contact wire is as close (about 1.1 mm, the dx = 0.4 m discretisation error) at every
-    fractional shift as unshifted; the carrier wire within 5 mm (quadratic interpolation of the
-    kink at the mast)."""
+    the contact wire is within 0.35 mm at every fractional shift (the quadratic interpolation
+    of the shift; unshifted, the dx = 0.4 m discretisation error, 0.06 mm since the droppers'
+    point compliance, was 1.1 mm with the bare interpolation); the carrier wire within 5 mm
+    (quadratic interpolation of the kink at the mast)."""
     p = CatenaryParams.thesis_ss()
     fine = span_static(p.with_changes(dx=0.1, dt=1e-4))
     errors = []
@@ -257,8 +258,8 @@ def test_pseudo_static_shifted_stays_in_equilibrium():
         xi = (cat.x + frac * p.dx) % p.span
         errors.append(np.abs(w0w - np.interp(xi, fine.x, fine.contact)).max())
         assert np.abs(w0c - np.interp(xi, fine.x, fine.carrier)).max() < 5e-3
-    assert max(errors) < 1.5e-3
-    assert max(errors) < 1.2 * errors[0]
+    assert errors[0] < 1e-4
+    assert max(errors) < 3.5e-4
 
 
 def test_ls_at_rest_stays_static():

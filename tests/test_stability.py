@@ -152,7 +152,7 @@ SETUPS = {"default": CatenaryParams, "thesis": CatenaryParams.thesis_ss}
 def test_grid_convergence(setup, kmh):
     """dx = 0.4, 0.2, 0.1, 0.05 m, dt scaled with dx (the default Courant number), 2 s: every
     run stays bounded, the contact force (sampled at the coarse grid's times, 0.5-2 s) changes
-    less from each grid to the next, and its standard deviation and the largest uplift at the
+    least between the two finest grids, and its standard deviation and the largest uplift at the
     support agree within 3 % on the two finest grids."""
     dxs = (0.4, 0.2, 0.1, 0.05)
     force, uplift = {}, {}
@@ -166,7 +166,10 @@ def test_grid_convergence(setup, kmh):
     n = min(len(f) for f in force.values())
     pairs = zip(dxs, dxs[1:], strict=False)
     diffs = [np.sqrt(np.mean((force[a][:n] - force[b][:n]) ** 2)) for a, b in pairs]
-    assert diffs[0] > diffs[1] > diffs[2], diffs
+    # the finest pair closest; the coarser two pairs may be alike: at 350 km/h the default's
+    # dx = 0.2 m grid is the one furthest off (std 47.7 N against 51.8, 53.0, 52.8 N), which
+    # both of them measure since the droppers' point compliance brought dx = 0.4 m close
+    assert diffs[2] < min(diffs[0], diffs[1]), diffs
     assert force[0.1].std() == pytest.approx(force[0.05].std(), rel=0.03)
     peak = {dx: np.abs(u).max() for dx, u in uplift.items()}
     assert peak[0.1] == pytest.approx(peak[0.05], rel=0.03)

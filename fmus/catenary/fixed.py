@@ -28,7 +28,13 @@ from . import kernels
 from .base import CatenaryModel
 from .beam import beam_operators
 from .params import CatenaryParams
-from .static import _dropper_coupling, node_weights, span_static
+from .static import (
+    _dropper_coupling,
+    effective_dropper_stiffness,
+    linear_weights,
+    node_weights,
+    span_static,
+)
 
 
 class LargeScaleCatenary(CatenaryModel):
@@ -84,6 +90,8 @@ class LargeScaleCatenary(CatenaryModel):
         self._dn, self._da = n, a
         self._nd = nd
         self._kd = p.dropper_stiffness
+        # per dropper: k_d in series with the wires' point compliances (static.py)
+        self._dk = effective_dropper_stiffness(p, linear_weights(self.dropper_x, p.dx, N))
         self._slack = p.slack_droppers
 
         # static equilibrium of the whole line, with slack droppers removed (active set)
@@ -108,6 +116,7 @@ class LargeScaleCatenary(CatenaryModel):
             "gravity": self._gravity,
             "dropper_a": self._da,
             "l0": self._l0,
+            "dropper_k": self._dk,
             "fixed_val": self._fixed_val,
             "static_u": self.static_u,
             "out": np.zeros(3 + self._nd),
@@ -145,7 +154,7 @@ class LargeScaleCatenary(CatenaryModel):
         active = np.ones(len(self.dropper_x), dtype=bool)
         for _ in range(50):
             D, load = _dropper_coupling(
-                self.dropper_x[active], self._l0[active], self._kd, p.dx, N, N, N, 0
+                self.dropper_x[active], self._l0[active], self._dk[active], p.dx, N, N, N, 0
             )
             K = (K0 + D).tolil()
             f = self._gravity + load
@@ -177,7 +186,7 @@ class LargeScaleCatenary(CatenaryModel):
         N = self.N
         n, a = self._dn, self._da
         dw = (1 - a) * (u[n] - u[N + n]) + a * (u[n + 1] - u[N + n + 1])
-        f = self._kd * (dw - self._l0)
+        f = self._dk * (dw - self._l0)
         return np.maximum(f, 0.0) if slack else f
 
     # ------------------------------------------------------------------ outputs
@@ -223,7 +232,7 @@ class LargeScaleCatenary(CatenaryModel):
         dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1]) - self._l0
         if self._slack:
             np.maximum(dw, 0.0, out=dw)
-        fd = (self._kd / dx) * dw
+        fd = (self._dk / dx) * dw
         f[n] -= (1 - a) * fd
         f[n + 1] -= a * fd
         f[N + n] += (1 - a) * fd

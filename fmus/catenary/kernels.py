@@ -189,6 +189,16 @@ def _dropper_dw(U, n, a, N):
 
 
 @njit
+def _dropper_stiffness(kb, a, c1, c2, c3):
+    """The stiffness kb of a dropper at membership ratio a in series with the wires' point
+    compliance for its four weights (moving.dropper_stiffness, same operations): c = c1 r1 +
+    c2 r2 + c3 r3, r_m the weights' autocorrelation at lag m, and kb / (1 + kb c)."""
+    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
+    c = c1 * (w0 * w1 + w1 * w2 + w2 * w3) + c2 * (w0 * w2 + w1 * w3) + c3 * (w0 * w3)
+    return kb / (1.0 + kb * c)
+
+
+@njit
 def _blend(x_bd, width):
     """Dropper-stiffness blending (3.18): 0 at the boundary, 1 from ``width`` on."""
     s = min(max(x_bd * (1.0 / width), 0.0), 1.0)
@@ -448,6 +458,9 @@ SS_PAR = (
     "gain_rear",
     "gain_front",
     "mast_blend_width",
+    "dropper_c1",
+    "dropper_c2",
+    "dropper_c3",
 )
 SS_IPAR = (
     "N",
@@ -592,7 +605,8 @@ def ss_outputs(fa, ia, j):
         out[3 + d] = static_forces[d]
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            out[3 + d] += kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
+            kb = _dropper_stiffness(kd * _blend(L - x, bw), a, par[13], par[14], par[15])
+            out[3 + d] += kb * _dropper_dw(U, n, a, N)
         if ipar[6] and out[3 + d] < 0.0:
             out[3 + d] = 0.0
 
@@ -619,7 +633,8 @@ def ss_step(fa, ia, j, force):
         x = dropper_xi[d] - sig
         if x >= 0.0 and x <= L:
             n, a = _node_weights(x, dx, N)
-            fd = kd * _blend(L - x, bw) * _dropper_dw(U, n, a, N)
+            kb = _dropper_stiffness(kd * _blend(L - x, bw), a, par[13], par[14], par[15])
+            fd = kb * _dropper_dw(U, n, a, N)
             if slack and fd < -static_forces[d % n_per_span]:
                 fd = -static_forces[d % n_per_span]  # slack: static + dynamic tension is 0
             fd /= dx
@@ -732,6 +747,7 @@ LS_FLOATS = (
     "gravity",
     "dropper_a",
     "l0",
+    "dropper_k",
     "fixed_val",
     "static_u",
     "out",
@@ -747,6 +763,7 @@ LS_INTS = ("M_offsets", "dropper_n", "fixed_idx", "mast_nodes", "ipar")
     _GRAVITY,
     _DROPPER_A,
     _L0,
+    _DROPPER_K,
     _FIXED_VAL,
     _STATIC_U,
     _LS_OUT,
@@ -768,7 +785,7 @@ def ls_outputs(fa, ia, j):
     droppers of the span under the pantograph (slack: no compression)."""
     U, out = _fslot(fa, ia, _LS_U), _fslot(fa, ia, _LS_OUT)
     par, ipar = _fslot(fa, ia, _LS_PAR), _islot(ia, _LS_IPAR)
-    dx, dt, v, xp0, span, kd = par[0], par[1], par[2], par[3], par[5], par[6]
+    dx, dt, v, xp0, span = par[0], par[1], par[2], par[3], par[5]
     N, spans, nd, slack = ipar[0], ipar[1], ipar[2], ipar[3]
     xp = xp0 + v * (j * dt)
     n, a = _node_weights(xp, dx, N)
@@ -785,12 +802,13 @@ def ls_outputs(fa, ia, j):
         out[1] = U[i] - _fslot(fa, ia, _STATIC_U)[i]
     out[2] = xp
     dn, da, l0 = _islot(ia, _DROPPER_N), _fslot(fa, ia, _DROPPER_A), _fslot(fa, ia, _L0)
+    dk = _fslot(fa, ia, _DROPPER_K)
     s = min(int(xp // span), spans - 1)
     for d in range(nd):
         q = s * nd + d
         n, a = dn[q], da[q]
         dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1])
-        t = kd * (dw - l0[q])
+        t = dk[q] * (dw - l0[q])
         out[3 + d] = max(t, 0.0) if slack else t
 
 
@@ -801,18 +819,19 @@ def ls_step(fa, ia, j, force):
     when the pantograph is off the line (state left at j)."""
     U, f, r = _fslot(fa, ia, _LS_U), _fslot(fa, ia, _LS_F), _fslot(fa, ia, _LS_R)
     par, ipar = _fslot(fa, ia, _LS_PAR), _islot(ia, _LS_IPAR)
-    dx, dt, v, xp0, L, kd = par[0], par[1], par[2], par[3], par[4], par[6]
+    dx, dt, v, xp0, L = par[0], par[1], par[2], par[3], par[4]
     N, slack = ipar[0], ipar[3]
     gravity = _fslot(fa, ia, _GRAVITY)
     for i in range(f.size):
         f[i] = gravity[i]  # -rho A g
     dn, da, l0 = _islot(ia, _DROPPER_N), _fslot(fa, ia, _DROPPER_A), _fslot(fa, ia, _L0)
-    for q in range(dn.size):  # droppers (3.8): k_d (w_c - w_w - l0), slack: no compression
+    dk = _fslot(fa, ia, _DROPPER_K)
+    for q in range(dn.size):  # droppers (3.8): k (w_c - w_w - l0), slack: no compression
         n, a = dn[q], da[q]
         dw = (1 - a) * (U[n] - U[N + n]) + a * (U[n + 1] - U[N + n + 1]) - l0[q]
         if slack:
             dw = max(dw, 0.0)
-        fd = (kd / dx) * dw
+        fd = (dk[q] / dx) * dw
         f[n] -= (1 - a) * fd
         f[n + 1] -= a * fd
         f[N + n] += (1 - a) * fd

@@ -58,7 +58,7 @@ from . import kernels
 from .base import CatenaryModel
 from .beam import beam_operators, layer_damping_profile
 from .params import CatenaryParams
-from .static import carrier_equivalent_stiffness, node_weights, span_static
+from .static import carrier_equivalent_stiffness, node_weights, pair_lengths, span_static
 
 
 def dropper_weights(x: np.ndarray, dx: float, nodes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -72,6 +72,25 @@ def dropper_weights(x: np.ndarray, dx: float, nodes: int) -> tuple[np.ndarray, n
     np.clip(idx, 0, nodes - 1, out=idx)
     w = np.stack([(1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25], axis=-1)
     return idx, w
+
+
+def dropper_compliances(p: CatenaryParams) -> tuple[float, float, float]:
+    """c_m = psi_m(carrier) / T_c + psi_m(contact) / T_w, m = 1..3 (static.pair_lengths): the
+    wires' point compliance of a dropper with the four weights of :func:`dropper_weights` is
+    c1 r1 + c2 r2 + c3 r3, r_m the weights' autocorrelation at lag m (static.point_compliance)."""
+    cw, ww = p.carrier_wire, p.contact_wire
+    c = pair_lengths(cw, p.dx, 3) / cw.tension + pair_lengths(ww, p.dx, 3) / ww.tension
+    return float(c[1]), float(c[2]), float(c[3])
+
+
+def dropper_stiffness(kb: np.ndarray, a: np.ndarray, c: tuple[float, float, float]):
+    """The stiffness kb of droppers at membership ratios a in series with the wires' point
+    compliance (:func:`dropper_compliances`; kernel ``_dropper_stiffness``, same operations),
+    so a dropper's force is that of the wires' displacements at it, not of their
+    interpolations."""
+    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
+    cc = c[0] * (w0 * w1 + w1 * w2 + w2 * w3) + c[1] * (w0 * w2 + w1 * w3) + c[2] * (w0 * w3)
+    return kb / (1.0 + kb * cc)
 
 
 def blend(x_bd: np.ndarray, width: float) -> np.ndarray:
@@ -227,6 +246,7 @@ class SmallScaleCatenary(CatenaryModel):
         self._dropper_xi = (pos[None, :] + p.span * m[:, None]).ravel()
         self._dropper_id = np.tile(np.arange(nd), p.spans + 1)
         self._kd = p.dropper_stiffness
+        self._dropper_c = dropper_compliances(p)
         self._static_dropper_forces = self.static.dropper_forces
         self._slack = p.slack_droppers
 
@@ -306,6 +326,7 @@ class SmallScaleCatenary(CatenaryModel):
                 self._ap,
                 *(self._spring_gain if springs else (0.0, 0.0)),
                 p.mast_blend_width,
+                *self._dropper_c,
             ],
         }
         ints = {
@@ -437,7 +458,9 @@ class SmallScaleCatenary(CatenaryModel):
             idx, wt = dropper_weights(x[inside], self.dx, N)
             U = self._U
             dw = _weighted(U[idx] - U[N + idx], wt)
-            forces[inside] += self._kd * blend(self.L - x[inside], p.blend_width) * dw
+            kb = self._kd * blend(self.L - x[inside], p.blend_width)
+            a = node_weights(x[inside], self.dx, N)[1]
+            forces[inside] += dropper_stiffness(kb, a, self._dropper_c) * dw
         return np.maximum(forces, 0.0) if self._slack else forces
 
     # ------------------------------------------------------------------ time step
@@ -477,7 +500,8 @@ class SmallScaleCatenary(CatenaryModel):
         xd, ids = self._active_droppers()
         idx, wt = dropper_weights(xd, dx, N)
         dw = _weighted(U[idx] - U[N + idx], wt)
-        fd = self._kd * blend(self.L - xd, p.blend_width) * dw
+        kb = self._kd * blend(self.L - xd, p.blend_width)
+        fd = dropper_stiffness(kb, node_weights(xd, dx, N)[1], self._dropper_c) * dw
         if self._slack:  # a slack dropper: the dynamic part cancels the static tension
             np.maximum(fd, -self._static_dropper_forces[ids], out=fd)
         fd /= dx

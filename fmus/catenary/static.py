@@ -5,11 +5,15 @@ All static problems use the v = 0 operator K = EI D4 - T D2 (``beam.static_stiff
 same discretisation as the dynamics, so that a shifted static state is in discrete equilibrium.
 Droppers are springs F = k_d (w_carrier(x_d) - w_contact(x_d) - l0) between the wires, with
 linear interpolation / force distribution phi = (1 - alpha, alpha) on the two nodes around x_d
-(3.9)-(3.15); force densities are point forces divided by dx.
+(3.9)-(3.15); force densities are point forces divided by dx. The interpolated displacement is
+corrected for the wire's own response to the point force between the nodes (its kink at x_d,
+which the interpolation misses: :func:`point_compliance`), so a dropper acts with the series
+stiffness :func:`effective_dropper_stiffness` (docs/model.md "Point loads between nodes").
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .beam import static_stiffness
-from .params import CatenaryParams
+from .params import CatenaryParams, WireParams
 
 
 def node_weights(x: np.ndarray | float, dx: float, nodes: int):
@@ -34,6 +38,60 @@ def node_weights(x: np.ndarray | float, dx: float, nodes: int):
     np.minimum(na, nodes - 2, out=na)
     np.maximum(na, 0, out=na)
     return na, sa - na
+
+
+def pair_lengths(wire: WireParams, dx: float, m_max: int = 3) -> np.ndarray:
+    """psi_m = m dx - (1 - exp(-kappa m dx)) / kappa for m = 0..m_max, kappa = sqrt(T / EI):
+    2 T (g(0) - g(m dx)) for the free-line Green's function g(s) = -(|s| + exp(-kappa |s|) /
+    kappa) / (2 T) of EI w^(4) - T w'' (a unit upward point force). A string (EI = 0):
+    psi_m = m dx."""
+    m = np.arange(m_max + 1) * dx
+    ei = wire.bending_stiffness
+    if ei <= 0.0:
+        return m
+    kappa = math.sqrt(wire.tension / ei)
+    return m + np.expm1(-kappa * m) / kappa
+
+
+def point_compliance(wire: WireParams, dx: float, weights: np.ndarray) -> np.ndarray:
+    """Displacement under a unit upward point force minus its interpolation from the nodes
+    [m/N], for points read and loaded with ``weights`` (k x p, on consecutive nodes).
+
+    The nodal field of a point force F distributed with weights w is, near the point, the
+    free-line response F sum_j w_j g(x - x_j); read back with the same weights it gives
+    F sum_jk w_j w_k g(x_k - x_j), where the wire itself has F g(0) under the force. The
+    difference, c F with c = sum_jk w_j w_k psi_|j-k| / (2 T) (:func:`pair_lengths`), is the
+    part of the kink (string) or of the bending boundary layer (beam) that the interpolation
+    misses: O(dx) for a string (linear weights: alpha (1 - alpha) dx / T, the string segment
+    between the nodes as a spring), O(dx^2) for a beam once dx resolves sqrt(EI / T).
+    """
+    w = np.atleast_2d(np.asarray(weights, dtype=float))
+    psi = pair_lengths(wire, dx, w.shape[1] - 1)
+    c = np.zeros(w.shape[0])
+    for m in range(1, w.shape[1]):
+        c += psi[m] * np.sum(w[:, :-m] * w[:, m:], axis=1)
+    return c / wire.tension
+
+
+def linear_weights(x: np.ndarray | tuple[float, ...], dx: float, nodes: int) -> np.ndarray:
+    """The linear weights (1 - alpha, alpha) of positions x (k x 2)."""
+    _, a = node_weights(np.asarray(x, dtype=float), dx, nodes)
+    a = np.atleast_1d(a)
+    return np.stack([1.0 - a, a], axis=-1)
+
+
+def effective_dropper_stiffness(
+    p: CatenaryParams, weights: np.ndarray, stiffness: np.ndarray | float | None = None
+) -> np.ndarray:
+    """Stiffness [N/m] acting on the interpolated wire separation of droppers read with
+    ``weights``: k_d (or ``stiffness``) in series with the two wires' point compliances,
+    k / (1 + k (c_c + c_w)) (:func:`point_compliance`). It gives the dropper force of the
+    wires' displacements at the dropper, not of their interpolations (second order in dx)."""
+    k = p.dropper_stiffness if stiffness is None else np.asarray(stiffness, dtype=float)
+    c = point_compliance(p.carrier_wire, p.dx, weights) + point_compliance(
+        p.contact_wire, p.dx, weights
+    )
+    return k / (1.0 + k * c)
 
 
 @dataclass(frozen=True)
@@ -54,16 +112,18 @@ class SpanStatic:
 
 def _dropper_coupling(positions, lengths, stiffness, dx, nodes_c, nodes_w, off_w, wrap_w):
     """Sparse dropper stiffness (3.16) and its static load vector on the stacked unknowns
-    [carrier (nodes_c) | contact (nodes_w)]; ``wrap_w`` maps contact node indices periodically."""
+    [carrier (nodes_c) | contact (nodes_w)]; ``wrap_w`` maps contact node indices periodically.
+    ``stiffness``: one value or one per dropper (:func:`effective_dropper_stiffness`)."""
     size = nodes_c + nodes_w
     rows, cols, vals = [], [], []
     load = np.zeros(size)
     n, al = node_weights(np.asarray(positions), dx, nodes_c)
-    for ni, a, l0 in zip(n, al, lengths, strict=True):
+    ks = np.broadcast_to(np.asarray(stiffness, dtype=float), np.shape(n))
+    for ni, a, l0, k in zip(n, al, lengths, ks, strict=True):
         idx_c = (ni, ni + 1)
         idx_w = tuple(off_w + (k % wrap_w if wrap_w else k) for k in idx_c)
         phi = (1.0 - a, a)
-        kd = stiffness / dx
+        kd = k / dx
         for p in range(2):
             for q in range(2):
                 v = kd * phi[p] * phi[q]
@@ -77,7 +137,8 @@ def _dropper_coupling(positions, lengths, stiffness, dx, nodes_c, nodes_w, off_w
 
 
 def dropper_forces(w_c, w_w, positions, lengths, stiffness, dx, slack=False):
-    """Dropper tensions from nodal displacements (3.8); ``slack``: no compression."""
+    """Dropper tensions from nodal displacements (3.8); ``slack``: no compression.
+    ``stiffness``: one value or one per dropper (:func:`effective_dropper_stiffness`)."""
     n, al = node_weights(np.asarray(positions), dx, len(w_c))
     dw = (1 - al) * (w_c[n] - w_w[n]) + al * (w_c[n + 1] - w_w[n + 1])
     f = stiffness * (dw - np.asarray(lengths))
@@ -91,8 +152,9 @@ def span_static(p: CatenaryParams) -> SpanStatic:
     g = p.gravity
     Kc = static_stiffness(p.carrier_wire, dx, ns + 1, periodic=False).tolil()
     Kw = static_stiffness(p.contact_wire, dx, ns, periodic=True)
+    kd = effective_dropper_stiffness(p, linear_weights(p.dropper_positions, dx, ns + 1))
     D, load = _dropper_coupling(
-        p.dropper_positions, p.dropper_lengths, p.dropper_stiffness, dx, ns + 1, ns, ns + 1, ns
+        p.dropper_positions, p.dropper_lengths, kd, dx, ns + 1, ns, ns + 1, ns
     )
     K = (sp.block_diag([Kc, Kw], format="csr") + D).tolil()
     f = load.copy()
@@ -105,7 +167,7 @@ def span_static(p: CatenaryParams) -> SpanStatic:
     w = spla.spsolve(K.tocsc(), f)
     wc = w[: ns + 1]
     ww = np.append(w[ns + 1 :], w[ns + 1])
-    forces = dropper_forces(wc, ww, p.dropper_positions, p.dropper_lengths, p.dropper_stiffness, dx)
+    forces = dropper_forces(wc, ww, p.dropper_positions, p.dropper_lengths, kd, dx)
     if np.any(forces < 0):
         bad = [f"{x:g} m" for x, f_ in zip(p.dropper_positions, forces, strict=True) if f_ < 0]
         raise ValueError(
@@ -127,7 +189,8 @@ def design_dropper_lengths(p: CatenaryParams, presag: float = 0.0) -> np.ndarray
 
     Solves the periodic contact wire with the dropper forces as unknowns constrained to the
     target heights (a bordered linear system), then the carrier wire under those forces, and
-    l0 = w_carrier(x_d) - w_contact(x_d) - F/k_d.
+    l0 = w_carrier(x_d) - w_contact(x_d) - F/k_d, the heights at x_d being the interpolations
+    corrected by the point compliances (:func:`point_compliance`).
     """
     ns = p.nodes_per_span
     dx = p.dx
@@ -141,7 +204,10 @@ def design_dropper_lengths(p: CatenaryParams, presag: float = 0.0) -> np.ndarray
         Phi[(ni + 1) % ns, i] += a
     Kw = static_stiffness(p.contact_wire, dx, ns, periodic=True).toarray()
     z = parabolic_presag(presag, p.span)(pos)
-    M = np.block([[Kw, -Phi / dx], [Phi.T, np.zeros((nd, nd))]])
+    wt = linear_weights(pos, dx, ns + 1)
+    cw = point_compliance(p.contact_wire, dx, wt)
+    cc = point_compliance(p.carrier_wire, dx, wt)
+    M = np.block([[Kw, -Phi / dx], [Phi.T, np.diag(cw)]])
     rhs = np.concatenate([np.full(ns, -p.contact_wire.mass_per_length * g), z])
     sol = np.linalg.solve(M, rhs)
     forces = sol[ns:]
@@ -161,7 +227,7 @@ def design_dropper_lengths(p: CatenaryParams, presag: float = 0.0) -> np.ndarray
         Kc[r, r] = 1.0
         fc[r] = p.mast_height
     wc = np.linalg.solve(Kc, fc)
-    return Phic.T @ wc - z - forces / p.dropper_stiffness
+    return Phic.T @ wc - cc * forces - z - forces / p.dropper_stiffness
 
 
 def carrier_equivalent_stiffness(p: CatenaryParams, force: float = 100.0) -> np.ndarray:
