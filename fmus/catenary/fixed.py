@@ -10,7 +10,10 @@ With v = 0, A is diagonal, so each step is explicit and O(N). Boundary condition
 wire is held at mast height at every mast and both line ends; the contact wire is held at both
 line ends at the height it has at a mast in the endless line (the periodic span solution), with
 a zero-moment (pinned) end for its bending stiffness. Droppers (3.8) go slack: a dropper carries
-F = k_d max(w_c - w_w - l0, 0) (``slack_droppers``; default on). The pantograph moves along the
+F = k max(w_c - w_w - l0, 0) (``slack_droppers``; default on), k = k_d in series with the wires'
+point compliance at the dropper (static.effective_dropper_stiffness: the interpolated w_c, w_w
+miss the kink under the dropper; docs/model.md "Point loads between nodes"). The pantograph
+moves along the
 line, x_p(t) = x_p0 + v t; the run starts from the static equilibrium of the whole line.
 
 Two implementations of the step: :meth:`LargeScaleCatenary._advance_numpy` (numpy/scipy, the

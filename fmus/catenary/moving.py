@@ -28,7 +28,9 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   shortest waves move through the grid slower than the catenary does, and a dropper sweeping
   through the grid at v, interpolated linearly, couples to them and pumps them (the thesis
   set-up grew without bound from about 310 km/h on every grid; docs/model.md "Stability
-  bound");
+  bound"). The stiffness is k_d in series with the wires' point compliance for those four
+  weights at the dropper's alpha (:func:`dropper_stiffness`; docs/model.md "Point loads
+  between nodes");
 - masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
   mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
   with a Lagrange multiplier (the mast reaction) through the columns n and n + 1 of A_c^-1
