@@ -319,6 +319,7 @@ def test_the_master_notes_the_envelope():
     assert not any(n.startswith("catenary:") for n in notes)
 
 
+@pytest.mark.fmu
 def test_catenary_on_a_foundation_without_droppers(all_fmus):
     """foundation_stiffness > 0 lets dropper_stiffness be 0 (docs/model.md, "An analytic
     check"): the FMU initialises and steps; without gravity the wire starts flat at 0, so after
