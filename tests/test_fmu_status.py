@@ -289,7 +289,7 @@ def test_kernels_import_without_a_writable_cache(tmp_path):
 @pytest.mark.fmu
 @pytest.mark.parametrize(
     ("formulation", "speed", "warned"),
-    [("SS", 300.0, True), ("SS", 250.0, False), ("LS", 300.0, False)],
+    [("SS", 350.0, True), ("SS", 300.0, False), ("LS", 350.0, False)],
 )
 def test_ss_outside_its_envelope_warns(all_fmus, formulation, speed, warned):
     """An SS above the speed up to which it was shown to match the LS initialises (fmi2OK) and
@@ -302,7 +302,7 @@ def test_ss_outside_its_envelope_warns(all_fmus, formulation, speed, warned):
     fmu.fmu.exitInitializationMode()
     warnings = [m for s, m in fmu.log if s == WARNING]
     if warned:
-        assert len(warnings) == 1 and "v/c = 0.68" in warnings[0] and "above 0.6" in warnings[0]
+        assert len(warnings) == 1 and "v/c = 0.80" in warnings[0] and "above 0.7" in warnings[0]
     else:
         assert warnings == []
     fmu.close()
@@ -313,8 +313,8 @@ def test_the_master_notes_the_envelope():
     from master.case import load_case
     from master.run import _check_values_and_times
 
-    notes = _check_values_and_times(load_case("thesis-tc2", ["catenary.speed_kmh=300"]))[6]
-    assert any(n.startswith("catenary: speed_kmh = 300 km/h is v/c = 0.68") for n in notes)
+    notes = _check_values_and_times(load_case("thesis-tc2", ["catenary.speed_kmh=350"]))[6]
+    assert any(n.startswith("catenary: speed_kmh = 350 km/h is v/c = 0.80") for n in notes)
     notes = _check_values_and_times(load_case("thesis-tc2"))[6]
     assert not any(n.startswith("catenary:") for n in notes)
 

@@ -116,9 +116,9 @@ SPEED_LIMIT = 0.9
 
 #: The SS default matches the LS (fits of at least 0.95 on the head displacement and 0.9 on the
 #: filtered contact force on TC1, TC2 and the EN 50318 model) up to this v / c, c the smaller
-#: wave speed (docs/validation.md, "The speed envelope": met at 0.57, missed at 0.68): above it
-#: the SS runs, with a warning.
-ENVELOPE_V_OVER_C = 0.6
+#: wave speed (docs/validation.md, "The speed envelope": met at 0.68, 300 km/h, missed at 0.80,
+#: 350 km/h): above it the SS runs, with a warning.
+ENVELOPE_V_OVER_C = 0.7
 
 
 #: The most memory the cached columns of A_carrier^-1 may take (mast_column_slots rows of N
