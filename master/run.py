@@ -73,6 +73,9 @@ RUN_FILES = (
 )
 RUN_DIRS = ("ssp",)
 
+#: the run logs (debug) its progress each time this many more steps are recorded
+PROGRESS_LOG_STEPS = 5000
+
 #: the pantograph interface (docs/fmi.md): (name, causality); head_velocity is optional
 PANTOGRAPH_INTERFACE = (("contact_force", "input"), ("head_displacement", "output"))
 
@@ -648,12 +651,15 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             desc=eff.name,
             mininterval=0.5,
         )
-    last = [0]
+    last, logged = [0], [0]
 
     def progress(k):
         if bar is not None and k - last[0] >= 500:
             bar.update(k - last[0])
             last[0] = k
+        if k - logged[0] >= PROGRESS_LOG_STEPS:  # -vv: the run's progress in the log too
+            log.debug("step %d of %d recorded (t = %.6g s)", k, n_steps, k * step)
+            logged[0] = k
 
     status, error, timing = "ok", None, None
     recorder = RawRecorder(raw_path, len(names_ts))

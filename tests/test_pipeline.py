@@ -10,7 +10,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -225,31 +224,25 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
 
 
 def _streaming_run(out: Path, t_end: float, env: dict, cwd: Path, csv_rows: int = 0):
-    """``python -m master -v run`` of TC1 into ``out``, returned once its loop runs and has
-    recorded 1000 rows (its "run starts" line, then the raw stream's size; the writer, at the
-    lowest priority, may be far behind on a busy machine) and the writer has put
-    ``csv_rows`` rows into timeseries.csv: (the process, the stderr lines read so far)."""
-    cmd = [sys.executable, "-m", "master", "-v", "run", "--t-end", str(t_end), "--set",
+    """``python -m master -vv run`` of TC1 into ``out``, returned once its loop has recorded
+    rows (the master's own progress line: the writer, at the lowest priority, may be far
+    behind on a busy machine) and, where ``csv_rows``, the writer has said it put that many
+    rows into timeseries.csv: (the process, the stderr lines read so far). Fails where the
+    run ends first (EOF)."""
+    cmd = [sys.executable, "-m", "master", "-vv", "run", "--t-end", str(t_end), "--set",
            "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
-    seen = []
+    seen, recorded, streamed = [], False, not csv_rows
     for line in proc.stderr:
         seen.append(line)
-        if "run starts" in line:
-            break
-    raw, csv = out / "timeseries.raw", out / "timeseries.csv"
-
-    def size(path: Path) -> int:
-        return path.stat().st_size if path.exists() else 0
-
-    while proc.poll() is None and (
-        size(raw) < 1000 * 16 * 8 or size(csv) < csv_rows * 16 * 10  # >= 10 bytes a value
-    ):
-        time.sleep(0.005)  # polls the condition (the rows on disk), not a guess of a time
-    if proc.poll() is not None:
-        pytest.fail("the run ended before it was signalled: " + "".join(seen)[-2000:])
-    return proc, seen
+        recorded = recorded or re.search(r"master\.run: step \d+ of \d+ recorded", line)
+        m = re.search(r"writer master\.post\.pipeline: timeseries\.csv: (\d+) rows", line)
+        streamed = streamed or bool(m and int(m[1]) >= csv_rows)
+        if recorded and streamed:
+            return proc, seen
+    proc.wait()
+    pytest.fail("the run ended before it was signalled: " + "".join(seen)[-2000:])
 
 
 @pytest.mark.fmu
