@@ -69,11 +69,18 @@ def dropper_weights(x: np.ndarray, dx: float, nodes: int) -> tuple[np.ndarray, n
     docstring), i.e. (1 - alpha, 2 - alpha, 1 + alpha, alpha)/4 on n-1..n+2. They are positive,
     sum to 1 and keep the first moment (a linear field is interpolated exactly); near an end a
     node outside the domain is replaced by the end node."""
+    idx, w, _ = _dropper_nodes(x, dx, nodes)
+    return idx, w
+
+
+def _dropper_nodes(x, dx: float, nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`dropper_weights` and the droppers' membership ratios alpha (what
+    :func:`dropper_stiffness` takes), from one :func:`node_weights`."""
     n, a = node_weights(np.asarray(x, dtype=float), dx, nodes)
     idx = n[:, None] + np.arange(-1, 3)
     np.clip(idx, 0, nodes - 1, out=idx)
     w = np.stack([(1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25], axis=-1)
-    return idx, w
+    return idx, w, a
 
 
 def dropper_compliances(p: CatenaryParams) -> tuple[float, float, float]:
@@ -483,11 +490,10 @@ class SmallScaleCatenary(CatenaryModel):
         inside = (x >= 0.0) & (x <= self.L)
         if np.any(inside):
             N = self.N
-            idx, wt = dropper_weights(x[inside], self.dx, N)
+            idx, wt, a = _dropper_nodes(x[inside], self.dx, N)
             U = self._U
             dw = _weighted(U[idx] - U[N + idx], wt)
             kb = self._kd * blend(self.L - x[inside], p.blend_width)
-            a = node_weights(x[inside], self.dx, N)[1]
             forces[inside] += dropper_stiffness(kb, a, self._dropper_c) * dw
         return np.maximum(forces, 0.0) if self._slack else forces
 
@@ -526,16 +532,17 @@ class SmallScaleCatenary(CatenaryModel):
         f.fill(0.0)
         # droppers (3.16): dynamic dropper forces, carrier pulled down, contact wire up
         xd, ids = self._active_droppers()
-        idx, wt = dropper_weights(xd, dx, N)
+        idx, wt, a = _dropper_nodes(xd, dx, N)
         dw = _weighted(U[idx] - U[N + idx], wt)
         kb = self._kd * blend(self.L - xd, p.blend_width)
-        fd = dropper_stiffness(kb, node_weights(xd, dx, N)[1], self._dropper_c) * dw
+        fd = dropper_stiffness(kb, a, self._dropper_c) * dw
         if self._slack:  # a slack dropper: the dynamic part cancels the static tension
             np.maximum(fd, -self._static_dropper_forces[ids], out=fd)
         fd /= dx
-        share = wt * fd[:, None]
-        np.subtract.at(f, idx, share)
-        np.add.at(f, N + idx, share)
+        # each node's share summed in the droppers' order (as ufunc.at would, and quicker)
+        share = np.bincount(idx.ravel(), weights=(wt * fd[:, None]).ravel(), minlength=N)
+        f[:N] -= share
+        f[N:] += share
         # contact force on the contact wire (3.22)
         fc = force / dx
         f[N + self._np] += (1.0 - self._ap) * fc
