@@ -381,36 +381,12 @@ def run_fmus(
         )
         _stop_if(stop)  # a Ctrl-C while the FMUs were set up
         t_loop = time.perf_counter()
+        loop_args = (cat, pan, vrs, h, n_steps, setup.record_every,
+                     setup.coupling == "gauss-seidel", with_velocity, record)  # fmt: skip
         if run_c is not None:
-            _c_loop(
-                run_c,
-                cat,
-                pan,
-                vrs,
-                h,
-                n_steps,
-                setup.record_every,
-                setup.coupling == "gauss-seidel",
-                with_velocity,
-                record,
-                record_block,
-                progress,
-                stop,
-            )
+            _c_loop(run_c, *loop_args, record_block, progress, stop)
         else:
-            _python_loop(
-                cat,
-                pan,
-                vrs,
-                h,
-                n_steps,
-                setup.record_every,
-                setup.coupling == "gauss-seidel",
-                with_velocity,
-                record,
-                progress,
-                stop,
-            )
+            _python_loop(*loop_args, progress, stop)
         t_done = time.perf_counter()
     finally:
         try:

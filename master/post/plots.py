@@ -89,34 +89,16 @@ def plot_contact_force(
     """
     fig, ax = new_axes()
     prefix = f"{label} " if label else ""
-    if raw_band is None:
-        ax.plot(t, raw, lw=0.6, alpha=0.6, color="tab:gray", label=f"{prefix}raw")
-    else:
-        tb, lo, hi, width = raw_band
-        ax.fill_between(
-            tb,
-            lo,
-            hi,
-            step="mid",
-            lw=0.0,
-            alpha=0.5,
-            color="tab:gray",
-            label=f"{prefix}raw, range per {width:.3g} s",
-        )
-    if filtered_band is None:
-        ax.plot(t, filtered, lw=1.8, color="tab:blue", label=f"{prefix}filtered")
-    else:
-        tb, lo, hi, width = filtered_band
-        ax.fill_between(
-            tb,
-            lo,
-            hi,
-            step="mid",
-            lw=0.0,
-            alpha=0.6,
-            color="tab:blue",
-            label=f"{prefix}filtered, range per {width:.3g} s",
-        )
+    for values, band, name, color, lw, alpha in (
+        (raw, raw_band, "raw", "tab:gray", 0.6, (0.6, 0.5)),
+        (filtered, filtered_band, "filtered", "tab:blue", 1.8, (1.0, 0.6)),
+    ):
+        if band is None:
+            ax.plot(t, values, lw=lw, alpha=alpha[0], color=color, label=f"{prefix}{name}")
+        else:
+            tb, lo, hi, width = band
+            ax.fill_between(tb, lo, hi, step="mid", lw=0.0, alpha=alpha[1], color=color,
+                            label=f"{prefix}{name}, range per {width:.3g} s")  # fmt: skip
     ax.axhline(0.0, color="k", lw=0.8)
     if window is not None:
         ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")
