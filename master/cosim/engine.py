@@ -32,6 +32,7 @@ Python.
 
 from __future__ import annotations
 
+import functools
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -78,6 +79,69 @@ STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pendi
 #: the folders FMUs were extracted into by this process (removed when it exits)
 _EXTRACTED: list[str] = []
 
+#: A warm process (a sweep's worker, :func:`keep_instances`) keeps its FMUs: each FMU file
+#: extracted once (keyed by path, size and modification time, so that a rebuilt file is
+#: extracted anew), and each instance that ended a run cleanly parked after fmi2Terminate, to
+#: be taken by the next run of the same file with fmi2Reset instead of a new library load and
+#: fmi2Instantiate. An instance whose run failed or was interrupted is freed, never reused.
+_KEEP = [False]
+_UNZIPPED: dict[tuple, tuple[str, Any]] = {}  # file key -> (folder, model description)
+_IDLE: dict[tuple, list[Unit]] = {}  # file key -> parked instances
+
+
+def keep_instances(on: bool = True) -> None:
+    """Reuse FMU instances across runs in this process (on), or free them after every run as
+    a one-run process does (off; the parked ones are freed now)."""
+    _KEEP[0] = on
+    if not on:
+        free_idle()
+    elif len(_KEEP) == 1:
+        import atexit
+
+        _KEEP.append(True)
+        atexit.register(free_idle)  # before pythonfmu's own exit handlers (see c_loader)
+
+
+def free_idle() -> None:
+    """Free every parked instance."""
+    for units in _IDLE.values():
+        for unit in units:
+            unit.free()
+    _IDLE.clear()
+
+
+def idle_instances() -> int:
+    """How many instances are parked for reuse."""
+    return sum(len(v) for v in _IDLE.values())
+
+
+#: how many times this process took a parked instance (a sweep's record says per run)
+_TAKEN = [0]
+
+
+def instances_taken() -> int:
+    """How many parked instances runs in this process have taken so far."""
+    return _TAKEN[0]
+
+
+def _file_key(path: Path) -> tuple:
+    st = path.stat()
+    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+
+
+def model_description(path: Path) -> Any:
+    """fmpy's ``read_model_description`` of an FMU file, read once per version of the file
+    (path, size, modification time) in this process: a warm sweep worker's runs, and the
+    checks before a run and the run itself, parse the catenary's large XML once."""
+    return _description(*_file_key(Path(path)))
+
+
+@functools.lru_cache(maxsize=8)
+def _description(path: str, size: int, mtime_ns: int) -> Any:
+    from fmpy import read_model_description
+
+    return read_model_description(path)
+
 
 def _extract(extract, path: Path) -> str:
     """``fmpy.extract`` of the FMU into a new temporary folder, removed when this process
@@ -110,24 +174,39 @@ class Unit:
     variables: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)
     _callbacks: Any = None
+    #: instantiated before (a parked instance taken again): fmi2Reset instead of instantiate
+    reused: bool = False
+    key: tuple = ()
 
     @classmethod
     def load(cls, role: str, path: Path) -> Unit:
-        from fmpy import extract, read_model_description
+        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
         path = Path(path)
         if not path.exists():
             raise CoSimError(f"{role} FMU {str(path)!r} does not exist")
-        try:
-            md = read_model_description(str(path))
-        except Exception as err:  # fmpy raises plain exceptions for bad archives
-            raise CoSimError(f"{role} FMU {str(path)!r} cannot be read: {err}") from None
-        if md.coSimulation is None:
-            raise CoSimError(f"{role} FMU {str(path)!r} has no co-simulation interface")
-        unit = cls(role, path, md)
+        key = _file_key(path) if _KEEP[0] else ()
+        if _IDLE.get(key):
+            unit = _IDLE[key].pop()
+            _TAKEN[0] += 1
+            unit.role, unit.path = role, path
+            unit.messages.clear()
+            return unit
+        if key in _UNZIPPED:
+            unzip, md = _UNZIPPED[key]
+        else:
+            try:
+                md = model_description(path)
+            except Exception as err:  # fmpy raises plain exceptions for bad archives
+                raise CoSimError(f"{role} FMU {str(path)!r} cannot be read: {err}") from None
+            if md.coSimulation is None:
+                raise CoSimError(f"{role} FMU {str(path)!r} has no co-simulation interface")
+            unzip = _extract(extract, path)
+            if key:
+                _UNZIPPED[key] = (unzip, md)
+        unit = cls(role, path, md, key=key)
         unit.variables = {v.name: v for v in md.modelVariables}
-        unzip = _extract(extract, path)
         unit.slave = FMU2Slave(
             guid=md.guid,
             unzipDirectory=unzip,
@@ -157,6 +236,9 @@ class Unit:
             self.messages.append((STATUS.get(status, str(status)), text))
             del self.messages[:-50]
 
+        if self.reused:  # a parked instance: back to its state after fmi2Instantiate
+            self.call("fmi2Reset", self.slave.reset, None)
+            return
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
         cb.allocateMemory = dc.allocateMemory
@@ -252,11 +334,20 @@ class Unit:
                 f"failed ({err}); the FMU says: {self.reason()}"
             ) from None
 
-    def close(self):
+    def close(self, clean: bool = False):
+        """fmi2Terminate, then fmi2FreeInstance; in a warm process (:func:`keep_instances`)
+        an instance whose run ended ``clean`` is parked for the next run instead."""
         try:
             self.slave.terminate()
         except Exception:  # noqa: BLE001 - closing after an error must not hide it
-            pass
+            clean = False
+        if clean and _KEEP[0] and self.key:
+            self.reused = True
+            _IDLE.setdefault(self.key, []).append(self)
+        else:
+            self.free()
+
+    def free(self):
         try:
             self.slave.freeInstance()
         except Exception:  # noqa: BLE001
@@ -348,24 +439,37 @@ def run_fmus(
     """
     import time
 
-    cat = Unit.load("catenary", setup.catenary_fmu)
-    pan = Unit.load("pantograph", setup.pantograph_fmu)
-    pan.require([setup.force_name], "input")
-    pan.require([setup.head_name], "output")
-    cat.require([CATENARY_HEAD_INPUT], "input")
-    cat.require([CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS], "output")
-    train = []
-    for k, member in enumerate(setup.train, 2):
-        unit = Unit.load(f"pantograph_{k}", member.pantograph_fmu)
-        unit.require([member.force_name], "input")
-        unit.require([member.head_name], "output")
-        cat.require([f"{CATENARY_HEAD_INPUT}[{k}]"], "input")
-        cat.require([f"{n}[{k}]" for n in (CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS)], "output")
-        train.append(unit)
-    units = [cat, pan, *train]
+    units: list[Unit] = []
+    try:
+        cat = Unit.load("catenary", setup.catenary_fmu)
+        units.append(cat)
+        pan = Unit.load("pantograph", setup.pantograph_fmu)
+        units.append(pan)
+        pan.require([setup.force_name], "input")
+        pan.require([setup.head_name], "output")
+        cat.require([CATENARY_HEAD_INPUT], "input")
+        cat.require([CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS], "output")
+        train = []
+        for k, member in enumerate(setup.train, 2):
+            unit = Unit.load(f"pantograph_{k}", member.pantograph_fmu)
+            units.append(unit)
+            unit.require([member.force_name], "input")
+            unit.require([member.head_name], "output")
+            cat.require([f"{CATENARY_HEAD_INPUT}[{k}]"], "input")
+            cat.require(
+                [f"{n}[{k}]" for n in (CATENARY_FORCE_OUTPUT, *CATENARY_MONITORS)], "output"
+            )
+            train.append(unit)
+    except CoSimError:
+        for u in units:  # loaded, not instantiated by this run: parked ones back, others freed
+            if u.reused:
+                _IDLE[u.key].append(u)
+                _TAKEN[0] -= 1
+        raise
     h = setup.step
     n_steps = int(round(setup.t_end / h))
     t0_wall = time.perf_counter()
+    clean = False  # True once the loop has ended without an error: the instances reusable
     interrupt = _Interrupt()
     stop = interrupt.__enter__()
     try:
@@ -430,10 +534,11 @@ def run_fmus(
         else:
             _python_loop(*loop_args, progress, stop)
         t_done = time.perf_counter()
+        clean = True
     finally:
         try:
             for u in units:
-                u.close()
+                u.close(clean)
         finally:
             interrupt.__exit__()
     t_end_wall = time.perf_counter()
