@@ -7,7 +7,7 @@ A case file has three tables::
     description = "..."
     [simulation]   t_end, step (communication step = catenary dt by default), output_interval,
                    coupling ("jacobi" | "gauss-seidel"), analysis_window = [t0, t1],
-                   fields_interval, snapshot_time, cutoff_hz
+                   fields_interval, snapshot_time, cutoff_hz, plots (the run's PNGs)
     [catenary]     catenary FMU parameters by name (formulation, speed_kmh, spans,
                    contact_wire.tension, ...), plus dropper_positions / dropper_lengths lists
     [pantograph]   model ("2mass", "3mass" or the path of any FMU with the interface),
@@ -97,6 +97,7 @@ class Simulation:
     fields_interval: float = 0.1
     snapshot_time: float = 0.7  # the thesis's Fig. 4.1/4.2 instant
     cutoff_hz: float = 20.0
+    plots: bool = True  # the run's figures (false: the numbers only, e.g. a sweep's runs)
 
     def validate(self) -> None:
         """Each value in its range, as one line naming the key, the value and the limit."""
@@ -107,6 +108,10 @@ class Simulation:
                 raise CaseError(f"simulation.{k} = {value!r} must be >= 0 (0 = default)")
             setattr(self, k, value)
         self.cutoff_hz = _number("cutoff_hz", self.cutoff_hz)
+        if not isinstance(self.plots, bool):
+            raise CaseError(
+                f"simulation.plots = {self.plots!r} must be true or false (false: no figures)"
+            )
         if self.coupling not in COUPLINGS:
             raise CaseError(
                 f"simulation.coupling = {self.coupling!r}; valid: {', '.join(COUPLINGS)}"

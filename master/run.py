@@ -27,6 +27,7 @@ import os
 import re
 import shutil
 import sys
+import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +75,9 @@ RUN_FILES = (
     "wires.png",
 )
 RUN_DIRS = ("ssp",)
+
+#: summary.json's keys that differ between two runs of the same case (timings, memory)
+SUMMARY_TIMINGS = ("wall_time_s", "loop_time_s", "post_time_s", "realtime_factor", "peak_rss_mib")
 
 #: the run logs (debug) its progress each time this many more steps are recorded
 PROGRESS_LOG_STEPS = 5000
@@ -191,14 +195,14 @@ def _clear(out: Path) -> None:
 def _read_fmu(role: str, path: Path) -> Any:
     """The modelDescription of an FMU file (fmpy, no instantiation); CaseError where it is
     missing, not an FMU, or has no co-simulation interface."""
-    from fmpy import read_model_description
+    from master.cosim.engine import model_description
 
     if not path.exists():
         raise CaseError(f"{role} FMU {str(path)!r} does not exist")
     if not path.is_file():
         raise CaseError(f"{role} FMU {str(path)!r} is not a file")
     try:
-        md = read_model_description(str(path))
+        md = model_description(path)
     except Exception as err:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
         why = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise CaseError(f"{role} FMU {str(path)!r} is not an FMU: {why}") from None
@@ -783,6 +787,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         if bar is not None:
             bar.close()
     log.info("run ends: %s", status)
+    t_post = time.perf_counter()
     stream = post.end_stream()  # the CSV gets the rest of the raw file and closes
     summary = {
         "pantocat_version": __version__,
@@ -826,42 +831,49 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             [p.offset for p in eff.extra_pantographs],
             TRAIN_COLUMNS,
         )
-        # the head displacement for its plot, read here while the stats worker reads its columns
-        n_rows = n_steps // record_every + 1
-        fields_file = str(fields) if sim.fields_interval > 0 else None
-        if n_rows <= pipeline.PLOT_SAMPLES:
-            t_head = read_raw(raw_path, len(names_ts), [0, 2])
-            head: dict[str, Any] = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
-        else:  # a long record: its range per bin (as summarize does for the force)
-            size = n_rows // (pipeline.PLOT_SAMPLES // 10)
-            first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
-            head = dict(
-                t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi, size * dt_rec)
+        head_plot = None  # simulation.plots = false: no figures
+        if sim.plots:
+            # the head displacement for its plot, read here while the stats worker reads its columns
+            n_rows = n_steps // record_every + 1
+            fields_file = str(fields) if sim.fields_interval > 0 else None
+            if n_rows <= pipeline.PLOT_SAMPLES:
+                t_head = read_raw(raw_path, len(names_ts), [0, 2])
+                head: dict[str, Any] = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
+            else:  # a long record: its range per bin (as summarize does for the force)
+                size = n_rows // (pipeline.PLOT_SAMPLES // 10)
+                first, lo, hi = read_raw_band(raw_path, len(names_ts), 2, size)
+                head = dict(
+                    t=None, head=None, band=((first + 0.5 * size) * dt_rec, lo, hi, size * dt_rec)
+                )
+            head_plot = post.submit(
+                "writer",
+                pipeline.plot_head_and_wires,
+                str(out),
+                head["t"],
+                head["head"],
+                fields_file,
+                sim.snapshot_time,
+                eff.name,
+                head["band"],
             )
-        head_plot = post.submit(
-            "writer",
-            pipeline.plot_head_and_wires,
-            str(out),
-            head["t"],
-            head["head"],
-            fields_file,
-            sim.snapshot_time,
-            eff.name,
-            head["band"],
-        )
         numbers = post.result(stats)
         streamed = post.result(stream)
         raw_path.unlink(missing_ok=True)
         column = post.submit(
             "writer", pipeline.add_filtered_column_from, str(ts_path), str(filtered_path)
         )
-        plots = post.submit(
-            "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
+        plots = (
+            post.submit(
+                "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
+            )
+            if sim.plots
+            else None
         )
         assert timing is not None  # the run ended ok
         summary.update(
             {
                 "wall_time_s": timing["wall_time_s"],
+                "loop_time_s": timing["loop_time_s"],
                 "realtime_factor": sim.t_end / timing["wall_time_s"],
                 "analysis_window_s": list(win),
                 **numbers.numbers,
@@ -869,13 +881,15 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         )
         for entry, pan in zip(summary.get("pantographs", []), eff.pantographs, strict=False):
             entry["model"] = pan.model
-        post.result(head_plot)
+        if head_plot is not None:
+            post.result(head_plot)
         post.result(column)
         summary["peak_rss_mib"] = {
             "master": pipeline.peak_rss_mib(),
             "stats": numbers.peak_rss_mib,
-            "writer": post.result(plots),
+            "writer": None if plots is None else post.result(plots),
         }
+        summary["post_time_s"] = time.perf_counter() - t_post
         _write_summary(out, summary, post)
     except KeyboardInterrupt:
         _post_failed(post, stream, summary, out, timing, "interrupted",

@@ -302,6 +302,8 @@ def test_run_writes_outputs(all_fmus, tmp_path):
         "t_end",
         "steps",
         "wall_time_s",
+        "loop_time_s",
+        "post_time_s",
         "realtime_factor",
         "analysis_window_s",
         "contact_force",

@@ -216,8 +216,10 @@ def test_workers_and_in_process_give_the_same_files(all_fmus, tmp_path, monkeypa
             assert (out / name).stat().st_size > 10000, name
     a, b = ((tmp_path / str(p) / "timeseries.csv").read_bytes() for p in (True, False))
     assert a == b
+    from master.run import SUMMARY_TIMINGS
+
     for s in sums.values():
-        for key in ("wall_time_s", "realtime_factor", "peak_rss_mib"):
+        for key in SUMMARY_TIMINGS:
             s.pop(key)
     assert sums[True] == sums[False]
     assert json.loads((tmp_path / "True" / "summary.json").read_text())["status"] == "ok"
