@@ -261,18 +261,31 @@ def _cmd_sweep(args) -> int:
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("runs") / f"sweep-{sweep.name}"
     res = run_sweep(
-        sweep, out, scheduler=args.scheduler, workers=args.workers, allow_large=args.allow_large
+        sweep,
+        out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        allow_large=args.allow_large,
+        send_fmus=args.send_fmus,
+        estimate=args.estimate,
     )
     print(
-        f"{sweep.name}: {len(res['rows'])} runs, {res['ok']} ok, {res['failed']} failed, "
-        f"{res['pending']} pending; {res['ran']} run now on {res['workers']} workers, "
-        f"{res['skipped']} finished before; {res['wall_time_s']:.1f} s"
+        f"{sweep.name}: {res['runs']} runs, {res['ok']} ok, {res['failed']} failed, "
+        f"{res['crashed']} crashed, {res['pending']} pending; {res['ran']} run now on "
+        f"{res['workers']} workers, {res['skipped']} finished before; "
+        f"{res['wall_time_s']:.1f} s"
     )
-    for row in res["rows"]:
-        if row["status"] == "failed":
-            print(f"  {row['run_id']} failed: {row['error']}")
+    if res["redone"]:
+        print(
+            f"  {res['redone']} run(s) redone on another worker after the worker running "
+            "them was lost (each counted once)"
+        )
+    for run_id, status, error in res["failures"]:
+        print(f"  {run_id} {status}: {error}")
     print(f"results in {res['out']}/results.csv")
-    return 0 if res["failed"] == 0 and res["pending"] == 0 else 1
+    if args.estimate:
+        return 0
+    return 0 if res["ok"] == res["runs"] else 1
 
 
 def _cmd_accuracy(args) -> int:
@@ -498,6 +511,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         metavar="N",
         help="local worker processes (default: the machine's cores)",
+    )
+    sw.add_argument(
+        "--send-fmus",
+        action="store_true",
+        help="send the FMUs to the workers with the tasks (default: only where a worker "
+        "cannot read the client's FMU folder)",
+    )
+    sw.add_argument(
+        "--estimate",
+        action="store_true",
+        help="run the first run on each worker, say how long the whole sweep takes and how "
+        "much disk it needs, and stop (the runs done are kept)",
     )
     sw.add_argument(
         "--allow-large",

@@ -215,7 +215,7 @@ def test_sweep_table_and_failure(swept):
         assert float(row["contact_force.stat_max"]) == summary["contact_force"]["stat_max"]
         assert float(row["uplift_at_support_max_mm"]) == summary["uplift_at_support_max_mm"]
         assert float(row["wall_time_s"]) == summary["wall_time_s"]
-        assert float(row["process_wall_time_s"]) > summary["wall_time_s"]
+        assert float(row["task_wall_time_s"]) > summary["wall_time_s"] + summary["post_time_s"]
         assert summary["speed_kmh"] == float(row["catenary.speed_kmh"])
         assert summary["t_end"] == 0.35
         assert (out / row["run_id"] / "timeseries.csv").exists()
@@ -228,6 +228,10 @@ def test_sweep_table_and_failure(swept):
     assert rec["status"] == "failed" and rec["exit_code"] == 2 and rec["summary"] is None
     pids = {json.loads((out / r["run_id"] / "run.json").read_text())["worker_pid"] for r in rows}
     assert os.getpid() not in pids
+    # each run's folder is its attempt's, moved: no attempt left, paths in its files the run's
+    assert not (out / ".attempts").exists() and not (out / ".sweep-client").exists()
+    assert str(out / "run-0001") in (out / "run-0001" / "run.log").read_text()
+    assert ".attempts" not in (out / "run-0001" / "run.log").read_text()
     for name in (
         "sweep_catenary.speed_kmh.png",
         "sweep_pantograph.static_uplift.png",
@@ -296,6 +300,10 @@ def test_sweep_one_worker_same_table(swept, all_fmus, tmp_path):
     assert r.returncode == 1, r.stderr
     assert "4 runs, 3 ok, 1 failed" in r.stdout and "run-0003 failed" in r.stdout
     assert _table(out / "results.csv") == _table(base / "two" / "results.csv")
+    # one warm worker: the FMUs loaded by the first run, reset and reused by the next two
+    recs = [json.loads((out / f"run-000{i}" / "run.json").read_text()) for i in range(4)]
+    assert len({r["worker_pid"] for r in recs}) == 1
+    assert [r["instances_reused"] for r in recs] == [0, 2, 2, 0]
 
 
 @pytest.mark.fmu
@@ -327,3 +335,99 @@ def test_cli_bad_sweep_file(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().startswith("error: sweep parameter 'catenary.speed_kmh' is an empty")
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.fmu
+def test_sweep_runs_equal_single_runs(swept, all_fmus, tmp_path):
+    """Each run of the sweep (in warm workers, FMU instances reset and reused) equals the
+    same case run alone by `python -m master run` in a fresh process: every summary
+    quantity but the timings, and timeseries.csv byte for byte."""
+    base, _ = swept
+    out = base / "two"
+    env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
+    from master.run import SUMMARY_TIMINGS as timings
+
+    for run_id in ("run-0000", "run-0001", "run-0002"):
+        alone = tmp_path / run_id
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "master",
+                "run",
+                str(out / run_id / "case.toml"),
+                "--out",
+                str(alone),
+                "--no-post-workers",
+            ],  # fmt: skip
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        assert r.returncode == 0, r.stderr
+        swept_summary = json.loads((out / run_id / "summary.json").read_text())
+        single = json.loads((alone / "summary.json").read_text())
+        assert {k: v for k, v in swept_summary.items() if k not in timings} == {
+            k: v for k, v in single.items() if k not in timings
+        }
+        assert (out / run_id / "timeseries.csv").read_bytes() == (
+            alone / "timeseries.csv"
+        ).read_bytes()
+
+
+def test_run_by_index_is_the_list():
+    """Sweep.run(i) makes run i alone (a sweep of 100,000 points never lists them): the same
+    as the i-th of runs() in a grid and in a zip."""
+    data = {
+        "base": "thesis-tc2",
+        "parameters": {
+            "catenary.speed_kmh": [250.0, 300.0],
+            "pantograph.static_uplift": [260.0, 300.0, 340.0],
+            "simulation.t_end": [1.0, 2.0],
+        },
+    }
+    grid = parse_sweep(data)
+    assert grid.count() == 12
+    assert [grid.run(i) for i in range(12)] == grid.runs()
+    data["mode"] = "zip"
+    data["parameters"] = {"catenary.speed_kmh": [250.0, 300.0], "simulation.t_end": [1.0, 2.0]}
+    z = parse_sweep(data)
+    assert [z.run(i) for i in range(2)] == z.runs()
+    assert z.run(1).params == {"catenary.speed_kmh": 300.0, "simulation.t_end": 2.0}
+
+
+def test_table_streams_in_run_order(tmp_path):
+    """The results table from the journal: rows added in the order runs finish come out in
+    run order, the others pending, each write a whole file (no temporary left), the counts
+    and failures as added."""
+    from master.sweep.runner import _Table
+
+    sweep = parse_sweep(
+        {"base": "thesis-tc2", "parameters": {"catenary.speed_kmh": [200.0, 250.0, 300.0, 350.0]}}
+    )
+    table = _Table(sweep, tmp_path)
+    runs = sweep.runs()
+    summary = {"contact_force": {"mean": 100.5}, "wall_time_s": 0.25}
+    table.add(runs[2], {"status": "ok", "summary": summary, "task_wall_time_s": 1.5})
+    table.add(runs[0], {"status": "failed", "summary": None, "error": "bad\nvalue"})
+    table.write(final=True)
+    rows = _table(tmp_path / "results.csv", walls=True)
+    assert [r["status"] for r in rows] == ["failed", "pending", "ok", "pending"]
+    assert [r["catenary.speed_kmh"] for r in rows] == ["200.0", "250.0", "300.0", "350.0"]
+    assert rows[2]["contact_force.mean"] == "100.5" and rows[2]["task_wall_time_s"] == "1.5"
+    assert rows[0]["error"] == "bad value"  # one line per row
+    assert not (tmp_path / "results.csv.tmp").exists()
+    table.add(runs[1], {"status": "crashed", "summary": None, "error": "segfault"})
+    table.write()  # within TABLE_EVERY_S of the last: not rewritten
+    assert _table(tmp_path / "results.csv")[1]["status"] == "pending"
+    table.write(final=True)
+    assert _table(tmp_path / "results.csv")[1]["status"] == "crashed"
+    assert table.counts == {"ok": 1, "failed": 1, "crashed": 1}
+    assert table.failures == [
+        ("run-0000", "failed", "bad value"),
+        ("run-0001", "crashed", "segfault"),
+    ]
+    assert [r["catenary.speed_kmh"] for r in table.plot_rows()] == [300.0]
+    table.close()
+    assert not (tmp_path / ".results.rows").exists()

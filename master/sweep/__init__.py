@@ -1,6 +1,5 @@
-"""Parameter sweeps on Dask (``python -m master sweep``): the sweep file, its runs (each a
-``python -m master run`` process started by a Dask worker), the results table and plots;
-everything is in :mod:`.runner`."""
+"""Parameter sweeps on Dask (``python -m master sweep``): the sweep file, the results table
+and plots, the client (:mod:`.runner`); the runs, in warm worker processes (:mod:`.worker`)."""
 
 from master.sweep.runner import (
     WALL_COLUMNS,

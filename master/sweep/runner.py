@@ -18,22 +18,25 @@ A sweep file is TOML::
     simulation.fields_interval = 0
 
 Each run is the base case with the overrides, then the run's parameter values, as
-``--set table.key=value`` items: one full co-simulation through the FMUs, in its own process
-(``python -m master run``, started by a Dask worker; pythonfmu FMUs in one process share one
-interpreter lock, and pythonfmu 0.7.0 corrupts the heap of a process after several instances, so
-every run gets a fresh interpreter), into ``OUT/run-NNNN/``.
+``--set table.key=value`` items: one full co-simulation through the FMUs, the same as
+``python -m master run run-NNNN/case.toml --no-post-workers``, done by a Dask worker in its
+own warm process (:mod:`master.sweep.worker`: imports once, FMU instances reset and reused),
+into ``OUT/run-NNNN/`` (by way of an attempt folder that becomes it when the run ends).
 
 Output folder ``OUT`` (default ``runs/sweep-<name>``):
 
 - ``run-NNNN/``: the run's folder (``case.toml``, ``timeseries.csv``, ``summary.json``, plots,
-  ``run.log`` with the run's stdout and stderr) and ``run.json``, the sweep's record of it
-  (parameters, ``--set`` items, status, error, wall times, the summary), written once the run
-  has ended; a run with a ``run.json`` of status ok or failed is finished and not run again.
+  ``run.log`` with what the run logged) and ``run.json``, the sweep's record of it
+  (parameters, ``--set`` items, status, error, exit code, worker, wall times, the summary),
+  written once the run has ended; a run with a ``run.json`` of status ok, failed or crashed
+  is finished and not run again.
 - ``results.csv`` (and ``results.parquet`` with pyarrow): one row per run, sorted by the run
-  index, rewritten from the ``run.json`` files after every sweep (also an interrupted one).
+  index, rewritten whole (a temporary file renamed over it) at most every
+  :data:`TABLE_EVERY_S` s as runs finish and at the end (also of an interrupted sweep).
   Columns: ``run``, ``run_id``, the swept parameters, the outputs, ``wall_time_s`` (the run's
-  FMU instantiation to termination), ``process_wall_time_s`` (its whole process), ``status``
-  (ok, failed, pending = not run yet) and ``error``.
+  FMU instantiation to termination), ``task_wall_time_s`` (its whole task on the worker),
+  ``status`` (ok, failed, crashed = its worker process died every time it ran, pending = not
+  run yet) and ``error``.
 - ``sweep_<parameter>.png``: the ``plots`` outputs against each ``plot_against`` parameter
   (one line per combination of the other parameters in a grid); against the speed the
   EN 50318:2002 ranges at 250 and 300 km/h are drawn where the speeds lie in the plot.
@@ -43,17 +46,18 @@ Output folder ``OUT`` (default ``runs/sweep-<name>``):
 from __future__ import annotations
 
 import csv
-import itertools
+import io
 import json
+import logging
 import math
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import threading
 import time
 import uuid
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,6 +65,9 @@ from master import limits
 from master.case import Case, check_name, load_case
 from master.errors import CaseError
 from master.files import parse_toml, read_text, read_toml, write_json
+from master.sweep.worker import ATTEMPTS, MARKER, attempts_of
+
+log = logging.getLogger(__name__)
 
 SWEEPS_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 SWEEP_KEYS = (
@@ -109,12 +116,9 @@ DEFAULT_PLOTS = (
     "uplift_at_support_max_mm",
 )
 #: columns that differ between two executions of the same sweep
-WALL_COLUMNS = ("wall_time_s", "process_wall_time_s")
+WALL_COLUMNS = ("wall_time_s", "task_wall_time_s")
 #: output -> key of master.post.EN50318_RANGES
 EN50318_KEYS = {f"contact_force.{q}": q for q in _FORCE} | {"uplift_at_support_max_mm": "uplift_mm"}
-# exit codes of a run that was stopped from outside (Ctrl-C, a worker shutting down): not a
-# result, the run is done again on the next invocation
-_INTERRUPTED = {130, -signal.SIGINT, -signal.SIGTERM, -signal.SIGHUP}
 
 
 class SweepError(CaseError):
@@ -147,24 +151,33 @@ class Sweep:
         lengths = [len(v) for v in self.parameters.values()]
         return math.prod(lengths) if self.mode == "grid" else (lengths[0] if lengths else 1)
 
-    def runs(self) -> list[Run]:
+    def run(self, index: int) -> Run:
+        """Run ``index`` (0 .. count() - 1), made without making the others: in a grid the
+        first parameter varies slowest."""
         keys = list(self.parameters)
-        columns = [self.parameters[k] for k in keys]
         if self.mode == "grid":
-            combos = list(itertools.product(*columns))
+            combo, rest = [], index
+            for key in reversed(keys):
+                rest, j = divmod(rest, len(self.parameters[key]))
+                combo.append(self.parameters[key][j])
+            combo.reverse()
         else:
-            combos = list(zip(*columns, strict=True))
-        width = max(4, len(str(len(combos) - 1)))
+            combo = [self.parameters[k][index] for k in keys]
+        width = max(4, len(str(self.count() - 1)))
         fixed = tuple(f"{k}={toml_value(v)}" for k, v in self.overrides.items())
-        return [
-            Run(
-                i,
-                f"run-{i:0{width}d}",
-                dict(zip(keys, combo, strict=True)),
-                fixed + tuple(f"{k}={toml_value(v)}" for k, v in zip(keys, combo, strict=True)),
-            )
-            for i, combo in enumerate(combos)
-        ]
+        return Run(
+            index,
+            f"run-{index:0{width}d}",
+            dict(zip(keys, combo, strict=True)),
+            fixed + tuple(f"{k}={toml_value(v)}" for k, v in zip(keys, combo, strict=True)),
+        )
+
+    def iter_runs(self):
+        """The runs one at a time, in index order."""
+        return (self.run(i) for i in range(self.count()))
+
+    def runs(self) -> list[Run]:
+        return list(self.iter_runs())
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,7 +355,7 @@ def parse_sweep(
     # (the same keys for every run; the catenary and pantograph keys are checked against the
     # FMUs' variables by check_keys)
     try:
-        load_case(sweep.base, list(sweep.runs()[0].sets))
+        load_case(sweep.base, list(sweep.run(0).sets))
     except CaseError as err:
         raise SweepError(f"sweep {sweep.name!r}: {err}") from None
     return sweep
@@ -374,9 +387,10 @@ def _names(data, key, default, valid) -> tuple:
     return tuple(names)
 
 
-def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
-    """Catenary and pantograph keys of the sweep against the FMUs' variable names, so that a
-    misspelt key stops the sweep at once instead of failing every run."""
+def check_keys(sweep: Sweep, models: set[str], fmu_paths: dict) -> None:
+    """Catenary and pantograph keys of the sweep against the FMUs' variable names (those of
+    every built-in pantograph ``models`` names), so that a misspelt key stops the sweep at once
+    instead of failing every run."""
     from fmpy import read_model_description
 
     from master.registry import BUILTIN_PANTOGRAPHS, did_you_mean
@@ -386,7 +400,6 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
 
     keys = list(sweep.parameters) + list(sweep.overrides)
     catenary = names(fmu_paths["catenary.fmu"]) | {"dropper_positions", "dropper_lengths"}
-    models = {e.pantograph.model for e in effs}
     pantograph = None
     if models <= set(BUILTIN_PANTOGRAPHS):
         pantograph = set.intersection(
@@ -414,81 +427,20 @@ def check_keys(sweep: Sweep, effs: list[Case], fmu_paths: dict) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# One run, on a worker
-# --------------------------------------------------------------------------------------------
-# The run's interpreter: ``python -m master`` that first asks Linux for SIGTERM when the worker
-# thread that started it ends (PR_SET_PDEATHSIG), so that no orphan goes on writing into a run
-# folder after its worker has gone; elsewhere plain ``python -m master``.
-_CHILD = (
-    "import ctypes, runpy, signal, sys\n"
-    "if sys.platform.startswith('linux'):\n"
-    "    try: ctypes.CDLL(None).prctl(1, signal.SIGTERM)\n"
-    "    except (OSError, AttributeError): pass\n"
-    "sys.argv[0] = 'python -m master'\n"
-    "runpy.run_module('master', run_name='__main__', alter_sys=True)\n"
-)
-
-
-def run_one(task: dict) -> dict:
-    """Run one co-simulation in a subprocess (``python -m master run case.toml``) into
-    ``task["run_dir"]`` and return its record. Executed by a Dask worker."""
-    from master.case import write_case
-
-    run_dir = Path(task["run_dir"])
-    if run_dir.exists():  # a run that did not finish: start it afresh
-        shutil.rmtree(run_dir)
-    run_dir.mkdir(parents=True)
-    case = run_dir / "case.toml"
-    write_case(task["eff"], case)
-    t0 = time.perf_counter()
-    # the sweep's runs fill the cores already: each post-processes in its own process, without
-    # the two worker processes a single run starts (master/post/pipeline.py)
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _CHILD,
-            "run",
-            str(case),
-            "--out",
-            str(run_dir),
-            "--no-post-workers",
-            *(["--allow-large"] if task.get("allow_large") else []),
-        ],
-        capture_output=True,
-        text=True,
-    )
-    wall = time.perf_counter() - t0
-    (run_dir / "run.log").write_text(proc.stdout + proc.stderr)
-    summary = None
-    if (run_dir / "summary.json").exists():
-        summary = json.loads((run_dir / "summary.json").read_text())
-    if proc.returncode == 0 and summary is not None and summary.get("status") == "ok":
-        status, error = "ok", None
-    else:
-        status = "interrupted" if proc.returncode in _INTERRUPTED else "failed"
-        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-        error = lines[-1].strip() if lines else f"exit code {proc.returncode}"
-        error = error.removeprefix("error: ")
-        if proc.returncode < 0:
-            error = f"killed by {signal.Signals(-proc.returncode).name}: {error}"
-    return {
-        "index": task["index"],
-        "run_id": task["run_id"],
-        "params": task["params"],
-        "spec": task["spec"],
-        "status": status,
-        "error": error,
-        "exit_code": proc.returncode,
-        "process_wall_time_s": wall,
-        "worker_pid": os.getpid(),
-        "summary": summary,
-    }
-
-
-# --------------------------------------------------------------------------------------------
 # The sweep, on the client
 # --------------------------------------------------------------------------------------------
+#: runs a worker may take at once beyond the one it runs (the client submits no more than
+#: this many per worker ahead, so that a sweep of 100,000 points holds a few futures, not all)
+AHEAD_PER_WORKER = 3
+#: the results table is rewritten (atomically) at most this often while runs finish [s]
+TABLE_EVERY_S = 10.0
+#: a local cluster's scheduler gives a run to another worker this many times after the
+#: worker running it died; one more death and the run is recorded as crashed
+ALLOWED_FAILURES = 2
+#: what a finished run's record may say (anything else: the run is done again)
+FINISHED = ("ok", "failed", "crashed")
+
+
 def _record_path(out: Path, run: Run) -> Path:
     return out / run.run_id / "run.json"
 
@@ -498,7 +450,8 @@ def _spec(sweep: Sweep, run: Run) -> dict:
 
 
 def finished_record(out: Path, sweep: Sweep, run: Run) -> dict | None:
-    """The run's record if it has finished (ok or failed) with the same case and settings."""
+    """The run's record if it has finished (ok, failed or crashed) with the same case and
+    settings."""
     path = _record_path(out, run)
     if not path.exists():
         return None
@@ -506,7 +459,7 @@ def finished_record(out: Path, sweep: Sweep, run: Run) -> dict | None:
         rec = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    if rec.get("status") in ("ok", "failed") and rec.get("spec") == _spec(sweep, run):
+    if rec.get("status") in FINISHED and rec.get("spec") == _spec(sweep, run):
         return rec
     return None
 
@@ -518,6 +471,15 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _models(sweep: Sweep, first: Case) -> set[str]:
+    """The pantograph models the sweep's runs use (swept ones, else the first run's)."""
+    models = {p.model for p in first.pantographs}
+    for key, values in sweep.parameters.items():
+        if key == "pantograph.model" or (key.startswith("pantographs.") and key.endswith(".model")):
+            models |= {str(v) for v in values}
+    return models
+
+
 def run_sweep(
     sweep: Sweep,
     out: Path,
@@ -525,15 +487,23 @@ def run_sweep(
     workers: int | None = None,
     progress: bool = True,
     allow_large: bool = False,
+    send_fmus: bool = False,
+    estimate: bool = False,
 ) -> dict:
     """Run the sweep's unfinished runs on Dask (a local cluster of ``workers`` processes, or
     the cluster at ``scheduler``), then write the results table and the plots. More than
     :data:`master.limits.MAX_RUNS` runs are refused (SweepError) unless ``allow_large``,
-    which each run then gets too (``run --allow-large``).
+    which each run then gets too (``run --allow-large``). ``send_fmus``: send the FMUs with
+    the tasks even where the workers could read the client's FMU folder. ``estimate``: run
+    only the first run on each worker, say what the whole sweep takes (time, disk) and stop.
 
-    Returns ``{"out", "rows", "ran", "skipped", "ok", "failed", "pending", "workers",
-    "wall_time_s"}`` (``ran`` counts the runs done by this call)."""
+    Returns ``{"out", "runs", "ran", "skipped", "ok", "failed", "crashed", "pending",
+    "redone", "failures", "workers", "fmus", "estimate", "wall_time_s"}``: ``ran`` counts the
+    runs done by this call, ``redone`` those of them whose worker died and that another
+    worker ran again, ``failures`` (run id, status, error) of the failed and crashed runs (at
+    most 50), ``fmus`` how the FMUs reached the workers ("shared" or "sent")."""
     from master.registry import BUILTIN_PANTOGRAPHS, ensure_fmus
+    from master.run import _FolderLock
 
     t0 = time.perf_counter()
     out = Path(out).resolve()
@@ -544,47 +514,66 @@ def run_sweep(
         raise SweepError(str(err)) from None
     if progress:
         print(f"sweep {sweep.name}: {n_runs:,} runs into {out}", file=sys.stderr, flush=True)
-    out.mkdir(parents=True, exist_ok=True)
-    if sweep.text:
-        (out / "sweep.toml").write_text(sweep.text)
-    runs = sweep.runs()
-    effs = []
-    for run in runs:
-        try:
-            eff = load_case(sweep.base, list(run.sets))
-        except CaseError as err:
-            raise SweepError(f"sweep {sweep.name!r}, {run.run_id}: {err}") from None
-        eff.name = f"{sweep.name}-{run.run_id}"
-        effs.append(eff)
-    models = {e.pantograph.model for e in effs}
-    # the FMUs before any worker starts (built in a subprocess if missing or stale)
-    paths = ensure_fmus(
-        ["catenary.fmu"]
-        + sorted({BUILTIN_PANTOGRAPHS[m] for m in models if m in BUILTIN_PANTOGRAPHS})
-    )
-    check_keys(sweep, effs, paths)
-    todo = [
-        (run, eff)
-        for run, eff in zip(runs, effs, strict=True)
-        if finished_record(out, sweep, run) is None
-    ]
-    ran, n_workers = 0, 0
     try:
-        if todo:
-            ran, n_workers = _execute(
-                sweep, out, todo, len(runs), scheduler, workers, progress, allow_large
-            )
+        out.mkdir(parents=True, exist_ok=True)
+        lock = _FolderLock(out)
+    except CaseError:
+        raise SweepError(
+            f"the sweep's output folder {str(out)!r} is in use by another sweep; wait for it "
+            "to end or give another --out"
+        ) from None
+    except OSError as err:
+        raise SweepError(f"output folder {str(out)!r} cannot be made: {err.strerror}") from None
+    try:
+        if sweep.text:
+            (out / "sweep.toml").write_text(sweep.text)
+        shutil.rmtree(out / ATTEMPTS, ignore_errors=True)  # a stopped sweep's tries
+        first = load_case(sweep.base, list(sweep.run(0).sets))
+        models = _models(sweep, first)
+        # the FMUs before any worker starts (built in a subprocess if missing or stale)
+        paths = ensure_fmus(
+            ["catenary.fmu"]
+            + sorted({BUILTIN_PANTOGRAPHS[m] for m in models if m in BUILTIN_PANTOGRAPHS})
+        )
+        check_keys(sweep, models, paths)
+        table = _Table(sweep, out)
+        todo = array("q")
+        for run in sweep.iter_runs():
+            rec = finished_record(out, sweep, run)
+            if rec is None:
+                todo.append(run.index)
+            else:
+                table.add(run, rec)
+        skipped = n_runs - len(todo)
+        ex = _Execution(sweep, out, table, paths, allow_large, progress, estimate)
+        try:
+            if todo:
+                ex.run(todo, scheduler, workers, send_fmus)
+        finally:
+            table.write(final=True)
+            plot_results(sweep, table.plot_rows(), out)
+            table.close()
+            # what only the sweep's tries needed: the folder of tries lost or cut short
+            # (a stopped sweep's), the marker the workers looked for
+            shutil.rmtree(out / ATTEMPTS, ignore_errors=True)
+            (out / MARKER).unlink(missing_ok=True)
     finally:
-        rows = write_results(sweep, out)
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "pending")}
+        lock.release()
     return {
         "out": out,
-        "rows": rows,
-        "ran": ran,
-        "skipped": len(runs) - len(todo),
-        "workers": n_workers,
+        "runs": n_runs,
+        "ran": ex.ran,
+        "skipped": skipped,
+        "ok": table.counts["ok"],
+        "failed": table.counts["failed"],
+        "crashed": table.counts["crashed"],
+        "pending": n_runs - sum(table.counts.values()),
+        "redone": ex.redone,
+        "failures": table.failures,
+        "workers": ex.n_workers,
+        "fmus": ex.fmus,
+        "estimate": ex.projection,
         "wall_time_s": time.perf_counter() - t0,
-        **counts,
     }
 
 
@@ -592,18 +581,19 @@ def local_cluster(n: int, local_directory: str | None = None):
     """A Dask LocalCluster of ``n`` worker processes with one thread each, quiet: no dashboard,
     the scheduler's HTTP endpoint on a free port (not 8787, which another cluster may hold);
     the workers' scratch space in ``local_directory`` (default: Dask's, under the temporary
-    folder, where Dask leaves its lock files)."""
-    import contextlib
-    import logging
-
+    folder, where Dask leaves its lock files). A run whose worker dies is given to another
+    worker up to :data:`ALLOWED_FAILURES` times (Dask's default is 3)."""
     import dask
     from dask.distributed import LocalCluster
 
-    with (
-        dask.config.set({"temporary-directory": local_directory})
-        if local_directory
-        else contextlib.nullcontext()
-    ):
+    settings: dict[str, object] = {
+        "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+        # no statistical profiler in the workers (master.sweep.worker.WarmUp says why)
+        "distributed.worker.profile.enabled": False,
+    }
+    if local_directory:
+        settings["temporary-directory"] = local_directory
+    with dask.config.set(settings):
         return LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -615,84 +605,335 @@ def local_cluster(n: int, local_directory: str | None = None):
         )
 
 
-def _execute(
-    sweep, out, todo, total, scheduler, workers, progress, allow_large=False
-) -> tuple[int, int]:
-    from dask.distributed import Client, as_completed
-    from tqdm import tqdm
+def _probe(marker: str, fmus: dict) -> dict:
+    """On a worker: whether it sees the sweep's output folder (the client's marker file) and
+    the client's FMU files with the same contents (name -> (path, sha256))."""
+    import hashlib
 
-    cluster = None
-    if scheduler:
-        client = Client(scheduler, timeout="30s")
-    else:
-        n = max(1, min(workers or default_workers(), len(todo)))
-        # Ctrl-C is for this process, which then closes the cluster (and the runs end with
-        # their workers): the workers start with SIGINT ignored, and their runs inherit that
-        main = threading.current_thread() is threading.main_thread()
-        sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    def same(path: str, digest: str) -> bool:
         try:
-            # processes, one thread each: the FMUs of one process share one interpreter lock
-            import tempfile
+            return hashlib.sha256(Path(path).read_bytes()).hexdigest() == digest
+        except OSError:
+            return False
 
-            scratch = tempfile.mkdtemp(prefix="pantocat-dask-")
-            cluster = local_cluster(n, scratch)
+    return {
+        "out": os.path.exists(marker),
+        "fmus": all(same(p, d) for p, d in fmus.values()),
+    }
+
+
+def _size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class _Execution:
+    """The runs of one ``run_sweep`` call on a Dask cluster: submitted a few per worker
+    ahead (:data:`AHEAD_PER_WORKER`), each finished one's attempt folder made the run's folder
+    and its record written, the table told."""
+
+    def __init__(self, sweep, out, table, paths, allow_large, progress, estimate):
+        self.sweep, self.out, self.table, self.paths = sweep, out, table, paths
+        self.allow_large, self.progress, self.estimate = allow_large, progress, estimate
+        self.ran = self.redone = self.n_workers = 0
+        self.fmus: str | None = None
+        self.projection: dict | None = None
+        self.token = uuid.uuid4().hex[:8]
+
+    def _say(self, text: str) -> None:
+        if self.progress:
+            print(text, file=sys.stderr, flush=True)
+
+    def run(self, todo, scheduler, workers, send_fmus) -> None:
+
+        # the scheduler's and workers' chatter at INFO only with -v
+        chatter = logging.getLogger("distributed")
+        level = chatter.level
+        chatter.setLevel(max(logging.getLogger().getEffectiveLevel(), logging.WARNING))
+        try:
+            self._cluster_run(todo, scheduler, workers, send_fmus)
         finally:
-            if main:
-                signal.signal(signal.SIGINT, sigint)
-        client = Client(cluster)
-    n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
-    token = uuid.uuid4().hex[:8]
-    ran = 0
-    bar = tqdm(
-        total=total,
-        initial=total - len(todo),
-        unit="run",
-        desc=sweep.name,
-        disable=not progress or not sys.stderr.isatty(),
-    )
-    try:
-        futures = {}
-        for run, eff in todo:
-            task = {
-                "index": run.index,
-                "run_id": run.run_id,
-                "params": run.params,
-                "spec": _spec(sweep, run),
-                "eff": eff,
-                "run_dir": str(out / run.run_id),
-                "allow_large": allow_large,
-            }
-            fut = client.submit(run_one, task, key=f"{sweep.name}-{run.run_id}-{token}", pure=False)
-            futures[fut] = (run, task)
-        for fut in as_completed(futures):
-            run, task = futures[fut]
+            chatter.setLevel(level)
+
+    def _cluster_run(self, todo, scheduler, workers, send_fmus) -> None:
+        from dask.distributed import Client
+
+        cluster = scratch = None
+        if scheduler:
+            client = Client(scheduler, timeout="30s")
+        else:
+            n = max(1, min(workers or default_workers(), len(todo)))
+            # Ctrl-C is for this process, which then closes the cluster (and the runs end with
+            # their workers): the workers start with SIGINT ignored
+            main = threading.current_thread() is threading.main_thread()
+            sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
             try:
-                rec = fut.result()
-            except Exception as err:  # the worker died running it (memory, a crash)
-                rec = {
-                    "index": run.index,
-                    "run_id": run.run_id,
-                    "params": run.params,
-                    "spec": task["spec"],
-                    "status": "failed",
-                    "error": f"{type(err).__name__}: {err}".splitlines()[0],
-                    "exit_code": None,
-                    "process_wall_time_s": None,
-                    "summary": None,
-                }
-            if rec["status"] in ("ok", "failed"):
-                (out / run.run_id).mkdir(parents=True, exist_ok=True)
-                write_json(_record_path(out, run), rec)  # whole or not at all
-                ran += 1
-            bar.update(1)
-            bar.set_postfix_str(f"{run.run_id} {rec['status']}", refresh=False)
-    finally:
-        bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
-            shutil.rmtree(scratch, ignore_errors=True)
-    return ran, n_workers
+                import tempfile
+
+                scratch = tempfile.mkdtemp(prefix="pantocat-dask-")
+                t0 = time.perf_counter()
+                cluster = local_cluster(n, scratch)
+                log.info(
+                    "local cluster of %d workers started in %.2f s", n, time.perf_counter() - t0
+                )
+            finally:
+                if main:
+                    signal.signal(signal.SIGINT, sigint)
+            client = Client(cluster)
+        try:
+            self._run(client, todo, send_fmus)
+        finally:
+            client.close()
+            if cluster is not None:
+                t0 = time.perf_counter()
+                cluster.close()
+                log.info("local cluster closed in %.2f s", time.perf_counter() - t0)
+            if scratch is not None:
+                shutil.rmtree(scratch, ignore_errors=True)
+
+    def _workers(self, client) -> int:
+        return len(client.scheduler_info(n_workers=-1)["workers"])
+
+    def _fmus(self, client, send: bool):
+        """None where every worker reads the client's FMU files (a shared folder), else the
+        FMUs' bytes scattered to the workers once (a future the tasks take)."""
+        import hashlib
+
+        marker = self.out / MARKER
+        marker.write_text(self.token)
+        digests = {
+            name: (str(path), hashlib.sha256(path.read_bytes()).hexdigest())
+            for name, path in self.paths.items()
+        }
+        seen = client.run(_probe, str(marker), digests)
+        blind = sorted(addr for addr, s in seen.items() if not s["out"])
+        if blind:
+            raise SweepError(
+                f"worker(s) {', '.join(blind)} do not see the sweep's output folder "
+                f"{str(self.out)!r}; give --out a folder on a file system the workers share, "
+                "at the same path"
+            )
+        if not send and all(s["fmus"] for s in seen.values()):
+            self.fmus = "shared"
+            return None
+        self.fmus = "sent"
+        files = {name: path.read_bytes() for name, path in self.paths.items()}
+        return client.scatter([files], broadcast=True)[0]
+
+    def _run(self, client, todo, send_fmus) -> None:
+        from dask.distributed import as_completed
+        from tqdm import tqdm
+
+        self.n_workers = self._workers(client)
+        if self.n_workers == 0:
+            try:
+                client.wait_for_workers(1, timeout=60)
+            except TimeoutError:
+                raise SweepError(
+                    f"the scheduler {client.scheduler.address} has no workers after 60 s; "
+                    "start some (dask worker ADDRESS --nthreads 1) and run the sweep again"
+                ) from None
+            self.n_workers = self._workers(client)
+        from master.sweep.worker import WarmUp
+
+        t0 = time.perf_counter()
+        client.register_plugin(WarmUp())  # imports on every worker, before the first run
+        log.info("workers warmed up in %.2f s", time.perf_counter() - t0)
+        fmu_files = self._fmus(client, send_fmus)
+        self._say(
+            f"{len(todo):,} runs on {self.n_workers} workers, FMUs "
+            + ("from the shared folder" if fmu_files is None else "sent to the workers")
+        )
+        bar = tqdm(
+            total=self.table.n,
+            initial=self.table.n - len(todo),
+            unit="run",
+            desc=self.sweep.name,
+            disable=not self.progress or not sys.stderr.isatty(),
+        )
+        pending = iter(todo)
+        inflight: dict = {}
+        done = as_completed()
+        wave: list[dict] = []
+
+        def submit_more() -> None:
+            ahead = max(2, (AHEAD_PER_WORKER + 1) * self._workers(client))
+            while len(inflight) < ahead:
+                index = next(pending, None)
+                if index is None:
+                    return
+                run = self.sweep.run(index)
+                task = self._task(run)
+                if "error" in task:  # a bad point: failed without a worker
+                    self._finish(run, task)
+                    bar.update(1)
+                    continue
+                fut = client.submit(
+                    _worker_run_task,
+                    task,
+                    fmu_files,
+                    key=f"{self.sweep.name}-{run.run_id}-{self.token}",
+                    pure=False,
+                )
+                inflight[fut] = (run, task)
+                done.add(fut)
+
+        try:
+            submit_more()
+            for fut in done:
+                run, task = inflight.pop(fut)
+                rec = self._result(fut, run, task)
+                fut.release()
+                self._finish(run, rec)
+                bar.update(1)
+                bar.set_postfix_str(f"{run.run_id} {rec['status']}", refresh=False)
+                # the rate: each worker's second run on (its first holds its warm-up)
+                if self.projection is None and len(todo) > 2 * self.n_workers:
+                    wave.append(rec)
+                    if len(wave) >= 2 * self.n_workers:
+                        self._project(wave[self.n_workers :], len(todo) - len(wave))
+                        if self.estimate:
+                            break
+                submit_more()
+        finally:
+            bar.close()
+            for fut in inflight:
+                fut.cancel()
+
+    def _task(self, run: Run) -> dict:
+        base = {
+            "index": run.index,
+            "run_id": run.run_id,
+            "params": run.params,
+            "spec": _spec(self.sweep, run),
+        }
+        try:
+            eff = load_case(self.sweep.base, list(run.sets))
+        except CaseError as err:
+            return base | {"status": "failed", "error": str(err), "exit_code": 2, "summary": None}
+        eff.name = f"{self.sweep.name}-{run.run_id}"
+        return base | {
+            "eff": eff,
+            "out": str(self.out),
+            "fmu_dir": str(self.paths["catenary.fmu"].parent),
+            "allow_large": self.allow_large,
+        }
+
+    def _result(self, fut, run: Run, task: dict) -> dict:
+        from distributed.scheduler import KilledWorker
+
+        try:
+            return fut.result()
+        except KilledWorker:
+            tries = attempts_of(self.out, run.run_id)
+            return {
+                **{k: task[k] for k in ("index", "run_id", "params", "spec")},
+                "status": "crashed",
+                "error": (
+                    f"the run ended its worker process {len(tries) or ALLOWED_FAILURES + 1} "
+                    "times (a segfault or out of memory: see its run.log)"
+                ),
+                "exit_code": None,
+                "summary": None,
+                "attempt": str(tries[-1]) if tries else None,
+                "lost_attempts": max(len(tries) - 1, 0),
+            }
+        except Exception as err:  # noqa: BLE001 - the task could not run (pickling, a lost scheduler)
+            return {
+                **{k: task[k] for k in ("index", "run_id", "params", "spec")},
+                "status": "failed",
+                "error": f"{type(err).__name__}: {' '.join(str(err).split())}",
+                "exit_code": None,
+                "summary": None,
+            }
+
+    def _finish(self, run: Run, rec: dict) -> None:
+        """The run's attempt folder becomes its folder (paths in its files and record follow),
+        earlier attempts go, ``run.json`` is written whole, the table gets the row."""
+        run_dir = self.out / run.run_id
+        attempt = Path(rec["attempt"]) if rec.get("attempt") else None
+        if attempt is not None and attempt.is_dir():
+            if run_dir.exists():
+                shutil.rmtree(run_dir)
+            os.replace(attempt, run_dir)
+            rec = _relocate(run_dir, attempt, rec)
+        for lost in attempts_of(self.out, run.run_id):
+            shutil.rmtree(lost, ignore_errors=True)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json(_record_path(self.out, run), rec)  # whole or not at all
+        self.ran += 1
+        self.redone += rec.get("lost_attempts", 0) > 0 and rec["status"] != "crashed"
+        self.table.add(run, rec)
+        self.table.write()
+
+    def _project(self, wave: list[dict], left: int) -> None:
+        """What the ``left`` runs of the sweep take at the rate of the runs ``wave``, said
+        once; SweepError where the disk of the output folder cannot hold them."""
+        times = [r["task_wall_time_s"] for r in wave if r.get("task_wall_time_s")]
+        sizes = [_size(self.out / r["run_id"]) for r in wave]
+        if not times:
+            return
+        per_run = sum(times) / len(times)
+        per_disk = sum(sizes) / len(sizes)
+        seconds = left * per_run / max(self.n_workers, 1)
+        need = left * per_disk
+        free = shutil.disk_usage(self.out).free
+        self.projection = {
+            "runs_left": left,
+            "seconds_per_run": per_run,
+            "bytes_per_run": per_disk,
+            "seconds_left": seconds,
+            "bytes_left": need,
+            "bytes_free": free,
+            "workers": self.n_workers,
+        }
+        self._say(
+            f"measured on {len(wave)} run(s): {per_run:.2f} s per run on a worker, "
+            f"{limits.size_text(per_disk)} on disk each; the other {left:,} runs: about "
+            f"{_duration(seconds)} on {self.n_workers} workers and {limits.size_text(need)} "
+            f"({limits.size_text(free)} free there)"
+        )
+        if need > free:
+            short = (
+                f"sweep {self.sweep.name!r} needs about {limits.size_text(need)} more on disk "
+                f"for its {left:,} runs left, and {str(self.out)!r} has "
+                f"{limits.size_text(free)} free; free space, give --out on a larger disk, or "
+                "write less per run ([overrides] simulation.fields_interval = 0, "
+                "simulation.plots = false, a longer simulation.output_interval)"
+            )
+            if not self.estimate:
+                raise SweepError(short)
+            self._say(f"note: {short}")
+
+
+def _worker_run_task(task: dict, fmu_files: dict | None) -> dict:
+    from master.sweep.worker import run_task
+
+    return run_task(task, fmu_files)
+
+
+def _relocate(run_dir: Path, attempt: Path, rec: dict) -> dict:
+    """The record, ``summary.json`` and ``run.log`` of a run moved from its attempt folder:
+    the attempt's path in their text (an error naming the time series, say) made the run's."""
+    old, new = str(attempt), str(run_dir)
+    rec = json.loads(json.dumps(rec).replace(json.dumps(old)[1:-1], json.dumps(new)[1:-1]))
+    rec["attempt"] = attempt.name
+    for name in ("summary.json", "run.log"):
+        path = run_dir / name
+        if path.exists():
+            text = path.read_text(encoding="utf-8", errors="replace")
+            if old in text:
+                tmp = path.with_name(name + ".tmp")
+                tmp.write_text(text.replace(old, new), encoding="utf-8")
+                os.replace(tmp, path)
+    return rec
 
 
 # --------------------------------------------------------------------------------------------
@@ -723,21 +964,17 @@ def table_columns(sweep: Sweep) -> list[str]:
     )
 
 
-def collect(sweep: Sweep, out: Path) -> list[dict]:
-    """One row per run of the sweep, sorted by run index, from the run folders."""
-    rows = []
-    for run in sweep.runs():
-        rec = finished_record(Path(out), sweep, run)
-        summary = rec.get("summary") if rec else None
-        row = {"run": run.index, "run_id": run.run_id, **run.params}
-        for name in sweep.outputs:
-            row[name] = _lookup(summary, name)
-        row["wall_time_s"] = _lookup(summary, "wall_time_s")
-        row["process_wall_time_s"] = rec.get("process_wall_time_s") if rec else None
-        row["status"] = rec["status"] if rec else "pending"
-        row["error"] = rec.get("error") if rec else None
-        rows.append(row)
-    return rows
+def table_row(sweep: Sweep, run: Run, rec: dict | None) -> dict:
+    """The table's row of a run from its record (None: not run yet, ``pending``)."""
+    summary = rec.get("summary") if rec else None
+    row = {"run": run.index, "run_id": run.run_id, **run.params}
+    for name in sweep.outputs:
+        row[name] = _lookup(summary, name)
+    row["wall_time_s"] = _lookup(summary, "wall_time_s")
+    row["task_wall_time_s"] = rec.get("task_wall_time_s") if rec else None
+    row["status"] = rec["status"] if rec else "pending"
+    row["error"] = rec.get("error") if rec else None
+    return row
 
 
 def _cell(value) -> str:
@@ -747,43 +984,107 @@ def _cell(value) -> str:
         return repr(value)  # shortest text that reads back to the same double
     if isinstance(value, list | tuple):
         return toml_value(value)
-    return str(value)
+    return " ".join(str(value).splitlines())  # one line per row
 
 
-def write_results(sweep: Sweep, out: Path) -> list[dict]:
-    """``results.csv`` (and ``results.parquet`` if pyarrow is installed) and the plots."""
-    out = Path(out)
-    rows = collect(sweep, out)
-    columns = table_columns(sweep)
-    tmp = out / "results.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow([_cell(row[c]) for c in columns])
-    os.replace(tmp, out / "results.csv")
-    _write_parquet(rows, columns, out / "results.parquet")
-    plot_results(sweep, rows, out)
-    return rows
+class _Table:
+    """The results table, streamed: each finished run's row goes to a journal file
+    (``OUT/.results.rows``, one CSV line per row, in the order runs finish) and only its
+    offset stays in memory (8 bytes per run); ``results.csv`` is written from the journal in
+    run order, the others as ``pending``, to a temporary file renamed over the old one, at
+    most every :data:`TABLE_EVERY_S` while runs finish and at the end."""
+
+    def __init__(self, sweep: Sweep, out: Path):
+        self.sweep, self.out, self.n = sweep, out, sweep.count()
+        self.columns = table_columns(sweep)
+        self.offsets = array("q", [-1]) * self.n
+        self.path = out / ".results.rows"
+        self.journal = open(self.path, "w+b")  # noqa: SIM115 - open for the table's life
+        self.counts = {s: 0 for s in FINISHED}
+        self.failures: list[tuple[str, str, str]] = []
+        self.last_write = 0.0
+
+    def add(self, run: Run, rec: dict) -> None:
+        row = table_row(self.sweep, run, rec)
+        buf = io.StringIO()
+        csv.writer(buf).writerow([_cell(row[c]) for c in self.columns])
+        self.journal.seek(0, os.SEEK_END)
+        self.offsets[run.index] = self.journal.tell()
+        self.journal.write(buf.getvalue().encode("utf-8"))
+        self.counts[row["status"]] += 1
+        if row["status"] != "ok" and len(self.failures) < 50:
+            self.failures.append((run.run_id, row["status"], _cell(row["error"])))
+
+    def _lines(self):
+        """The table's lines (bytes) in run order."""
+        self.journal.flush()
+        pending = {c: "" for c in self.columns}
+        for i in range(self.n):
+            offset = self.offsets[i]
+            if offset >= 0:
+                self.journal.seek(offset)
+                yield self.journal.readline()
+            else:
+                row = table_row(self.sweep, self.sweep.run(i), None)
+                buf = io.StringIO()
+                csv.writer(buf).writerow([_cell(row.get(c, pending[c])) for c in self.columns])
+                yield buf.getvalue().encode("utf-8")
+
+    def write(self, final: bool = False) -> None:
+        """``results.csv`` (and ``results.parquet`` at the end, if pyarrow is installed)."""
+        now = time.monotonic()
+        if not final and now - self.last_write < TABLE_EVERY_S:
+            return
+        tmp = self.out / "results.csv.tmp"
+        with open(tmp, "wb") as fh:
+            buf = io.StringIO()
+            csv.writer(buf).writerow(self.columns)
+            fh.write(buf.getvalue().encode("utf-8"))
+            for line in self._lines():
+                fh.write(line)
+        os.replace(tmp, self.out / "results.csv")
+        self.last_write = time.monotonic()
+        if final:
+            _write_parquet(self.out / "results.csv", self.out / "results.parquet")
+
+    def plot_rows(self) -> list[dict]:
+        """The ok runs' parameters and plotted outputs, for :func:`plot_results`."""
+        rows = []
+        self.journal.flush()
+        index = {c: k for k, c in enumerate(self.columns)}
+        for i in range(self.n):
+            if self.offsets[i] < 0:
+                continue
+            self.journal.seek(self.offsets[i])
+            cells = next(csv.reader([self.journal.readline().decode("utf-8")]))
+            if cells[index["status"]] != "ok":
+                continue
+            row = {"status": "ok", **self.sweep.run(i).params}
+            for name in self.sweep.plots:
+                text = cells[index[name]]
+                try:
+                    row[name] = float(text) if text else None
+                except ValueError:
+                    row[name] = text
+            rows.append(row)
+        return rows
+
+    def close(self) -> None:
+        self.journal.close()
+        self.path.unlink(missing_ok=True)
 
 
-def _write_parquet(rows, columns, path: Path) -> bool:
+def _write_parquet(csv_path: Path, path: Path) -> bool:
+    """``results.parquet`` from ``results.csv`` (pyarrow's CSV reader infers the types; the
+    shortest-repr floats read back to the same doubles)."""
     try:
-        import pyarrow as pa
+        import pyarrow.csv as pv
         import pyarrow.parquet as pq
     except ImportError:
         return False
-    arrays = {}
-    for c in columns:
-        values = [row[c] for row in rows]
-        if any(isinstance(v, list | tuple) for v in values):
-            values = [None if v is None else _cell(v) for v in values]
-        try:
-            arrays[c] = pa.array(values)
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: as text
-            arrays[c] = pa.array([None if v is None else _cell(v) for v in values])
+    table = pv.read_csv(csv_path)
     tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(pa.table(arrays), tmp)
+    pq.write_table(table, tmp)
     os.replace(tmp, path)
     return True
 
