@@ -122,6 +122,7 @@ class Runner:
         res = {
             "out": out,
             "stdout": proc.stdout,
+            "stderr": proc.stderr,
             "seconds": elapsed,
             "command": " ".join(args),
             "machine": machine_line(),
@@ -200,6 +201,9 @@ PANTOGRAPHS_COST = ["python", "benchmarks/pantographs.py"]
 #: the two-pantograph cases compared (SS against its LS reference)
 DOUBLE_CASES = ("en50318-double-250", "en50318-double")
 LINE_LENGTH = ["python", "benchmarks/line_length.py"]
+SWEEP_BENCH = ["python", "benchmarks/sweep_bench.py"]
+SWEEP_ESTIMATE = ["python", "-m", "master", "sweep", "benchmarks/large_sweep.toml", "--estimate",
+                  "--allow-large", "--out", "<tmp>"]  # fmt: skip
 
 
 def gen_headline(r: Runner) -> str:
@@ -518,10 +522,21 @@ def gen_double_compare(r: Runner) -> str:
     return table(head, rows) + "\n" + "".join(notes)
 
 
-def gen_pantographs_cost(r: Runner) -> str:
-    res = r.run(PANTOGRAPHS_COST)
+def gen_printed(r: Runner, command: list[str]) -> str:
+    """A benchmark's printed tables as they are (the machine line is in the note)."""
+    res = r.run(command)
     lines = [x for x in res["stdout"].splitlines() if x.strip() and not x.startswith("machine")]
     return "```\n" + "\n".join(lines) + "\n```\n" + note(res)
+
+
+def gen_sweep_estimate(r: Runner) -> str:
+    """What the sweep says before the bulk of its runs, and its summary line."""
+    res = r.run(SWEEP_ESTIMATE)
+    said = [
+        x for x in res["stderr"].splitlines() if x.startswith(("sweep ", "measured on", "note:"))
+    ]
+    summary = [x for x in res["stdout"].splitlines() if x.startswith("large:")]
+    return "```\n" + "\n".join(said + summary) + "\n```\n" + note(res)
 
 
 def gen_ss_memory(r: Runner) -> str:
@@ -559,7 +574,9 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "stitch-effect": (STITCHED, gen_stitch_effect),
     "spacing": (SPACING, gen_spacing),
     "double-compare": (["python", "-m", "master", "compare", "CASE"], gen_double_compare),
-    "pantographs-cost": (PANTOGRAPHS_COST, gen_pantographs_cost),
+    "pantographs-cost": (PANTOGRAPHS_COST, lambda r: gen_printed(r, PANTOGRAPHS_COST)),
+    "sweep-bench": (SWEEP_BENCH, lambda r: gen_printed(r, SWEEP_BENCH)),
+    "sweep-estimate": (SWEEP_ESTIMATE, gen_sweep_estimate),
 }
 
 
