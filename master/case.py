@@ -40,7 +40,7 @@ from master.errors import CaseError
 from master.files import parse_toml
 
 CASES_PACKAGE = "master.cases"
-COUPLINGS = ("jacobi", "gauss-seidel")
+COUPLINGS = ("jacobi", "gauss-seidel", "delayed")
 TOP_KEYS = {"name", "description", "simulation", "catenary", "pantograph", "pantographs"}
 #: an example of --set for each table
 SET_EXAMPLES = {

@@ -16,6 +16,73 @@ from master.case import builtin_cases, load_case
 from master.errors import CaseError, CoSimError
 
 
+def _hil_plan(args, role: str):
+    """The case of ``serve`` / ``rig``, checked as ``run`` checks it (nothing written)."""
+    from master.case import write_case
+    from master.run import prepare
+
+    overrides = list(args.set or [])
+    if args.t_end is not None:
+        overrides.append(f"simulation.t_end={args.t_end}")
+    eff = load_case(args.case, [*overrides, "simulation.fields_interval=0"])
+    if len(eff.pantographs) > 1:
+        raise CaseError(
+            f"{role} couples one pantograph; case {eff.name!r} has {len(eff.pantographs)}"
+        )
+    out = Path(args.out) if args.out else Path("runs") / f"{eff.name}-{role}"
+    plan = prepare(eff, out, force=args.force)
+    out.mkdir(parents=True, exist_ok=True)
+    write_case(eff, out / "case.toml")
+    wait = None if args.wait_us is None else args.wait_us * 1e-6
+    if wait is not None and not 0 < wait <= 60:
+        raise CaseError(f"--wait-us {args.wait_us:g} must be > 0 and at most 6e7 (60 s)")
+    return plan, wait
+
+
+def _net(summary: dict) -> str:
+    rt = summary["realtime"]
+    late = rt.get("lateness_us", {})
+    return (
+        f"{rt['steps']} paced steps of {rt['step_us']:g} us, {rt['deadline_misses']} deadline "
+        f"misses, lateness p99.9 {late.get('p99.9', float('nan')):.0f} us; network "
+        + ", ".join(f"{k} {v}" for k, v in summary["network"].items() if not isinstance(v, dict))
+    )
+
+
+def _cmd_serve(args) -> int:
+    from master.hil import serve
+
+    if not 0 <= args.port < 65536:
+        raise CaseError(f"--port {args.port} must be 0-65535 (0: any free port, printed)")
+    plan, wait = _hil_plan(args, "serve")
+
+    def ready(address):
+        print(f"serving {plan.case.name} on udp://{address[0]}:{address[1]}", flush=True)
+
+    summary = serve(plan, args.port, host=args.host, wait=wait, rig_timeout=args.rig_timeout,
+                    ready=ready)  # fmt: skip
+    print(f"{plan.case.name} served: {_net(summary)}")
+    print(f"results in {plan.out}/")
+    return 0
+
+
+def _cmd_rig(args) -> int:
+    from master.hil import rig
+
+    host, _, port = args.server.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise CaseError(f"--server {args.server!r} must be HOST:PORT, e.g. 127.0.0.1:47000")
+    plan, wait = _hil_plan(args, "rig")
+    summary = rig(plan, (host, int(port)), wait=wait)
+    rtt = summary["network"]["round_trip_us"]
+    print(
+        f"{plan.case.name} rig: {_net(summary)}; round trip p50 {rtt.get('p50', 0):.0f} / "
+        f"p99.9 {rtt.get('p99.9', 0):.0f} / max {rtt.get('max', 0):.0f} us"
+    )
+    print(f"results in {plan.out}/")
+    return 0
+
+
 def _cmd_cases(args) -> int:
     cases = builtin_cases()
     width = max(len(n) for n in cases)
@@ -120,6 +187,7 @@ def _cmd_run(args) -> int:
             ssp_dir=ssp_dir,
             force=args.force,
             allow_large=args.allow_large,
+            realtime=args.realtime,
         )
     finally:
         if ssp_dir is not None:  # a rejected run's extracted package (a run moved it)
@@ -139,6 +207,21 @@ def _cmd_run(args) -> int:
         f"{cf['loss_percent']:.2f} %; max uplift at support "
         f"{summary['uplift_at_support_max_mm']:.1f} mm"
     )
+    rt = summary.get("realtime")
+    if rt:
+        late, took = rt["lateness_us"], rt["step_time_us"]
+        print(
+            f"real time: {rt['steps']} steps of {rt['step_us']:g} us, "
+            f"{rt['deadline_misses']} deadline misses; lateness p50 {late['p50']:.0f} / p99.9 "
+            f"{late['p99.9']:.0f} / max {late['max']:.0f} us, step time p50 {took['p50']:.0f} "
+            f"/ p99.9 {took['p99.9']:.0f} / max {took['max']:.0f} us"
+        )
+        if rt["deadline_misses"]:
+            print(
+                f"warning: {rt['deadline_misses']} steps ended after the next step was due "
+                f"(first at steps {', '.join(map(str, rt['first_misses']))}; realtime.csv)",
+                file=sys.stderr,
+            )
     print(f"results in {out}/")
     return 0
 
@@ -361,7 +444,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="built-in pantograph (2mass, 3mass) or an FMU path; once per pantograph of the "
         "case, in order",
     )
-    r.add_argument("--coupling", choices=["jacobi", "gauss-seidel"])
+    r.add_argument(
+        "--coupling",
+        choices=["jacobi", "gauss-seidel", "delayed"],
+        help="the coupling order (docs/cases.md); delayed: each side gets the other's value "
+        "of the step before, as serve and rig over the network",
+    )
     r.add_argument("--t-end", type=float, help="simulated time [s]")
     r.add_argument(
         "--no-post-workers",
@@ -369,6 +457,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="post-process in this process, after the run, instead of in two worker "
         "processes that overlap it (for callers that fill the cores already, "
         "such as a sweep's runs); the files are the same",
+    )
+    r.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace each communication step to the wall clock (for hardware in the loop): "
+        "summary.json's realtime and realtime.csv give each step's lateness and duration",
     )
     r.add_argument(
         "--force",
@@ -531,6 +625,34 @@ def build_parser() -> argparse.ArgumentParser:
         "(refused without it)",
     )
     sw.set_defaults(func=_cmd_sweep)
+    for name, what in (
+        ("serve", "the catenary paced in real time, serving a pantograph rig over UDP"),
+        ("rig", "an emulated test rig: the case's pantograph FMU, paced, against a serve"),
+    ):
+        hp = sub.add_parser(name, help=what + " (docs/realtime.md)")
+        hp.add_argument("case", help="built-in case name or case file")
+        if name == "serve":
+            hp.add_argument(
+                "--port", type=int, required=True,
+                help="UDP port to listen on (0: any free one; the first line printed names it)",
+            )  # fmt: skip
+            hp.add_argument("--host", default="127.0.0.1", help="address to listen on")
+            hp.add_argument(
+                "--rig-timeout", type=float, default=10.0, metavar="S",
+                help="stop when the rig has sent nothing valid for S seconds (default 10)",
+            )  # fmt: skip
+        else:
+            hp.add_argument("--server", required=True, metavar="HOST:PORT")
+        hp.add_argument("--out", help=f"output folder (default runs/<case>-{name})")
+        hp.add_argument("--set", action="append", metavar="KEY=VALUE")
+        hp.add_argument("--t-end", type=float, help="simulated time [s]")
+        hp.add_argument(
+            "--wait-us", type=float, metavar="US",
+            help="wait at most US microseconds each step for the other side's value of the "
+            "step before, then hold the last one (default: half a step)",
+        )  # fmt: skip
+        hp.add_argument("--force", action="store_true", help="replace another case's results")
+        hp.set_defaults(func=_cmd_serve if name == "serve" else _cmd_rig)
     c = sub.add_parser("cases", help="list the built-in cases")
     c.set_defaults(func=_cmd_cases)
     ln = sub.add_parser(

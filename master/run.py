@@ -62,6 +62,7 @@ log = logging.getLogger(__name__)
 #: of an earlier run stays beside the new results
 RUN_FILES = (
     "timeseries.csv",
+    "realtime.csv",
     "timeseries.raw",
     "timeseries.filtered.raw",
     "timeseries.tmp",
@@ -621,13 +622,16 @@ def run_case(
     ssp_dir: Path | None = None,
     force: bool = False,
     allow_large: bool = False,
+    realtime: bool = False,
 ) -> dict:
     """Run the effective case ``eff`` into the folder ``out``; return the summary:
     :func:`prepare` (every check, nothing written; CaseError), then :func:`execute`.
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
     ``post_workers``: post-process in two worker processes that overlap the run
     (master/post/pipeline.py); False does the same in this process (same files): for callers
-    that fill the cores already, such as a sweep's runs."""
+    that fill the cores already, such as a sweep's runs. ``realtime``: each communication
+    step paced to the wall clock (:mod:`master.cosim.pace`), summary.json's ``realtime`` and
+    ``realtime.csv`` say how late each step started and how long it took."""
     from master.post import pipeline
 
     # the workers first: they import scipy.signal and matplotlib while the checks run and the
@@ -643,6 +647,15 @@ def run_case(
             force=force,
             allow_large=allow_large,
         )
+        if realtime:
+            if len(eff.pantographs) > 1:
+                raise CaseError(
+                    f"run --realtime couples one pantograph; case {eff.name!r} has "
+                    f"{len(eff.pantographs)}: run it without --realtime, or keep one"
+                )
+            from master.cosim.pace import Pacer
+
+            plan.setup.pacer = Pacer(plan.setup.step, plan.n_steps)
         return execute(plan, quiet=quiet, post=post)
     finally:
         post.close()
@@ -890,6 +903,10 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             "writer": None if plots is None else post.result(plots),
         }
         summary["post_time_s"] = time.perf_counter() - t_post
+        pacer = plan.setup.pacer
+        if pacer is not None:
+            summary["realtime"] = pacer.summary()
+            pacer.write_csv(out / "realtime.csv")
         _write_summary(out, summary, post)
     except KeyboardInterrupt:
         _post_failed(post, stream, summary, out, timing, "interrupted",

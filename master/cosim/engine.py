@@ -13,6 +13,9 @@ Coupling order at each communication point t_k = t0 + k h (k an integer counter)
 - ``gauss-seidel``: read F_k as above, step the pantograph with it, give the new head
   displacement w_{k+1} to the catenary, then step the catenary (its contact force over the step
   then uses w_{k+1}).
+- ``delayed``: each side gets the other's value of the step before (a network between them,
+  ``serve`` and ``rig``): the catenary the head displacement w_{k-1}, the pantograph the force
+  F_{k-1}; w_{-1} = w_0 (the head put on the wire) and F_{-1} = 0.
 
 Recorded at every ``record_every``-th point, before stepping: time, contact force F_k, head
 displacement and velocity, the catenary's monitoring outputs. :func:`run_in_process` is the
@@ -378,6 +381,10 @@ class CoSimSetup:
     #: the pantographs after the first (docs/pantographs.md): each a :class:`TrainMember`
     #: coupled to the catenary's indexed variables; they run in the Python loop
     train: list = field(default_factory=list)
+    #: a :class:`~master.cosim.pace.Pacer`: each step paced to the wall clock by it (the
+    #: Python loop, one pantograph, the garbage collector off), its record of each step's
+    #: lateness and duration kept there
+    pacer: Any = None
 
 
 @dataclass
@@ -524,7 +531,23 @@ def run_fmus(
         t_loop = time.perf_counter()
         loop_args = (cat, pan, vrs, h, n_steps, setup.record_every,
                      setup.coupling == "gauss-seidel", with_velocity, record)  # fmt: skip
-        if train:  # several pantographs: the Python loop over all of them
+        pacer = setup.pacer
+        delayed = setup.coupling == "delayed"
+        if (pacer is not None or delayed) and train:
+            raise CoSimError(
+                "a paced (real-time) or delayed run couples one pantograph, not a train"
+            )
+        if pacer is not None:  # paced: the Python loop, one step at a time on the wall clock
+            from master.cosim.pace import no_gc
+
+            with no_gc():
+                pacer.start()
+                _python_loop(*loop_args, progress, stop, pacer, delayed)
+            run_c = None
+        elif delayed:
+            _python_loop(*loop_args, progress, stop, None, delayed)
+            run_c = None
+        elif train:  # several pantographs: the Python loop over all of them
             run_c = None
             _train_loop(cat, [pan, *train], [setup, *setup.train], vrs[0], h, n_steps,
                         setup.record_every, setup.coupling == "gauss-seidel", record, progress,
@@ -562,10 +585,13 @@ def _python_loop(
     record,
     progress,
     stop=(),
+    pacer=None,
+    delayed=False,
 ):
     """run_fmus's loop: fmpy's raw FMI calls, arrays allocated once; ``vrs`` = (catenary
     outputs read, the contact force first; catenary input; pantograph outputs; pantograph
-    input). A status above fmi2Warning (1) fails."""
+    input). A status above fmi2Warning (1) fails. ``pacer``: each step waits until it is due
+    (:class:`~master.cosim.pace.Pacer`)."""
     from ctypes import c_size_t
 
     c_get, _, cc, c_out_vr, c_out = cat.real_io(vrs[0])
@@ -575,18 +601,30 @@ def _python_loop(
     c_do, p_do = cat.raw("fmi2DoStep"), pan.raw("fmi2DoStep")
     n_rec, n_out, one = c_size_t(len(c_out_vr)), c_size_t(len(p_out_v)), c_size_t(1)
     nan = float("nan")
+    last_head, last_force = None, 0.0  # the delayed coupling's values of the step before
     for k in range(n_steps + 1):
         t = k * h
+        if pacer is not None and k < n_steps:
+            pacer.wait(k)
         if (st := p_get(pc, p_out_vr, n_out, p_out_v)) > 1:
             pan.fail("fmi2GetReal", st, t)
-        c_in[0] = head = p_out_v[0]
+        head = p_out_v[0]
+        if delayed:
+            c_in[0] = head if last_head is None else last_head
+            last_head = head
+        else:
+            c_in[0] = head
         if (st := c_set(cc, c_in_vr, one, c_in)) > 1:
             cat.fail("fmi2SetReal", st, t)
         recording = k % every == 0
         # contact force (direct feedthrough) first, then the recorded outputs, one call
         if (st := c_get(cc, c_out_vr, n_rec if recording else one, c_out)) > 1:
             cat.fail("fmi2GetReal", st, t)
-        p_in[0] = force = c_out[0]
+        force = c_out[0]
+        if delayed:
+            p_in[0], last_force = last_force, force
+        else:
+            p_in[0] = force
         if (st := p_set(pc, p_in_vr, one, p_in)) > 1:
             pan.fail("fmi2SetReal", st, t)
         if recording:
@@ -612,6 +650,8 @@ def _python_loop(
                 cat.fail("fmi2DoStep", st, t)
             if (st := p_do(pc, t, h, 1)) > 1:
                 pan.fail("fmi2DoStep", st, t)
+        if pacer is not None:
+            pacer.done(k)
 
 
 def _train_loop(cat: Unit, pans, members, pan1_outputs, h, n_steps, every, gauss_seidel,

@@ -1,0 +1,193 @@
+"""Real time: the pacer's deadlines and bookkeeping on a simulated clock (no test here waits
+on the wall clock), a paced run's summary, and the UDP server and rig."""
+
+import numpy as np
+import pytest
+
+from master.cosim.pace import Pacer
+
+
+class FakeClock:
+    """A clock [ns] that moves only when slept on, spun on (each reading 1 us later) or worked
+    on (:meth:`work`)."""
+
+    def __init__(self):
+        self.now = 5_000_000_000
+
+    def __call__(self) -> int:
+        self.now += 1_000
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += int(seconds * 1e9) + 30_000  # the kernel wakes 30 us late
+
+    def work(self, us: float) -> None:
+        self.now += int(us * 1e3)
+
+
+def _paced(works_us: list[float], h: float = 1e-3) -> Pacer:
+    clock = FakeClock()
+    pacer = Pacer(h, len(works_us), clock=clock, sleep=clock.sleep)
+    pacer.start()
+    for k, us in enumerate(works_us):
+        pacer.wait(k)
+        clock.work(us)
+        pacer.done(k)
+    return pacer
+
+
+def test_pacer_absolute_deadlines_and_misses():
+    """Step 0 runs at once and starts the clock; each later step starts when due (sleep, then
+    spin: lateness of one clock reading), not drifting; a 3.2 ms stall in step 20 (h = 1 ms)
+    makes 20, 21 and 22 miss (each ends after the next is due) and step 23 is on time again."""
+    works = [100.0] * 40
+    works[0] = 13_000.0  # the FMUs' start-up
+    works[20] = 3_200.0
+    pacer = _paced(works)
+    s = pacer.summary()
+    assert s["steps"] == 39 and s["step_us"] == 1000.0
+    assert s["first_step_us"] == pytest.approx(13_001.0)
+    assert pacer.misses().tolist() == [20, 21, 22] == s["first_misses"]
+    assert s["deadline_misses"] == 3
+    on_time = [k for k in range(1, 40) if k not in (21, 22, 23)]
+    assert np.all(pacer.lateness[on_time] <= 2_000)  # ns: a clock reading or two
+    assert pacer.lateness[21] == pytest.approx(2.2e6, abs=5e3)  # 3.2 ms - 1 ms
+    # no drift: step 39 starts (k - 1) h after the clock started, to the spin's reading
+    assert pacer.t0 + 38 * pacer.h_ns <= pacer._began <= pacer.t0 + 38 * pacer.h_ns + 2_000
+    assert s["step_time_us"]["max"] == pytest.approx(3_201.0)
+    assert s["lateness_us"]["p50"] <= 2.0
+
+
+def test_pacer_csv(tmp_path):
+    """realtime.csv: one row per step, the lateness and time in microseconds."""
+    pacer = _paced([500.0, 100.0, 1_500.0, 100.0])
+    pacer.write_csv(tmp_path / "realtime.csv")
+    rows = np.loadtxt(tmp_path / "realtime.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (4, 3)
+    assert rows[:, 0].tolist() == [0, 1, 2, 3]
+    assert rows[2, 2] == pytest.approx(1_501.0) and rows[3, 1] == pytest.approx(501.0, abs=2)
+
+
+# --------------------------------------------------------------------------------------------
+# Paced runs and the UDP server, through the FMUs
+# --------------------------------------------------------------------------------------------
+import json  # noqa: E402
+import socket  # noqa: E402
+import struct  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+
+def _cli(args, cwd, **kw):
+    return subprocess.Popen(
+        [sys.executable, "-m", "master", *args], cwd=cwd, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw,
+    )  # fmt: skip
+
+
+def _columns(path: Path) -> dict:
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    return {name: data[name] for name in data.dtype.names}
+
+
+def _serving(server) -> tuple[str, int]:
+    """The address the server printed on its first line (it reads once it has bound)."""
+    line = server.stdout.readline()
+    assert line.startswith("serving "), line + server.stderr.read()
+    host, port = line.split("udp://")[1].strip().rsplit(":", 1)
+    return host, int(port)
+
+
+@pytest.mark.fmu
+def test_paced_run_reports_each_step(all_fmus, tmp_path):
+    """`run --realtime`: the same rows as the unpaced run (pacing changes when, not what), and
+    summary.json's realtime block with a row per step in realtime.csv (no timing asserted)."""
+    runs, said = {}, {}
+    for name, extra in (("paced", ["--realtime"]), ("plain", ["--coupling", "jacobi"])):
+        p = _cli(["run", "thesis-tc1", "--t-end", "0.2", "--out", str(tmp_path / name),
+                  "--set", "simulation.fields_interval=0", *extra], tmp_path)  # fmt: skip
+        said[name], err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        runs[name] = tmp_path / name
+    assert "real time: 285 steps of 700 us" in said["paced"]
+    assert (runs["paced"] / "timeseries.csv").read_bytes() == (
+        runs["plain"] / "timeseries.csv"
+    ).read_bytes()
+    rt = json.loads((runs["paced"] / "summary.json").read_text())["realtime"]
+    assert rt["steps"] == 285 and rt["step_us"] == 700.0 and rt["first_step_us"] > 0
+    assert set(rt["lateness_us"]) == {"p50", "p99", "p99.9", "p99.99", "max"}
+    assert rt["deadline_misses"] == len(rt["first_misses"]) or rt["deadline_misses"] > 10
+    rows = np.loadtxt(runs["paced"] / "realtime.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (286, 3) and rows[:, 0].tolist() == list(range(286))
+
+
+@pytest.mark.fmu
+def test_serve_and_rig_reproduce_the_delayed_coupling(all_fmus, tmp_path):
+    """`serve` and `rig` as two processes over UDP (each waiting for the other's value, so
+    that the result does not depend on timing) give the `--coupling delayed` run bit for bit:
+    the server's contact force and the rig's head displacement; three malformed datagrams sent
+    to the server first are rejected, counted, and change nothing."""
+    # generous waits: the rig's process may take long to start on a loaded machine
+    server = _cli(["serve", "thesis-tc1", "--port", "0", "--t-end", "0.35", "--wait-us", "5e6",
+                   "--rig-timeout", "120", "--out", str(tmp_path / "serve")], tmp_path)  # fmt: skip
+    try:
+        address = _serving(server)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:
+            junk.sendto(b"hello", address)  # too short
+            junk.sendto(struct.pack("<4sHHqd", b"XXXX", 1, 3, 0, 0.1), address)  # magic
+            junk.sendto(struct.pack("<4sHHqd", b"PCAT", 9, 3, 0, 0.1), address)  # version
+        at = f"{address[0]}:{address[1]}"
+        rig = _cli(["rig", "thesis-tc1", "--server", at, "--t-end", "0.35", "--wait-us", "5e6",
+                    "--out", str(tmp_path / "rig")], tmp_path)  # fmt: skip
+        rig_out, rig_err = rig.communicate(timeout=300)
+        assert rig.returncode == 0, rig_err
+        out, err = server.communicate(timeout=300)
+        assert server.returncode == 0, err
+    finally:
+        server.kill()
+    assert "round trip p50" in rig_out
+    ref = _cli(["run", "thesis-tc1", "--t-end", "0.35", "--coupling", "delayed",
+                "--set", "simulation.fields_interval=0", "--out", str(tmp_path / "ref")],
+               tmp_path)  # fmt: skip
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    ref_cols = _columns(tmp_path / "ref" / "timeseries.csv")
+    served = _columns(tmp_path / "serve" / "timeseries.csv")
+    rigged = _columns(tmp_path / "rig" / "timeseries.csv")
+    assert len(served["time"]) == len(rigged["time"]) == len(ref_cols["time"]) == 501
+    assert np.array_equal(served["contact_force"], ref_cols["contact_force"])
+    assert np.array_equal(rigged["head_displacement"], ref_cols["head_displacement"])
+    assert np.array_equal(rigged["contact_force"][1:], ref_cols["contact_force"][:-1])
+    summary = json.loads((tmp_path / "serve" / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    assert summary["network"] == {"rejected": 3, "late_inputs": 0}
+    assert err.count("rejected a datagram") == 3
+
+
+@pytest.mark.fmu
+def test_server_holds_then_stops_when_the_rig_goes_silent(all_fmus, tmp_path):
+    """A rig that says HELLO, sends two steps and goes silent: the server keeps its pace,
+    holding the last head displacement (late inputs counted, the loop never blocked past half
+    a step), then stops after --rig-timeout with one line saying why, exit 1, and the rows it
+    computed kept."""
+    server = _cli(["serve", "thesis-tc1", "--port", "0", "--t-end", "5.0", "--rig-timeout",
+                   "0.3", "--out", str(tmp_path / "serve")], tmp_path)  # fmt: skip
+    try:
+        address = _serving(server)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
+            rig.settimeout(30)
+            rig.sendto(struct.pack("<4sHHqd", b"PCAT", 1, 1, 0, 0.0), address)
+            ready = struct.unpack("<4sHHqdd", rig.recvfrom(64)[0])
+            assert ready[:4] == (b"PCAT", 1, 2, 0)
+            for k in range(2):
+                rig.sendto(struct.pack("<4sHHqd", b"PCAT", 1, 3, k, ready[5] + 1e-3), address)
+        out, err = server.communicate(timeout=300)
+    finally:
+        server.kill()
+    assert server.returncode == 1
+    assert "the rig has sent nothing valid for 0.3 s" in err and "stopping" in err
+    summary = json.loads((tmp_path / "serve" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["network"]["late_inputs"] > 10
+    rows = _columns(tmp_path / "serve" / "timeseries.csv")
+    assert 10 < len(rows["time"]) < 7143
+    assert np.all(rows["head_displacement"][3:] == ready[5] + 1e-3)  # held
