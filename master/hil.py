@@ -1,0 +1,348 @@
+"""The catenary as a real-time server for a pantograph on a test rig (``python -m master serve``)
+and an emulated rig (``python -m master rig``), over UDP.
+
+The protocol (docs/realtime.md): datagrams of little-endian fields, each starting with the
+magic ``b"PCAT"``, the version (uint16, 1) and the kind (uint16):
+
+====== ========= ================================================= =====
+kind   from      fields after the kind                             bytes
+====== ========= ================================================= =====
+HELLO  rig       int64 0, float64 0                                24
+READY  server    int64 k0 (the first step), float64 0, float64 w0  32
+HEAD   rig       int64 k, float64 head displacement w_k [m]        24
+FORCE  server    int64 k, float64 F_k [N], float64 contact wire [m] 32
+BYE    server    int64 n (the steps run), float64 0, float64 0     32
+====== ========= ================================================= =====
+
+The exchange is the ``delayed`` coupling (:mod:`master.cosim.engine`): at step k the server
+gives the catenary the head displacement the rig sent for step k - 1 (w_{-1} = w0, the contact
+wire's height at the pantograph at t = 0, which READY tells the rig to start its head at) and
+sends back F_k; the rig steps its pantograph with F_{k-1} (F_{-1} = 0). A datagram of another
+size, magic, version or kind is rejected (logged, counted) and changes nothing. Each side waits
+for the other's value of step k - 1 at most ``wait`` seconds (default: half a step, so that the
+network never holds the loop past its deadline), then holds the last valid value and counts the
+step as late; a server whose rig has sent nothing valid for ``rig_timeout`` seconds stops, and
+says so.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import socket
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from master.errors import CaseError, CoSimError
+
+log = logging.getLogger(__name__)
+
+MAGIC = b"PCAT"
+VERSION = 1
+HELLO, READY, HEAD, FORCE, BYE = 1, 2, 3, 4, 5
+#: rig -> server: magic, version, kind, step, value
+TO_SERVER = struct.Struct("<4sHHqd")
+#: server -> rig: magic, version, kind, step, value, value
+TO_RIG = struct.Struct("<4sHHqdd")
+
+
+def parse(data: bytes, layout: struct.Struct, kinds: tuple[int, ...]):
+    """(kind, step, values...) of a valid datagram, else a string saying what is wrong."""
+    if len(data) != layout.size:
+        return f"{len(data)} bytes, expected {layout.size}"
+    magic, version, kind, *rest = layout.unpack(data)
+    if magic != MAGIC:
+        return f"magic {magic!r}, expected {MAGIC!r}"
+    if version != VERSION:
+        return f"version {version}, expected {VERSION}"
+    if kind not in kinds:
+        return f"kind {kind}, expected one of {kinds}"
+    if not all(np.isfinite(rest[1:])):
+        return "a value that is not finite"
+    return (kind, *rest)
+
+
+class _Peer:
+    """A UDP socket and the other side's values by step, read without blocking the loop."""
+
+    def __init__(self, sock: socket.socket, layout: struct.Struct, kinds: tuple[int, ...]):
+        self.sock, self.layout, self.kinds = sock, layout, kinds
+        self.sock.setblocking(False)
+        self.values: dict[int, tuple] = {}
+        self.address: Any = None  # the (host, port) of the last valid datagram
+        self.rejected = 0
+        self.late = 0
+        self.last_valid = time.monotonic()
+        self.hello = False  # a rig said HELLO (and has not been answered READY yet)
+        self.ready: tuple | None = None  # the server's READY: (first step, 0, w0)
+        self.bye = False
+
+    def drain(self) -> None:
+        """Every datagram waiting, each valid one kept by its step."""
+        while True:
+            try:
+                data, address = self.sock.recvfrom(64)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as err:  # an ICMP "port unreachable" from a rig that went away
+                log.debug("receive: %s", err)
+                return
+            got = parse(data, self.layout, self.kinds)
+            if isinstance(got, str):
+                self.rejected += 1
+                log.warning("rejected a datagram from %s:%s: %s", *address[:2], got)
+                continue
+            kind, step, *values = got
+            self.address = address
+            self.last_valid = time.monotonic()
+            if kind == HELLO:
+                self.hello = True
+            elif kind == READY:
+                self.ready = (step, *values)
+            elif kind == BYE:
+                self.bye = True
+            else:
+                self.values[step] = tuple(values)
+
+    def wait_for(self, step: int, timeout: float):
+        """The values of ``step``, waiting at most ``timeout`` s for them; None if late."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.drain()
+            if step in self.values:
+                for old in [s for s in self.values if s < step]:
+                    del self.values[old]
+                return self.values.pop(step)
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.late += 1
+                return None
+            select.select([self.sock], [], [], left)
+
+    def wait_hello(self, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not self.hello:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            select.select([self.sock], [], [], left)
+            self.drain()
+        return True
+
+
+def _setup(unit, values: dict, t_end: float) -> None:
+    unit.instantiate()
+    unit.call(
+        "fmi2SetupExperiment",
+        lambda: unit.slave.setupExperiment(startTime=0.0, stopTime=t_end),
+        0.0,
+    )
+    unit.call("fmi2EnterInitializationMode", unit.slave.enterInitializationMode, 0.0)
+    for k, v in values.items():
+        unit.set_value(k, v)
+
+
+def _times(us: np.ndarray) -> dict:
+    if not us.size:
+        return {}
+    q = np.percentile(us, (50, 99, 99.9))
+    return {"p50": float(q[0]), "p99": float(q[1]), "p99.9": float(q[2]), "max": float(us.max())}
+
+
+def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
+          rig_timeout: float = 10.0, ready=None) -> dict:  # fmt: skip
+    """Run the planned case's catenary paced on the wall clock, serving a rig over UDP on
+    ``host:port``; ``plan`` from :func:`master.run.prepare` (the pantograph part unused).
+    ``ready(address)`` is called once the socket is bound. Writes ``timeseries.csv`` (time,
+    contact force, the head displacement used, contact-wire displacement) and
+    ``summary.json`` into the plan's folder and returns the summary."""
+    from master.cosim.engine import Unit
+    from master.cosim.pace import Pacer, no_gc
+    from master.files import write_json
+
+    setup, out = plan.setup, plan.out
+    h, n = setup.step, plan.n_steps
+    wait = 0.5 * h if wait is None else wait
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, port))
+    except OSError as err:
+        raise CaseError(
+            f"serve --port {port}: cannot listen on {host}:{port} ({err.strerror}); give "
+            "another port"
+        ) from None
+    peer = _Peer(sock, TO_SERVER, (HELLO, HEAD))
+    if ready is not None:
+        ready(sock.getsockname())
+    out.mkdir(parents=True, exist_ok=True)
+    cat = Unit.load("catenary", setup.catenary_fmu)
+    rows = np.full((n + 1, 4), np.nan)
+    status, error, k = "ok", None, 0
+    pacer = Pacer(h, n)
+    try:
+        _setup(cat, setup.catenary_values, setup.t_end)
+        cat.call("fmi2ExitInitializationMode", cat.slave.exitInitializationMode, 0.0)
+        vr_head, vr_force = cat.vr("head_displacement"), cat.vr("contact_force")
+        vr_cwd = cat.vr("contact_wire_displacement")
+        w0 = cat.slave.getReal([vr_cwd])[0]
+        log.info("waiting for the rig's HELLO on %s:%d", host, sock.getsockname()[1])
+        if not peer.wait_hello(rig_timeout):
+            raise CoSimError(f"no rig said HELLO within {rig_timeout:g} s; stopping")
+        head = w0
+        with no_gc():
+            pacer.start()
+            for k in range(n + 1):
+                t = k * h
+                if k < n:
+                    pacer.wait(k)
+                if k > 0:
+                    got = peer.wait_for(k - 1, wait)
+                    if got is not None:
+                        head = got[0]
+                    elif time.monotonic() - peer.last_valid > rig_timeout:
+                        raise CoSimError(
+                            f"the rig has sent nothing valid for {rig_timeout:g} s "
+                            f"(step {k} of {n}); stopping"
+                        )
+                cat.slave.setReal([vr_head], [head])
+                force, cwd = cat.slave.getReal([vr_force, vr_cwd])
+                if peer.hello:  # a rig (re)starting: it begins at this step, on the wire
+                    peer.hello = False
+                    head = cwd if k else head
+                    sock.sendto(TO_RIG.pack(MAGIC, VERSION, READY, k, 0.0, cwd), peer.address)
+                    log.info("rig %s:%s starts at step %d", *peer.address[:2], k)
+                sock.sendto(TO_RIG.pack(MAGIC, VERSION, FORCE, k, force, cwd), peer.address)
+                rows[k] = (t, force, head, cwd)
+                if k == n:
+                    break
+                cat.call("fmi2DoStep", lambda t=t: cat.slave.doStep(t, h), t)
+                pacer.done(k)
+        sock.sendto(TO_RIG.pack(MAGIC, VERSION, BYE, n, 0.0, 0.0), peer.address)
+    except CoSimError as err:
+        status, error = "failed", str(err)
+    finally:
+        cat.close(status == "ok")
+        sock.close()
+    done = rows[~np.isnan(rows[:, 0])]
+    _write_rows(out / "timeseries.csv", ["time", "contact_force", "head_displacement",
+                                         "contact_wire_displacement"], done)  # fmt: skip
+    summary = {
+        "case": plan.case.name,
+        "role": "server",
+        "status": status,
+        "steps": n,
+        "dt": h,
+        "t_reached": float(done[-1, 0]) if len(done) else 0.0,
+        "coupling": "delayed (serve)",
+        "network": {"rejected": peer.rejected, "late_inputs": peer.late},
+        "realtime": pacer.summary(),
+    }
+    if error:
+        summary["error"] = error
+    write_json(out / "summary.json", summary)
+    if status != "ok":
+        raise CoSimError(f"{error} (what was computed is in {out / 'timeseries.csv'})")
+    return summary
+
+
+def rig(plan, server: tuple[str, int], wait: float | None = None,
+        connect_timeout: float = 10.0) -> dict:  # fmt: skip
+    """The planned case's pantograph, paced on the wall clock, coupled to a ``serve`` at
+    ``server``: writes ``timeseries.csv`` (time, the force used, head displacement and
+    velocity) and ``summary.json`` (round trips, late and lost answers) into the plan's folder
+    and returns the summary."""
+    from master.cosim.engine import Unit
+    from master.cosim.pace import Pacer, no_gc
+    from master.files import write_json
+
+    setup, out = plan.setup, plan.out
+    h, n = setup.step, plan.n_steps
+    wait = 0.5 * h if wait is None else wait
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.connect(server)
+    peer = _Peer(sock, TO_RIG, (READY, FORCE, BYE))
+    out.mkdir(parents=True, exist_ok=True)
+    pan = Unit.load("pantograph", setup.pantograph_fmu)
+    rows = np.full((n + 1, 4), np.nan)
+    sent = np.zeros(n + 1, np.int64)
+    rtt: list[int] = []
+    status, error = "ok", None
+    pacer = Pacer(h, n)
+    try:
+        _setup(pan, setup.pantograph_values, setup.t_end)
+        deadline = time.monotonic() + connect_timeout
+        while peer.ready is None:
+            sock.send(TO_SERVER.pack(MAGIC, VERSION, HELLO, 0, 0.0))
+            select.select([sock], [], [], 0.2)
+            peer.drain()
+            if peer.ready is None and time.monotonic() > deadline:
+                raise CoSimError(f"no answer from the server {server[0]}:{server[1]} within "
+                                 f"{connect_timeout:g} s")  # fmt: skip
+        k0, _, w0 = peer.ready
+        if setup.set_initial_head and setup.initial_head_parameter in pan.variables:
+            pan.set_value(setup.initial_head_parameter, w0)
+        pan.call("fmi2ExitInitializationMode", pan.slave.exitInitializationMode, 0.0)
+        vr_head, vr_force = pan.vr(setup.head_name), pan.vr(setup.force_name)
+        vrs_out = [vr_head]
+        if setup.velocity_name and setup.velocity_name in pan.variables:
+            vrs_out.append(pan.vr(setup.velocity_name))
+        force = 0.0
+        clock = time.perf_counter_ns
+        with no_gc():
+            pacer.start()
+            for k in range(k0, n + 1):
+                t = k * h
+                if k < n:
+                    pacer.wait(k - k0)
+                values = pan.slave.getReal(vrs_out)
+                sent[k] = clock()
+                sock.send(TO_SERVER.pack(MAGIC, VERSION, HEAD, k, values[0]))
+                if k > k0:
+                    got = peer.wait_for(k - 1, wait)
+                    if got is not None:
+                        force = got[0]
+                        rtt.append(clock() - sent[k - 1])
+                rows[k] = (t, force, values[0], values[1] if len(values) > 1 else np.nan)
+                if k == n or peer.bye:
+                    break
+                pan.slave.setReal([vr_force], [force])
+                pan.call("fmi2DoStep", lambda t=t: pan.slave.doStep(t, h), t)
+                pacer.done(k - k0)
+    except CoSimError as err:
+        status, error = "failed", str(err)
+    finally:
+        pan.close(status == "ok")
+        sock.close()
+    done = rows[~np.isnan(rows[:, 0])]
+    _write_rows(out / "timeseries.csv", ["time", "contact_force", "head_displacement",
+                                         "head_velocity"], done)  # fmt: skip
+    summary = {
+        "case": plan.case.name,
+        "role": "rig",
+        "status": status,
+        "steps": n,
+        "dt": h,
+        "server": f"{server[0]}:{server[1]}",
+        "network": {
+            "late_answers": peer.late,
+            "rejected": peer.rejected,
+            "round_trip_us": _times(np.asarray(rtt, dtype=float) / 1e3),
+        },
+        "realtime": pacer.summary(),
+    }
+    if error:
+        summary["error"] = error
+    write_json(out / "summary.json", summary)
+    if status != "ok":
+        raise CoSimError(error)
+    return summary
+
+
+def _write_rows(path: Path, names: list[str], rows: np.ndarray) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    np.savetxt(tmp, rows, fmt="%.17g", delimiter=",", header=",".join(names), comments="")
+    tmp.replace(path)
