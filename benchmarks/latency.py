@@ -4,12 +4,12 @@ and of the whole coupled step, not only its mean.
     python benchmarks/latency.py [--steps 1000000] [--coupled-steps 200000]
 
 1. The catenary core's step (``advance``, the compiled kernels, called from Python) over
-   ``--steps`` steps each for the SS default (4 spans, the converged grid at 250 km/h), the
-   thesis's SS set-up (1 span, dx 0.4 m, dt 0.7 ms, first-order boundaries) and the LS of 16
-   spans on the thesis's grid (made anew every 15,000 steps, outside the timing, before its
-   pantograph leaves the line); the garbage collector off, the times in a preallocated array,
-   and the net number of Python memory blocks allocated over the steps (0: the step
-   allocates nothing that stays).
+   ``--steps`` steps each (pinned to one CPU, as the paced loop is) for the SS default (4
+   spans, the converged grid at 250 km/h), the thesis's SS set-up (1 span, dx 0.4 m, dt
+   0.7 ms, first-order boundaries) and the LS of 16 spans on the thesis's grid (made anew
+   every 15,000 steps, outside the timing, before its pantograph leaves the line); the
+   garbage collector off, the times in a preallocated array, and the net number of Python
+   memory blocks allocated over the steps (0: the step allocates nothing that stays).
 2. The coupled step through both FMUs, the code path of ``run --realtime`` (the Python loop,
    each step's time taken by its pacer, here without waiting: back to back), over
    ``--coupled-steps`` steps of thesis-tc1 (SS thesis set-up), the SS default (en50318 as SS)
@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from fmus.catenary import CatenaryParams, make_catenary  # noqa: E402
 from fmus.catenary.params import THESIS_GRID  # noqa: E402
-from master.cosim.pace import PERCENTILES, Pacer, no_gc  # noqa: E402
+from master.cosim.pace import PERCENTILES, Pacer, no_gc, pinned  # noqa: E402
 
 CORES = {
     "SS default (4 spans, dx 0.1 m)": lambda: CatenaryParams(formulation="SS"),
@@ -89,7 +89,7 @@ def core_steps(steps: int) -> None:
             cat = make_catenary(p)
             for _ in range(200):  # the kernels compiled or loaded, the caches warm
                 cat.advance(120.0)
-            with no_gc():
+            with no_gc(), pinned():
                 before = sys.getallocatedblocks()
                 for k in range(start, min(start + chunk, steps)):
                     t0 = clock()

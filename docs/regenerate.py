@@ -202,6 +202,10 @@ PANTOGRAPHS_COST = ["python", "benchmarks/pantographs.py"]
 DOUBLE_CASES = ("en50318-double-250", "en50318-double")
 LINE_LENGTH = ["python", "benchmarks/line_length.py"]
 SWEEP_BENCH = ["python", "benchmarks/sweep_bench.py"]
+LATENCY = ["python", "benchmarks/latency.py"]
+PACED = ["python", "-m", "master", "run", "thesis-tc1", "--t-end", "600", "--realtime",
+         "--no-post-workers", "--set", "simulation.fields_interval=0",
+         "--set", "simulation.plots=false", "--out", "<tmp>"]  # fmt: skip
 SWEEP_ESTIMATE = ["python", "-m", "master", "sweep", "benchmarks/large_sweep.toml", "--estimate",
                   "--allow-large", "--out", "<tmp>"]  # fmt: skip
 
@@ -539,6 +543,29 @@ def gen_sweep_estimate(r: Runner) -> str:
     return "```\n" + "\n".join(said + summary) + "\n```\n" + note(res)
 
 
+def gen_paced(r: Runner) -> str:
+    """summary.json's realtime block of the 600 s paced run, as a table."""
+    res = r.run(PACED)
+    rt = json.loads((res["out"] / "summary.json").read_text())["realtime"]
+    head = ["", "p50", "p99", "p99.9", "p99.99", "max"]
+    rows = [
+        [what, *(f"{rt[key][q]:.1f}" for q in ("p50", "p99", "p99.9", "p99.99", "max"))]
+        for what, key in (("lateness [us]", "lateness_us"), ("step time [us]", "step_time_us"))
+    ]
+    said = (
+        f"{rt['steps']:,} paced steps of {rt['step_us']:g} us (600 s), pinned to CPU "
+        f"{rt['cpu']}: **{rt['deadline_misses']} deadline misses**"
+        + (
+            f" (first at steps {', '.join(map(str, rt['first_misses'][:5]))})"
+            if rt["deadline_misses"]
+            else ""
+        )
+        + "; step 0 (the FMUs' start-up, before the clock starts) "
+        + f"{rt['first_step_us'] / 1e3:.1f} ms."
+    )
+    return said + "\n\n" + table(head, rows) + "\n" + note(res)
+
+
 def gen_ss_memory(r: Runner) -> str:
     res = r.run(SS_MEMORY)
     head = ["spans", "nodes", "path", "traced [MiB]", "peak RSS [MiB]", "ms per step"]
@@ -577,6 +604,8 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "pantographs-cost": (PANTOGRAPHS_COST, lambda r: gen_printed(r, PANTOGRAPHS_COST)),
     "sweep-bench": (SWEEP_BENCH, lambda r: gen_printed(r, SWEEP_BENCH)),
     "sweep-estimate": (SWEEP_ESTIMATE, gen_sweep_estimate),
+    "latency": (LATENCY, lambda r: gen_printed(r, LATENCY)),
+    "paced-run": (PACED, gen_paced),
 }
 
 

@@ -32,7 +32,6 @@ import select
 import socket
 import struct
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -161,8 +160,7 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
     contact force, the head displacement used, contact-wire displacement) and
     ``summary.json`` into the plan's folder and returns the summary."""
     from master.cosim.engine import Unit
-    from master.cosim.pace import Pacer, no_gc
-    from master.files import write_json
+    from master.cosim.pace import Pacer, no_gc, pinned
 
     setup, out = plan.setup, plan.out
     h, n = setup.step, plan.n_steps
@@ -193,7 +191,7 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
         if not peer.wait_hello(rig_timeout):
             raise CoSimError(f"no rig said HELLO within {rig_timeout:g} s; stopping")
         head = w0
-        with no_gc():
+        with no_gc(), pinned() as pacer.cpu:
             pacer.start()
             for k in range(n + 1):
                 t = k * h
@@ -227,26 +225,10 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
     finally:
         cat.close(status == "ok")
         sock.close()
-    done = rows[~np.isnan(rows[:, 0])]
-    _write_rows(out / "timeseries.csv", ["time", "contact_force", "head_displacement",
-                                         "contact_wire_displacement"], done)  # fmt: skip
-    summary = {
-        "case": plan.case.name,
-        "role": "server",
-        "status": status,
-        "steps": n,
-        "dt": h,
-        "t_reached": float(done[-1, 0]) if len(done) else 0.0,
-        "coupling": "delayed (serve)",
-        "network": {"rejected": peer.rejected, "late_inputs": peer.late},
-        "realtime": pacer.summary(),
-    }
-    if error:
-        summary["error"] = error
-    write_json(out / "summary.json", summary)
-    if status != "ok":
-        raise CoSimError(f"{error} (what was computed is in {out / 'timeseries.csv'})")
-    return summary
+    return _finish(
+        plan, "server", status, error, rows, "contact_wire_displacement", pacer,
+        {"rejected": peer.rejected, "late_inputs": peer.late},
+    )  # fmt: skip
 
 
 def rig(plan, server: tuple[str, int], wait: float | None = None,
@@ -256,8 +238,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
     velocity) and ``summary.json`` (round trips, late and lost answers) into the plan's folder
     and returns the summary."""
     from master.cosim.engine import Unit
-    from master.cosim.pace import Pacer, no_gc
-    from master.files import write_json
+    from master.cosim.pace import Pacer, no_gc, pinned
 
     setup, out = plan.setup, plan.out
     h, n = setup.step, plan.n_steps
@@ -292,7 +273,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
             vrs_out.append(pan.vr(setup.velocity_name))
         force = 0.0
         clock = time.perf_counter_ns
-        with no_gc():
+        with no_gc(), pinned() as pacer.cpu:
             pacer.start()
             for k in range(k0, n + 1):
                 t = k * h
@@ -306,8 +287,10 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
                     if got is not None:
                         force = got[0]
                         rtt.append(clock() - sent[k - 1])
+                    elif peer.bye:  # the server has ended: no force will come
+                        break
                 rows[k] = (t, force, values[0], values[1] if len(values) > 1 else np.nan)
-                if k == n or peer.bye:
+                if k == n:
                     break
                 pan.slave.setReal([vr_force], [force])
                 pan.call("fmi2DoStep", lambda t=t: pan.slave.doStep(t, h), t)
@@ -317,32 +300,43 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
     finally:
         pan.close(status == "ok")
         sock.close()
-    done = rows[~np.isnan(rows[:, 0])]
-    _write_rows(out / "timeseries.csv", ["time", "contact_force", "head_displacement",
-                                         "head_velocity"], done)  # fmt: skip
-    summary = {
-        "case": plan.case.name,
-        "role": "rig",
-        "status": status,
-        "steps": n,
-        "dt": h,
-        "server": f"{server[0]}:{server[1]}",
-        "network": {
+    return _finish(
+        plan, "rig", status, error, rows, "head_velocity", pacer,
+        {
+            "server": f"{server[0]}:{server[1]}",
             "late_answers": peer.late,
             "rejected": peer.rejected,
             "round_trip_us": _times(np.asarray(rtt, dtype=float) / 1e3),
         },
+    )  # fmt: skip
+
+
+def _finish(plan, role, status, error, rows, last_column, pacer, network) -> dict:
+    """``timeseries.csv`` (the rows reached: time, contact force, head displacement and the
+    side's ``last_column``) and ``summary.json`` of a server or rig, written whole; the summary,
+    or CoSimError after writing them where the side failed."""
+    from master.files import write_json
+
+    out = plan.out
+    done = rows[~np.isnan(rows[:, 0])]
+    names = ["time", "contact_force", "head_displacement", last_column]
+    tmp = out / "timeseries.csv.tmp"
+    np.savetxt(tmp, done, fmt="%.17g", delimiter=",", header=",".join(names), comments="")
+    tmp.replace(out / "timeseries.csv")
+    summary = {
+        "case": plan.case.name,
+        "role": role,
+        "status": status,
+        "steps": plan.n_steps,
+        "dt": plan.setup.step,
+        "t_reached": float(done[-1, 0]) if len(done) else 0.0,
+        "coupling": "delayed",
+        "network": network,
         "realtime": pacer.summary(),
     }
     if error:
         summary["error"] = error
     write_json(out / "summary.json", summary)
     if status != "ok":
-        raise CoSimError(error)
+        raise CoSimError(f"{error} (what was computed is in {out / 'timeseries.csv'})")
     return summary
-
-
-def _write_rows(path: Path, names: list[str], rows: np.ndarray) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    np.savetxt(tmp, rows, fmt="%.17g", delimiter=",", header=",".join(names), comments="")
-    tmp.replace(path)

@@ -6,7 +6,7 @@ edge to ``X.Y``, else to ``X``; a package's ``__init__`` is the package.
 The graph has no cycles, and the layers of the master run one way (top to bottom)::
 
     master.cli, master.__main__
-    master.studies.*, master.sweep.*, master.ssp
+    master.studies.*, master.sweep.*, master.ssp, master.hil
     master.run
     master.cosim.*, master.post.*, master.registry
     master.case
@@ -31,7 +31,7 @@ ROOTS = ("master", "fmus")
 #: top to bottom; a name ending in ".*" is the package and everything under it
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("master.cli", "master.__main__"),
-    ("master.studies.*", "master.sweep.*", "master.ssp"),
+    ("master.studies.*", "master.sweep.*", "master.ssp", "master.hil"),
     ("master.run",),
     ("master.cosim.*", "master.post.*", "master.registry", "master.limits"),
     ("master.case",),

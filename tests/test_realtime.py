@@ -166,10 +166,10 @@ def test_serve_and_rig_reproduce_the_delayed_coupling(all_fmus, tmp_path):
 
 @pytest.mark.fmu
 def test_server_holds_then_stops_when_the_rig_goes_silent(all_fmus, tmp_path):
-    """A rig that says HELLO, sends two steps and goes silent: the server keeps its pace,
-    holding the last head displacement (late inputs counted, the loop never blocked past half
-    a step), then stops after --rig-timeout with one line saying why, exit 1, and the rows it
-    computed kept."""
+    """A rig that says HELLO, sends two steps, restarts (HELLO again: READY at the server's
+    current step) and goes silent: the server keeps its pace, holding the last head
+    displacement (late inputs counted, the loop never blocked past half a step), then stops
+    after --rig-timeout with one line saying why, exit 1, and the rows it computed kept."""
     server = _cli(["serve", "thesis-tc1", "--port", "0", "--t-end", "5.0", "--rig-timeout",
                    "0.3", "--out", str(tmp_path / "serve")], tmp_path)  # fmt: skip
     try:
@@ -181,6 +181,16 @@ def test_server_holds_then_stops_when_the_rig_goes_silent(all_fmus, tmp_path):
             assert ready[:4] == (b"PCAT", 1, 2, 0)
             for k in range(2):
                 rig.sendto(struct.pack("<4sHHqd", b"PCAT", 1, 3, k, ready[5] + 1e-3), address)
+            # the server goes on without the rig: its forces keep coming, step after step
+            reached = 0
+            while reached < 20:
+                reached = struct.unpack("<4sHHqdd", rig.recvfrom(64)[0])[3]
+            # the rig restarts: READY again, at the step the server has reached
+            rig.sendto(struct.pack("<4sHHqd", b"PCAT", 1, 1, 0, 0.0), address)
+            again = None
+            while again is None or again[2] != 2:
+                again = struct.unpack("<4sHHqdd", rig.recvfrom(64)[0])
+            assert again[3] > 20 and np.isfinite(again[5])
         out, err = server.communicate(timeout=300)
     finally:
         server.kill()
@@ -190,4 +200,5 @@ def test_server_holds_then_stops_when_the_rig_goes_silent(all_fmus, tmp_path):
     assert summary["status"] == "failed" and summary["network"]["late_inputs"] > 10
     rows = _columns(tmp_path / "serve" / "timeseries.csv")
     assert 10 < len(rows["time"]) < 7143
-    assert np.all(rows["head_displacement"][3:] == ready[5] + 1e-3)  # held
+    held = rows["head_displacement"][3 : again[3]]
+    assert np.all(held == ready[5] + 1e-3)  # held until the restart put the head on the wire

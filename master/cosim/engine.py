@@ -538,9 +538,10 @@ def run_fmus(
                 "a paced (real-time) or delayed run couples one pantograph, not a train"
             )
         if pacer is not None:  # paced: the Python loop, one step at a time on the wall clock
-            from master.cosim.pace import no_gc
+            from master.cosim.pace import no_gc, pinned
 
-            with no_gc():
+            with no_gc(), pinned() as cpu:
+                pacer.cpu = cpu
                 pacer.start()
                 _python_loop(*loop_args, progress, stop, pacer, delayed)
             run_c = None

@@ -17,14 +17,46 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import os
 import time
 
 import numpy as np
 
-#: the loop sleeps until this long before a step is due, then spins [ns]
-SPIN_NS = 200_000
+#: the loop sleeps until this long before a step is due, then spins [ns]: longer than the
+#: steps run here, so that it spins all the way (waking from a sleep cost up to milliseconds
+#: on this project's virtual machines: 32 misses in 20 s with a 0.2 ms spin, 5 spinning)
+SPIN_NS = 2_000_000
+#: spin this long on the CPU the loop is pinned to before its clock starts [ns]
+SETTLE_NS = 200_000_000
 #: the percentiles reported [%]
 PERCENTILES = (50.0, 99.0, 99.9, 99.99)
+
+
+@contextlib.contextmanager
+def pinned():
+    """This process on one CPU, the last it may use (the first takes most interrupts), for the
+    duration; yields that CPU's number (None where affinity cannot be set). Pinned, a paced
+    loop here ran 20 s of 0.7 ms steps with no miss and at most 44 us late; unpinned, 5
+    misses of up to 3.6 ms (the scheduler moving it)."""
+    try:
+        allowed = os.sched_getaffinity(0)
+    except (AttributeError, OSError):  # not Linux
+        yield None
+        return
+    cpu = max(allowed)
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except OSError:
+        yield None
+        return
+    settle = time.perf_counter_ns() + SETTLE_NS  # moved to the CPU, and staying there
+    while time.perf_counter_ns() < settle:
+        pass
+    try:
+        yield cpu
+    finally:
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, allowed)
 
 
 @contextlib.contextmanager
@@ -71,6 +103,7 @@ class Pacer:
         self.t0 = 0
         self._began = 0
         self.steps = 0
+        self.cpu: int | None = None  # the CPU the loop was pinned to
 
     def start(self) -> None:
         self.t0 = self.clock()
@@ -126,6 +159,7 @@ class Pacer:
             "steps": max(n - 1, 0),
             "step_us": self.h_ns / 1e3,
             "first_step_us": self.first / 1e3,
+            "cpu": self.cpu,
             "deadline_misses": int(misses.size),
             "first_misses": [int(k) for k in misses[:10]],
             "lateness_us": dist(self.lateness),
@@ -141,6 +175,4 @@ class Pacer:
             tmp, table, fmt=("%d", "%.3f", "%.3f"), delimiter=",",
             header="step,lateness_us,step_time_us", comments="",
         )  # fmt: skip
-        import os
-
         os.replace(tmp, path)
