@@ -74,6 +74,8 @@ RUN_FILES = (
     "head_displacement.png",
     "psd.png",
     "wires.png",
+    "uplift.png",
+    "contact_force_pantographs.png",
 )
 RUN_DIRS = ("ssp",)
 

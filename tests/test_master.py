@@ -578,3 +578,19 @@ def test_pythonfmu_exports_its_finalizer():
         ["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
     )
     assert "finalizePythonInterpreter" in done.stdout.split()
+
+
+@pytest.mark.fmu
+def test_rerun_without_plots_leaves_no_old_figure(all_fmus, tmp_path):
+    """A case run again into its folder with `simulation.plots = false` leaves none of the
+    first run's figures beside the new numbers (every file a run writes is cleared first)."""
+    out = tmp_path / "tc1"
+    r = _cli(["run", "--t-end", "1.0", "--out", str(out)], all_fmus, tmp_path)  # passes a mast
+    assert r.returncode == 0, r.stderr
+    figures = sorted(p.name for p in out.glob("*.png"))
+    assert "uplift.png" in figures and len(figures) == 5
+    r = _cli(["run", "--t-end", "1.0", "--out", str(out), "--set", "simulation.plots=false"],
+             all_fmus, tmp_path)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob("*.png"))
+    assert (out / "summary.json").exists() and (out / "timeseries.csv").exists()
