@@ -195,6 +195,15 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
             pacer.start()
             for k in range(n + 1):
                 t = k * h
+                if k == 1:  # the clock starts with the rig's first step: both in phase
+                    first = peer.wait_for(0, rig_timeout)
+                    if first is None:
+                        raise CoSimError(
+                            f"the rig sent no head displacement within {rig_timeout:g} s of "
+                            "READY; stopping"
+                        )
+                    peer.values[0] = first
+                    pacer.due_now()
                 if k < n:
                     pacer.wait(k)
                 if k > 0:
@@ -273,7 +282,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
             vrs_out.append(pan.vr(setup.velocity_name))
         force = 0.0
         clock = time.perf_counter_ns
-        with no_gc(), pinned() as pacer.cpu:
+        with no_gc(), pinned(first=True) as pacer.cpu:
             pacer.start()
             for k in range(k0, n + 1):
                 t = k * h
@@ -286,7 +295,8 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
                     got = peer.wait_for(k - 1, wait)
                     if got is not None:
                         force = got[0]
-                        rtt.append(clock() - sent[k - 1])
+                        if k - 2 >= k0:  # F_{k-1} is the server's answer to w_{k-2}
+                            rtt.append(clock() - sent[k - 2])
                     elif peer.bye:  # the server has ended: no force will come
                         break
                 rows[k] = (t, force, values[0], values[1] if len(values) > 1 else np.nan)

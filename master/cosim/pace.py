@@ -33,8 +33,9 @@ PERCENTILES = (50.0, 99.0, 99.9, 99.99)
 
 
 @contextlib.contextmanager
-def pinned():
-    """This process on one CPU, the last it may use (the first takes most interrupts), for the
+def pinned(first: bool = False):
+    """This process on one CPU, the last it may use (the first takes most interrupts; the
+    first with ``first``, for a second paced process on the machine: an emulated rig), for the
     duration; yields that CPU's number (None where affinity cannot be set). Pinned, a paced
     loop here ran 20 s of 0.7 ms steps with no miss and at most 44 us late; unpinned, 5
     misses of up to 3.6 ms (the scheduler moving it)."""
@@ -43,7 +44,7 @@ def pinned():
     except (AttributeError, OSError):  # not Linux
         yield None
         return
-    cpu = max(allowed)
+    cpu = min(allowed) if first else max(allowed)
     try:
         os.sched_setaffinity(0, {cpu})
     except OSError:
@@ -124,6 +125,10 @@ class Pacer:
             now = clock()
         self.lateness[k] = now - due
         self._began = now
+
+    def due_now(self) -> None:
+        """Step 1 is due now: the clock starts again (a server whose rig has just begun)."""
+        self.t0 = self.clock()
 
     def done(self, k: int) -> None:
         now = self.clock()
