@@ -133,25 +133,6 @@ class _Peer:
         return True
 
 
-def _setup(unit, values: dict, t_end: float) -> None:
-    unit.instantiate()
-    unit.call(
-        "fmi2SetupExperiment",
-        lambda: unit.slave.setupExperiment(startTime=0.0, stopTime=t_end),
-        0.0,
-    )
-    unit.call("fmi2EnterInitializationMode", unit.slave.enterInitializationMode, 0.0)
-    for k, v in values.items():
-        unit.set_value(k, v)
-
-
-def _times(us: np.ndarray) -> dict:
-    if not us.size:
-        return {}
-    q = np.percentile(us, (50, 99, 99.9))
-    return {"p50": float(q[0]), "p99": float(q[1]), "p99.9": float(q[2]), "max": float(us.max())}
-
-
 def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
           rig_timeout: float = 10.0, ready=None) -> dict:  # fmt: skip
     """Run the planned case's catenary paced on the wall clock, serving a rig over UDP on
@@ -182,7 +163,7 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
     status, error, k = "ok", None, 0
     pacer = Pacer(h, n)
     try:
-        _setup(cat, setup.catenary_values, setup.t_end)
+        cat.begin(setup.t_end, setup.catenary_values)
         cat.call("fmi2ExitInitializationMode", cat.slave.exitInitializationMode, 0.0)
         vr_head, vr_force = cat.vr("head_displacement"), cat.vr("contact_force")
         vr_cwd = cat.vr("contact_wire_displacement")
@@ -247,7 +228,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
     velocity) and ``summary.json`` (round trips, late and lost answers) into the plan's folder
     and returns the summary."""
     from master.cosim.engine import Unit
-    from master.cosim.pace import Pacer, no_gc, pinned
+    from master.cosim.pace import Pacer, no_gc, percentiles, pinned
 
     setup, out = plan.setup, plan.out
     h, n = setup.step, plan.n_steps
@@ -263,7 +244,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
     status, error = "ok", None
     pacer = Pacer(h, n)
     try:
-        _setup(pan, setup.pantograph_values, setup.t_end)
+        pan.begin(setup.t_end, setup.pantograph_values)
         deadline = time.monotonic() + connect_timeout
         while peer.ready is None:
             sock.send(TO_SERVER.pack(MAGIC, VERSION, HELLO, 0, 0.0))
@@ -316,7 +297,7 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
             "server": f"{server[0]}:{server[1]}",
             "late_answers": peer.late,
             "rejected": peer.rejected,
-            "round_trip_us": _times(np.asarray(rtt, dtype=float) / 1e3),
+            "round_trip_us": percentiles(np.asarray(rtt, dtype=float) / 1e3),
         },
     )  # fmt: skip
 

@@ -80,6 +80,8 @@ def _wait(condition, what: str, timeout: float = 120.0, proc=None):
             raise AssertionError(f"{what}: the process ended first ({proc.returncode})")
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
+        # the other processes write files and say nothing: the condition is polled, the
+        # sleep only spaces the polls (the wait ends on the condition, or fails at timeout)
         time.sleep(0.05)
 
 

@@ -251,6 +251,19 @@ class Unit:
             "fmi2Instantiate", lambda: self.slave.instantiate(callbacks=cb, loggingOn=True), None
         )
 
+    def begin(self, t_end: float, values: dict | None = None) -> None:
+        """fmi2Instantiate (or fmi2Reset), fmi2SetupExperiment from 0 to ``t_end``,
+        fmi2EnterInitializationMode, then ``values`` set by name."""
+        self.instantiate()
+        self.call(
+            "fmi2SetupExperiment",
+            lambda: self.slave.setupExperiment(startTime=0.0, stopTime=t_end),
+            0.0,
+        )
+        self.call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, 0.0)
+        for k, v in (values or {}).items():
+            self.set_value(k, v)
+
     def reason(self) -> str:
         bad = [m for s, m in self.messages if s != "OK"] or [m for _, m in self.messages]
         return bad[-1] if bad else "no message logged"
@@ -481,13 +494,7 @@ def run_fmus(
     stop = interrupt.__enter__()
     try:
         for u in units:
-            u.instantiate()
-            u.call(
-                "fmi2SetupExperiment",
-                lambda u=u: u.slave.setupExperiment(startTime=0.0, stopTime=setup.t_end),
-                0.0,
-            )
-            u.call("fmi2EnterInitializationMode", u.slave.enterInitializationMode, 0.0)
+            u.begin(setup.t_end)
         for k, v in setup.catenary_values.items():
             cat.set_value(k, v)
         for k, v in setup.pantograph_values.items():

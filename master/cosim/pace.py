@@ -77,6 +77,17 @@ def no_gc():
             gc.enable()
 
 
+def percentiles(values: np.ndarray) -> dict:
+    """``{"p50": ..., "p99": ..., "p99.9": ..., "p99.99": ..., "max": ...}`` of ``values``
+    (empty where there are none)."""
+    if not values.size:
+        return {}
+    q = np.percentile(values, PERCENTILES)
+    out = {f"p{p:g}": float(v) for p, v in zip(PERCENTILES, q, strict=True)}
+    out["max"] = float(values.max())
+    return out
+
+
 class Pacer:
     """Paces ``n_steps`` steps of ``h`` seconds: :meth:`wait` before step k, :meth:`done`
     after it."""
@@ -152,13 +163,7 @@ class Pacer:
         misses = self.misses()
 
         def dist(values: np.ndarray) -> dict:
-            if n < 2:
-                return {}
-            us = values[1:n] / 1e3
-            q = np.percentile(us, PERCENTILES)
-            out = {f"p{p:g}": float(v) for p, v in zip(PERCENTILES, q, strict=True)}
-            out["max"] = float(us.max())
-            return out
+            return percentiles(values[1:n] / 1e3) if n >= 2 else {}
 
         return {
             "steps": max(n - 1, 0),
