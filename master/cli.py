@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -80,6 +81,28 @@ def _cmd_rig(args) -> int:
         f"p99.9 {rtt.get('p99.9', 0):.0f} / max {rtt.get('max', 0):.0f} us"
     )
     print(f"results in {plan.out}/")
+    return 0
+
+
+def _cmd_animate(args) -> int:
+    from master.animate import animate
+
+    film = animate(
+        Path(args.run_dir),
+        fmt=args.format,
+        out=None if args.out is None else Path(args.out),
+        window=args.window,
+        width=args.width,
+        every=args.every,
+        t0=-math.inf if args.t_from is None else args.t_from,
+        t1=math.inf if args.t_to is None else args.t_to,
+        fps=args.fps,
+        dpi=args.dpi,
+    )
+    print(
+        f"{film.path}: {film.frames} frames (t = {film.t0:.3g}-{film.t1:.3g} s) at "
+        f"{film.fps:.3g} fps, {film.bytes / 1e6:.2f} MB, in {film.seconds:.1f} s"
+    )
     return 0
 
 
@@ -653,6 +676,29 @@ def build_parser() -> argparse.ArgumentParser:
         )  # fmt: skip
         hp.add_argument("--force", action="store_true", help="replace another case's results")
         hp.set_defaults(func=_cmd_serve if name == "serve" else _cmd_rig)
+    an = sub.add_parser(
+        "animate", help="a film of a run's wires from its fields.csv (MP4 with ffmpeg, else GIF)"
+    )
+    an.add_argument("run_dir", help="a run's output folder (runs/<case>)")
+    an.add_argument("--format", choices=("mp4", "gif"),
+                    help="default: mp4 where ffmpeg is installed, else gif")  # fmt: skip
+    an.add_argument("--out", help="the film's file (default RUN_DIR/animation.<format>)")
+    an.add_argument(
+        "--window", choices=("follow", "line"), default="follow",
+        help="follow: the view moves with the pantograph (SS: the domain; LS: --width m "
+        "around it); line: everything the run covers (default follow)",
+    )  # fmt: skip
+    an.add_argument("--width", type=float, metavar="M",
+                    help="with --window follow: M metres around the pantograph (LS default: 3 "
+                    "spans; SS default: the domain)")  # fmt: skip
+    an.add_argument("--every", type=int, default=1, metavar="K",
+                    help="a frame every K-th fields row (default 1)")  # fmt: skip
+    an.add_argument("--from", dest="t_from", type=float, metavar="S", help="first time [s]")
+    an.add_argument("--to", dest="t_to", type=float, metavar="S", help="last time [s]")
+    an.add_argument("--fps", type=float,
+                    help="frames a second (default: real time, within 1-30)")  # fmt: skip
+    an.add_argument("--dpi", type=float, default=100.0, help="pixels per inch (default 100)")
+    an.set_defaults(func=_cmd_animate)
     c = sub.add_parser("cases", help="list the built-in cases")
     c.set_defaults(func=_cmd_cases)
     ln = sub.add_parser(

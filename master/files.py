@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import tomllib
 from array import array
@@ -244,6 +245,45 @@ def read_fields(path: Path) -> Fields:
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     n, x = _fields_x(header)
     return Fields(data[:, 0], data[:, 1], x, data[:, 2 : 2 + n], data[:, 2 + n :])
+
+
+def fields_header(path: Path) -> tuple[int, np.ndarray]:
+    """(nodes per wire, node positions [m]) of a ``fields.csv``, from its header; ValueError
+    for a file that is not one."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    if len(header) < 4 or header[:2] != ["time", "pantograph_x"] or len(header) % 2:
+        raise ValueError(
+            f"{path} is not a fields file (time, pantograph_x, carrier@X..., contact@X...)"
+        )
+    try:
+        return _fields_x(header)
+    except (IndexError, ValueError):
+        raise ValueError(f"{path} has a malformed header (carrier@X, contact@X columns)") from None
+
+
+def iter_fields(path: Path, every: int = 1, t0: float = -math.inf, t1: float = math.inf):
+    """The rows of a ``fields.csv`` one at a time, as (time, pantograph_x, w_carrier,
+    w_contact): every ``every``-th row with t0 <= time <= t1, read line by line (a long file
+    is never held whole). A last line cut short (a run killed while it wrote) ends the
+    iteration."""
+    n, _ = fields_header(path)
+    with open(path) as fh:
+        fh.readline()
+        k = -1
+        for line in fh:
+            t = float(line.split(",", 1)[0])
+            if t < t0:
+                continue
+            if t > t1:
+                break
+            k += 1
+            if k % every:
+                continue
+            vals = np.array(line.split(","), dtype=float)
+            if vals.size != 2 + 2 * n:
+                break
+            yield float(vals[0]), float(vals[1]), vals[2 : 2 + n], vals[2 + n :]
 
 
 def read_snapshot(path: Path, time_s: float):

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from master import __version__, limits
+from master import __version__, limits, scene
 from master.case import Case, check_name, write_case
 from master.cosim import CoSimSetup, run_fmus
 from master.cosim.engine import (
@@ -76,6 +76,9 @@ RUN_FILES = (
     "wires.png",
     "uplift.png",
     "contact_force_pantographs.png",
+    "contact_force_histogram.png",
+    "animation.mp4",
+    "animation.gif",
 )
 RUN_DIRS = ("ssp",)
 
@@ -638,7 +641,7 @@ def run_case(
 
     # the workers first: they import scipy.signal and matplotlib while the checks run and the
     # FMUs load (they touch no file until a job says so; a rejected case just closes them)
-    post = pipeline.start(post_workers)
+    post = pipeline.start(post_workers, writer_modules=scene.WRITER_MODULES)
     try:
         plan = prepare(
             eff,
@@ -718,6 +721,18 @@ def support_positions(p, t_end: float) -> list[float]:
     first = math.floor((p.start_position + min(every)) / p.span) - 1
     last = math.ceil((p.start_position + max(every) + p.speed * t_end) / p.span) + 1
     return [k * p.span for k in range(max(first, 0), last + 1)]
+
+
+def psd_marks(p) -> list[tuple[str, float]]:
+    """The frequencies marked on psd.png [Hz]: the span-passing frequency v / span and its
+    harmonics, and the dropper-passing frequency v / (dropper spacing), of ``p``'s line (mean
+    lengths on a line of unequal spans; :func:`master.scene.passing_frequencies`), labelled
+    f_s, 2f_s, ..., f_d."""
+    f = scene.passing_frequencies(p)
+    marks = [("$f_s$", f["span"])] + [(f"${k}f_s$", k * f["span"]) for k in range(2, 6)]
+    if "dropper" in f:
+        marks.append(("$f_d$", f["dropper"]))
+    return marks
 
 
 def _move_ssp(plan: Plan) -> None:
@@ -846,11 +861,11 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             [p.offset for p in eff.extra_pantographs],
             TRAIN_COLUMNS,
         )
-        head_plot = None  # simulation.plots = false: no figures
+        title = f"{eff.name} ({cat_params.formulation}, {cat_params.speed_kmh:g} km/h)"
+        head_plot = wires_plot = None  # simulation.plots = false: no figures
         if sim.plots:
             # the head displacement for its plot, read here while the stats worker reads its columns
             n_rows = n_steps // record_every + 1
-            fields_file = str(fields) if sim.fields_interval > 0 else None
             if n_rows <= pipeline.PLOT_SAMPLES:
                 t_head = read_raw(raw_path, len(names_ts), [0, 2])
                 head: dict[str, Any] = dict(t=t_head[:, 0], head=t_head[:, 1], band=None)
@@ -862,15 +877,18 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
                 )
             head_plot = post.submit(
                 "writer",
-                pipeline.plot_head_and_wires,
+                pipeline.plot_head,
                 str(out),
                 head["t"],
                 head["head"],
-                fields_file,
-                sim.snapshot_time,
-                eff.name,
+                win,
+                title,
                 head["band"],
             )
+            if sim.fields_interval > 0 and fields.exists():
+                wires_plot = post.submit(
+                    "writer", scene.plot_wires_png, str(out), str(fields), sim.snapshot_time
+                )
         numbers = post.result(stats)
         streamed = post.result(stream)
         raw_path.unlink(missing_ok=True)
@@ -879,7 +897,13 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         )
         plots = (
             post.submit(
-                "writer", pipeline.plot_force_and_psd, str(out), numbers.plot, win, eff.name
+                "writer",
+                pipeline.plot_force_and_psd,
+                str(out),
+                numbers.plot,
+                win,
+                title,
+                psd_marks(cat_params),
             )
             if sim.plots
             else None
@@ -896,8 +920,9 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
         )
         for entry, pan in zip(summary.get("pantographs", []), eff.pantographs, strict=False):
             entry["model"] = pan.model
-        if head_plot is not None:
-            post.result(head_plot)
+        for job in (head_plot, wires_plot):
+            if job is not None:
+                post.result(job)
         post.result(column)
         summary["peak_rss_mib"] = {
             "master": pipeline.peak_rss_mib(),

@@ -444,6 +444,14 @@ class LargeScaleCatenary(CatenaryModel):
         f = self._dk * (dw - self._l0)
         return np.maximum(f, 0.0) if slack else f
 
+    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray):
+        """(x, tension [N]) of every dropper of the line for the wires' displacements
+        ``carrier``, ``contact`` on the line's nodes (a ``fields`` row; ``j`` is not needed in
+        the fixed frame): as :meth:`dropper_forces` computes them, a dropper on a stitch wire
+        with the stitch wire at its rest position (its nodes are not in ``fields``)."""
+        u = np.concatenate([np.asarray(carrier), np.asarray(contact)])
+        return self.dropper_x.copy(), self._dropper_tensions(u, self._slack)
+
     # ------------------------------------------------------------------ outputs
     @property
     def pantograph_x(self) -> float:

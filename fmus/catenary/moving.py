@@ -588,18 +588,38 @@ class SmallScaleCatenary(CatenaryModel):
             x = np.concatenate([x, np.full(p.dropper_outputs - x.size, -1.0)])
         inside = (x >= 0.0) & (x <= self.L)
         if np.any(inside):
-            N = self.N
-            idx, wt, a = _dropper_nodes(x[inside], self.dx, N)
-            U = self._U
-            dw = _weighted(U[idx] - U[N + idx], wt)
-            kb = self._kd * blend(self.L - x[inside], p.blend_width)
-            k = dropper_stiffness(kb, a, self._dropper_c)
-            on = top[inside] >= 0  # hanging from a stitch wire's node
-            if np.any(on):
-                dw[on] = self._st_z[top[inside][on]] - _weighted(U[N + idx[on]], wt[on])
-                k[on] = dropper_stiffness(kb[on], a[on], self._dropper_cw)
-            forces[inside] += k * dw
+            forces[inside] += self._dynamic_tension(x[inside], top[inside], self._U, self._st_z)
         return np.maximum(forces, 0.0) if self._slack else forces
+
+    def _dynamic_tension(self, x, top, U, st_z) -> np.ndarray:
+        """The dynamic part of the tension [N] of droppers at x^ (inside the domain; ``top``:
+        the stitch-wire node each hangs from, -1: the carrier wire) for the dynamic wires ``U``
+        and stitch-wire coordinates ``st_z``."""
+        N = self.N
+        idx, wt, a = _dropper_nodes(x, self.dx, N)
+        dw = _weighted(U[idx] - U[N + idx], wt)
+        kb = self._kd * blend(self.L - x, self.p.blend_width)
+        k = dropper_stiffness(kb, a, self._dropper_c)
+        on = top >= 0  # hanging from a stitch wire's node
+        if np.any(on):
+            dw[on] = st_z[top[on]] - _weighted(U[N + idx[on]], wt[on])
+            k[on] = dropper_stiffness(kb[on], a[on], self._dropper_cw)
+        return k * dw
+
+    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray):
+        """(x^, tension [N]) of every dropper inside the domain at step j for the wires'
+        total displacements ``carrier``, ``contact`` on the domain's nodes (a ``fields`` row
+        of step j): static + dynamic tension as :meth:`dropper_forces` computes it (negative:
+        slack, where the model lets droppers go slack it is 0), a dropper on a stitch wire with
+        the stitch wire at its rest position (its nodes are not in ``fields``)."""
+        x, ids = self._active_droppers(j)
+        w0c, w0w = self.pseudo_static(j)
+        U = np.concatenate([np.asarray(carrier) - w0c, np.asarray(contact) - w0w])
+        top = self._dropper_top[ids] if self._line is not None else np.full(ids.size, -1)
+        forces = self._static_dropper_forces[ids] + self._dynamic_tension(
+            x, top, U, np.zeros(self._st_m.size)
+        )
+        return x, np.maximum(forces, 0.0) if self._slack else forces
 
     def _check_window(self, j: int) -> None:
         """On a described line the domain must stay on the line (its static solution)."""

@@ -55,7 +55,6 @@ from master.files import (
     add_filtered_column,
     check_names,
     read_raw,
-    read_snapshot,
 )
 
 log = logging.getLogger(__name__)
@@ -75,6 +74,9 @@ def peak_rss_mib() -> float:
         pass
     return 0.0
 
+
+#: bins of the contact-force histogram
+HISTOGRAM_BINS = 60
 
 #: stream_csv logs (debug) each time this many more rows are in the CSV
 LOG_ROWS = 5000
@@ -208,7 +210,11 @@ def summarize(
             own = _pantograph_numbers(st, h_k, up_k, x_k, sel, supports)
             numbers["pantographs"].append({"number": i + 2, "offset_m": float(off), **own})
             train_plot.append((f"pantograph {i + 2} ({off:+g} m)", filt_k[::k].copy()))
+    inside = filtered[sel]
+    counts, edges = np.histogram(inside, bins=HISTOGRAM_BINS)
     plot = {
+        "histogram": (counts, edges),
+        "statistics": numbers["contact_force"],
         "every": k,
         "t": t[::k].copy(),
         "force": force[::k].copy(),
@@ -304,43 +310,36 @@ def add_filtered_column_from(csv_path: str, filtered_path: str) -> None:
 
 
 # ------------------------------------------------------------------ the writer's plots
-def plot_head_and_wires(
-    out: str, t, head, fields: str | None, snapshot_time: float, name: str, band=None
-) -> None:
-    """head_displacement.png (the curve, or for a long record ``band = (t_mid, lo, hi,
-    width)``: its range per bin), and wires.png from the fields.csv snapshot nearest
-    ``snapshot_time`` (when there is a fields file)."""
+def plot_head(out: str, t, head, window, title: str, band=None) -> None:
+    """head_displacement.png: the curve, or for a long record ``band = (t_mid, lo, hi,
+    width)``: its range per bin; the analysis window shaded. ``title``: the run's (case,
+    formulation, speed)."""
     from master.post import plots
 
+    series, bands = [], []
     if band is None:
-        plots.plot_overlay(
-            Path(out) / "head_displacement.png",
-            [(name, t, head)],
-            "head displacement [m]",
-            f"{name}: pantograph-head displacement",
-        )
+        series = [("head displacement", t, head)]
     else:
         mid, lo, hi, width = band
-        plots.plot_overlay(
-            Path(out) / "head_displacement.png",
-            [],
-            "head displacement [m]",
-            f"{name}: pantograph-head displacement",
-            bands=[(f"{name}, range per {width:.3g} s", mid, lo, hi)],
-        )
-    if fields and Path(fields).exists():
-        ts, xp, x, wc, ww = read_snapshot(Path(fields), snapshot_time)
-        plots.plot_wires(
-            Path(out) / "wires.png",
-            [(f"t = {ts:.2f} s", x, wc, ww)],
-            title=f"{name}: wires at t = {ts:.2f} s (pantograph at x = {xp:.1f} m)",
-        )
+        bands = [(f"head displacement, range per {width:.3g} s", mid, lo, hi)]
+    plots.plot_overlay(
+        Path(out) / "head_displacement.png",
+        series,
+        "head displacement w [m]",
+        f"{title}: pantograph-head displacement",
+        bands=bands,
+        window=window,
+    )
 
 
-def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
-    """contact_force.png and psd.png from :func:`summarize`'s plot data; returns this
-    process's peak RSS [MiB]."""
+def plot_force_and_psd(out: str, plot: dict, window, title: str, marks=()) -> float:
+    """contact_force.png, contact_force_histogram.png (the filtered force in the window with
+    its statistics), psd.png (``marks``: (label, frequency [Hz]) drawn on it, the case's
+    passing frequencies) from :func:`summarize`'s plot data, and uplift.png /
+    contact_force_pantographs.png where there are data for them; returns this process's peak
+    RSS [MiB]. ``title``: the run's (case, formulation, speed)."""
     from master import post
+    from master.post import plots
 
     post.plot_contact_force(
         Path(out) / "contact_force.png",
@@ -348,19 +347,29 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
         plot["force"],
         plot["filtered"],
         window=window,
-        title=f"{name}: contact force",
+        title=f"{title}: contact force",
         raw_band=plot["band"],
         filtered_band=plot.get("band_filtered"),
     )
+    if plot.get("histogram") is not None:
+        counts, edges = plot["histogram"]
+        plots.plot_force_histogram(
+            Path(out) / "contact_force_histogram.png",
+            counts,
+            edges,
+            plot["statistics"],
+            window,
+            f"{title}: filtered contact force in the analysis window",
+        )
     post.plot_psd(
         Path(out) / "psd.png",
-        [(name, plot["psd_f"], plot["psd"])],
-        marks=[("span passing", 1.16), ("droppers", 10.4)],
+        [("filtered contact force", plot["psd_f"], plot["psd"])],
+        marks=list(marks),
+        note=_marks_note(marks),
+        title=f"{title}: PSD of the filtered contact force ({window[0]:g}-{window[1]:g} s)",
     )
     if plot.get("uplift"):
-        from master.post import plots
-
-        plots.plot_uplift_per_support(Path(out) / "uplift.png", plot["uplift"], name)
+        plots.plot_uplift_per_support(Path(out) / "uplift.png", plot["uplift"], title)
     if plot.get("train"):  # several pantographs: their filtered forces overlaid
         series = [("pantograph 1", plot["t"], plot["filtered"])]
         series += [(label, plot["t"], y) for label, y in plot["train"]]
@@ -368,9 +377,16 @@ def plot_force_and_psd(out: str, plot: dict, window, name: str) -> float:
             Path(out) / "contact_force_pantographs.png",
             series,
             "filtered contact force F [N]",
-            f"{name}: contact force of each pantograph (filtered)",
+            f"{title}: contact force of each pantograph (filtered)",
+            window=window,
         )
     return peak_rss_mib()
+
+
+def _marks_note(marks) -> str:
+    """What psd.png's marks f_s and f_d are (their frequencies)."""
+    names = {"$f_s$": "span passing", "$f_d$": "dropper passing"}
+    return "\n".join(f"{label} {names[label]} {f:.2f} Hz" for label, f in marks if label in names)
 
 
 # ------------------------------------------------------------------ in a worker process
@@ -458,7 +474,7 @@ class PostWorkers:
     """The stats and the writer worker: two ``ProcessPoolExecutor`` of one process each (so
     that each job runs where its modules were imported), started now."""
 
-    def __init__(self):
+    def __init__(self, writer_modules: tuple[str, ...] = ()):
         import logging.handlers
 
         ctx = multiprocessing.get_context("forkserver")
@@ -472,7 +488,7 @@ class PostWorkers:
         self._pools = {}
         for name, modules, run_over in (
             ("stats", STATS_MODULES, None),
-            ("writer", WRITER_MODULES, self._run_over),
+            ("writer", WRITER_MODULES + tuple(writer_modules), self._run_over),
         ):
             self._pools[name] = ProcessPoolExecutor(
                 1,
@@ -614,9 +630,12 @@ class InProcess:
         pass
 
 
-def start(post_workers: bool = True) -> PostWorkers | InProcess:
+def start(
+    post_workers: bool = True, writer_modules: tuple[str, ...] = ()
+) -> PostWorkers | InProcess:
     """The run's post-processing: :class:`PostWorkers` when ``post_workers`` (and the
-    ``forkserver`` start method exists), else :class:`InProcess`."""
+    ``forkserver`` start method exists), else :class:`InProcess`. ``writer_modules``: what the
+    writer imports besides its own modules (the caller's jobs for it: the run's wires figure)."""
     if post_workers and can_start_workers():
-        return PostWorkers()
+        return PostWorkers(writer_modules)
     return InProcess()

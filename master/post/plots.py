@@ -33,6 +33,15 @@ def new_axes(
     return fig, list(fig.subplots(rows, cols, sharex=sharex, squeeze=False).ravel())
 
 
+def time_colours(n: int) -> list:
+    """``n`` colours for curves at successive times: greys, the earliest lightest and the
+    latest black (so that the last one reads as "now", and colour maps of values stay
+    distinct from them)."""
+    if n == 1:
+        return ["0.0"]
+    return [str(round(0.72 * (1.0 - i / (n - 1)), 3)) for i in range(n)]
+
+
 def save(
     fig,
     ax,
@@ -55,7 +64,9 @@ def save(
             # "best" tests every vertex of every curve against the legend box: for long time
             # series a fixed corner (``legend``) is much cheaper
             a.legend(loc=legend, fontsize=legend_size)
-    if tight:
+    if fig.get_layout_engine() is not None:
+        pass  # the figure lays itself out (e.g. layout="constrained": colour bars)
+    elif tight:
         fig.tight_layout()
     else:
         # fixed margins for the fixed figure sizes of new_axes: tight_layout draws the whole
@@ -115,15 +126,19 @@ def plot_overlay(
     title: str,
     xlabel: str = "time t [s]",
     bands: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]] = (),
+    window: tuple[float, float] | None = None,
 ) -> Path:
     """Overlay of several curves ``series = [(label, x, y), ...]`` (e.g. LS vs SS head
     displacement) and ranges ``bands = [(label, x_mid, lo, hi), ...]`` (a long record as its
-    min to max per bin). ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
+    min to max per bin); ``window``: the analysis window shaded (x in seconds).
+    ``ylabel``/``xlabel`` should carry units. Returns the PNG path."""
     fig, ax = new_axes()
     for label, x, y in series:
         ax.plot(x, y, lw=1.2, label=label)
     for label, x, lo, hi in bands:
         ax.fill_between(x, lo, hi, step="mid", lw=0.0, alpha=0.6, label=label)
+    if window is not None:
+        ax.axvspan(window[0], window[1], color="tab:orange", alpha=0.12, label="analysis window")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -137,11 +152,13 @@ def plot_psd(
     ylabel: str = "PSD [N²/Hz]",
     title: str = "Power spectral density",
     marks: Sequence[tuple[str, float]] = (),
+    note: str = "",
 ) -> Path:
     """Spectra ``curves = [(label, f, Pxx), ...]`` on a log scale for ``0 < f <= fmax``.
 
-    ``marks = [(label, frequency), ...]`` draws dashed vertical lines, e.g. the expected
-    span-passing (1.16 Hz) and dropper (10.4 Hz) frequencies. Returns the PNG path.
+    ``marks = [(label, frequency), ...]`` draws dashed vertical lines named on a top axis, e.g.
+    the span-passing frequency and its harmonics and the dropper-passing frequency; ``note``
+    (e.g. what the marks are) goes in a box in the upper right. Returns the PNG path.
     """
     fig, ax = new_axes()
     for label, f, p in curves:
@@ -149,16 +166,13 @@ def plot_psd(
         pp = np.asarray(p, dtype=float)
         keep = (ff > 0.0) & (ff <= fmax) & (pp > 0.0)  # log scale: no DC bin, no zeros
         ax.semilogy(ff[keep], pp[keep], lw=1.2, label=label)
-    for label, fm in marks:
-        ax.axvline(fm, ls="--", lw=0.9, color="k", alpha=0.6)
-        ax.annotate(
-            label,
-            (fm, 1.0),
-            xycoords=("data", "axes fraction"),
-            xytext=(3, -12),
-            textcoords="offset points",
-            fontsize="small",
-        )
+    shown = [(label, fm) for label, fm in marks if 0.0 < fm <= fmax]
+    for _, fm in shown:
+        ax.axvline(fm, ls="--", lw=0.9, color="k", alpha=0.5)
+    if shown:  # their names as ticks of a top axis: they never overlap the curves
+        top = ax.secondary_xaxis("top")
+        top.set_xticks([fm for _, fm in shown], [label for label, _ in shown], fontsize="small")
+        top.tick_params(length=3)
     from matplotlib.ticker import LogFormatter, NullFormatter
 
     # plain "1e-05" tick labels: the default 10^x labels go through mathtext (~0.1 s a figure)
@@ -168,7 +182,54 @@ def plot_psd(
     ax.set_xlabel("frequency f [Hz]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    return save(fig, ax, path)
+    if note:
+        ax.text(0.99, 0.80, note, transform=ax.transAxes, ha="right", va="top", fontsize="small",
+                bbox={"facecolor": "white", "alpha": 0.8, "lw": 0.5})  # fmt: skip
+    return save(fig, ax, path, legend="upper right", tight=bool(marks))
+
+
+def plot_force_histogram(
+    path: PathLike, counts, edges, stats: Mapping, window: tuple[float, float], title: str
+) -> Path:
+    """contact_force_histogram.png: the distribution of the filtered contact force in the
+    analysis window (``counts`` per bin of ``edges`` [N], as a probability density), the
+    normal density of its mean and standard deviation (what the statistical extremes
+    F_m +- 3 sigma assume), and the EN 50318 statistics of ``stats`` (summary
+    ``contact_force``: mean, std, stat_max, stat_min, max, min) drawn on it and listed."""
+    counts = np.asarray(counts, dtype=float)
+    edges = np.asarray(edges, dtype=float)
+    width = np.diff(edges)
+    density = counts / max(counts.sum(), 1.0) / width
+    fig, ax = new_axes((8.0, 4.5))
+    ax.stairs(density, edges, fill=True, color="tab:blue", alpha=0.45, label="filtered force")
+    mean, std = float(stats["mean"]), float(stats["std"])
+    if std > 0.0:
+        f = np.linspace(min(edges[0], mean - 3.5 * std), max(edges[-1], mean + 3.5 * std), 300)
+        ax.plot(f, np.exp(-0.5 * ((f - mean) / std) ** 2) / (std * np.sqrt(2 * np.pi)),
+                color="tab:blue", lw=1.2, label="normal, same mean and std")  # fmt: skip
+    lines = (
+        ("mean", mean, "-", "k"),
+        ("mean - 3 std", float(stats["stat_min"]), "--", "tab:red"),
+        ("mean + 3 std", float(stats["stat_max"]), "--", "tab:red"),
+        ("min", float(stats["min"]), ":", "tab:purple"),
+        ("max", float(stats["max"]), ":", "tab:purple"),
+    )
+    for label, value, ls, color in lines:
+        ax.axvline(value, ls=ls, lw=1.3, color=color)
+        ax.annotate(f"{label}\n{value:.1f} N", (value, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -22), textcoords="offset points", fontsize="x-small",
+                    color=color)  # fmt: skip
+    loss = stats.get("loss_percent")
+    text = f"mean {mean:.1f} N, std {std:.1f} N\n{window[0]:g}-{window[1]:g} s"
+    if loss is not None:
+        text += f"\ncontact loss (raw force) {float(loss):.2f} %"
+    ax.text(0.99, 0.70, text, transform=ax.transAxes, ha="right", va="top", fontsize="small",
+            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0.5})  # fmt: skip
+    ax.set_ylim(0.0, 1.25 * float(density.max(initial=0.0)) or 1.0)
+    ax.set_xlabel("filtered contact force F [N]")
+    ax.set_ylabel("probability density [1/N]")
+    ax.set_title(title)
+    return save(fig, ax, path, legend="center right")
 
 
 def plot_wires(
