@@ -113,8 +113,8 @@ def _trace(run_dir: Path, scene: Scene):
     if "contact_force_filtered" in cols:
         curves.append(("filtered", cols["contact_force_filtered"][::k]))
     for i in range(2, 5):
-        if f"contact_force[{i}]" in cols:
-            curves.append((f"pantograph {i} (raw)", cols[f"contact_force[{i}]"][::k]))
+        if f"contact_force_{i}" in cols:
+            curves.append((f"pantograph {i} (raw)", cols[f"contact_force_{i}"][::k]))
     return t[::k], curves, scene.case.window
 
 
@@ -170,7 +170,7 @@ def animate(
         ax.set_ylim(a - pad, b + pad)
     if window == "line":
         cat.set_xlim(lo, hi)
-    cat.legend(loc="center", fontsize="x-small", ncols=3)
+    fig.legend()
     writer = (
         FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
         if fmt == "mp4"

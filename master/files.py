@@ -224,50 +224,59 @@ def add_filtered_column(path: Path, filtered: np.ndarray) -> None:
 @dataclass(frozen=True)
 class Fields:
     """Snapshots of both wires: ``time`` and ``pantograph_x`` (n_t), node positions ``x`` (n)
-    [m], ``carrier`` and ``contact`` (n_t x n) vertical positions [m]."""
+    [m], ``carrier`` and ``contact`` (n_t x n) vertical positions [m]; ``stitch_x`` (m) and
+    ``stitch`` (n_t x m): the stitch wires' nodes (m = 0 on a line without them)."""
 
     time: np.ndarray
     pantograph_x: np.ndarray
     x: np.ndarray
     carrier: np.ndarray
     contact: np.ndarray
+    stitch_x: np.ndarray
+    stitch: np.ndarray
 
 
-def _fields_x(header: list[str]) -> tuple[int, np.ndarray]:
-    n = (len(header) - 2) // 2
-    return n, np.array([float(h.split("@")[1]) for h in header[2 : 2 + n]])
+def fields_header(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(node positions [m], stitch-wire node positions [m]) of a ``fields.csv``, from its
+    header: ``time, pantograph_x, carrier@X..., contact@X..., stitch@X...``; ValueError for a
+    file that is not one."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    kinds = [h.split("@")[0] for h in header[2:]]
+    n = kinds.count("carrier")
+    if (
+        header[:2] != ["time", "pantograph_x"]
+        or n == 0
+        or kinds != ["carrier"] * n + ["contact"] * n + ["stitch"] * (len(kinds) - 2 * n)
+    ):
+        raise ValueError(
+            f"{path} is not a fields file (time, pantograph_x, carrier@X..., contact@X..., "
+            "stitch@X...)"
+        )
+    try:
+        at = np.array([float(h.split("@")[1]) for h in header[2:]])
+    except (IndexError, ValueError):
+        raise ValueError(f"{path} has a malformed header (carrier@X columns)") from None
+    return at[:n], at[2 * n :]
 
 
 def read_fields(path: Path) -> Fields:
     """Every snapshot of a ``fields.csv``."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
+    x, sx = fields_header(path)
+    n, m = x.size, sx.size
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    n, x = _fields_x(header)
-    return Fields(data[:, 0], data[:, 1], x, data[:, 2 : 2 + n], data[:, 2 + n :])
-
-
-def fields_header(path: Path) -> tuple[int, np.ndarray]:
-    """(nodes per wire, node positions [m]) of a ``fields.csv``, from its header; ValueError
-    for a file that is not one."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-    if len(header) < 4 or header[:2] != ["time", "pantograph_x"] or len(header) % 2:
-        raise ValueError(
-            f"{path} is not a fields file (time, pantograph_x, carrier@X..., contact@X...)"
-        )
-    try:
-        return _fields_x(header)
-    except (IndexError, ValueError):
-        raise ValueError(f"{path} has a malformed header (carrier@X, contact@X columns)") from None
+    return Fields(data[:, 0], data[:, 1], x, data[:, 2 : 2 + n], data[:, 2 + n : 2 + 2 * n],
+                  sx, data[:, 2 + 2 * n : 2 + 2 * n + m])  # fmt: skip
 
 
 def iter_fields(path: Path, every: int = 1, t0: float = -math.inf, t1: float = math.inf):
     """The rows of a ``fields.csv`` one at a time, as (time, pantograph_x, w_carrier,
-    w_contact): every ``every``-th row with t0 <= time <= t1, read line by line (a long file
-    is never held whole). A last line cut short (a run killed while it wrote) ends the
-    iteration."""
-    n, _ = fields_header(path)
+    w_contact, w_stitch): every ``every``-th row with t0 <= time <= t1, read line by line (a
+    long file is never held whole). A last line cut short (a run killed while it wrote) ends
+    the iteration."""
+    x, sx = fields_header(path)
+    n = x.size
+    width = 2 + 2 * n + sx.size
     with open(path) as fh:
         fh.readline()
         k = -1
@@ -281,16 +290,17 @@ def iter_fields(path: Path, every: int = 1, t0: float = -math.inf, t1: float = m
             if k % every:
                 continue
             vals = np.array(line.split(","), dtype=float)
-            if vals.size != 2 + 2 * n:
+            if vals.size != width:
                 break
-            yield float(vals[0]), float(vals[1]), vals[2 : 2 + n], vals[2 + n :]
+            yield (float(vals[0]), float(vals[1]), vals[2 : 2 + n], vals[2 + n : 2 + 2 * n],
+                   vals[2 + 2 * n :])  # fmt: skip
 
 
 def read_snapshot(path: Path, time_s: float):
     """(time, pantograph_x, x, w_carrier, w_contact) of the ``fields.csv`` row nearest
     ``time_s``, read line by line up to it (a long file is not read whole)."""
     with open(path) as fh:
-        header = fh.readline().strip().split(",")
+        fh.readline()
         best, best_dt = None, float("inf")
         for line in fh:
             t = float(line.split(",", 1)[0])
@@ -301,5 +311,6 @@ def read_snapshot(path: Path, time_s: float):
     if best is None:
         raise ValueError(f"{path} has no snapshot")
     vals = np.array([float(v) for v in best.split(",")])
-    n, x = _fields_x(header)
-    return vals[0], vals[1], x, vals[2 : 2 + n], vals[2 + n :]
+    x, _ = fields_header(path)
+    n = x.size
+    return vals[0], vals[1], x, vals[2 : 2 + n], vals[2 + n : 2 + 2 * n]

@@ -38,8 +38,11 @@ class View:
     """One ``fields.csv`` row seen on the line: ``x`` the nodes' line positions [m];
     ``carrier``/``contact`` the wires' heights [m]; ``carrier_dyn``/``uplift`` their
     displacements from the static equilibrium [m]; ``dropper_x`` [m] and ``tension`` [N] of
-    every dropper in view (tension <= 0: slack); ``pantographs`` each pantograph's line
-    position [m] (the first's first)."""
+    every dropper in view (tension <= 0: slack), ``dropper_top`` the height of each one's
+    upper end (the carrier wire, or the stitch wire it hangs from) [m]; ``stitch_x``,
+    ``stitch`` the stitch wires as one polyline from clamp to clamp (NaN between wires; empty
+    without them) [m]; ``pantographs`` each pantograph's line position [m] (the first's
+    first)."""
 
     t: float
     x: np.ndarray
@@ -49,6 +52,9 @@ class View:
     uplift: np.ndarray
     dropper_x: np.ndarray
     tension: np.ndarray
+    dropper_top: np.ndarray
+    stitch_x: np.ndarray
+    stitch: np.ndarray
     pantographs: np.ndarray
 
     @property
@@ -93,6 +99,15 @@ class Scene:
             else None
         )
         self._dt = p.dt
+        static = self.model if p.formulation == "LS" else getattr(self.model, "line_static", None)
+        #: each stitch wire's (first node, last node, left clamp, right clamp) [m]
+        self.stitches: list[tuple[int, int, float, float]] = []
+        if static is not None and static._st_m.size:
+            xl, xr = static._st_xl, static._st_xr
+            for q0 in np.flatnonzero(~np.isnan(xl)):
+                q1 = int(np.flatnonzero(~np.isnan(xr[q0:]))[0]) + int(q0)
+                self.stitches.append((int(q0), q1, float(xl[q0]), float(xr[q1])))
+            self._stitch_x = np.asarray(static._st_x, dtype=float)
 
     @classmethod
     def from_run(cls, run_dir: Path) -> Scene:
@@ -121,10 +136,11 @@ class Scene:
             s = k * self.p.span
         return s[(s >= lo) & (s <= hi)]
 
-    def view(self, t: float, pantograph_x: float, carrier, contact) -> View:
+    def view(self, t: float, pantograph_x: float, carrier, contact, stitch=None) -> View:
         """The :class:`View` of a ``fields.csv`` row (time [s], pantograph 1's line position
-        [m], both wires' heights on the nodes [m]). ValueError where the row does not belong to
-        this case (its node count, or SS: its pantograph position)."""
+        [m], both wires' heights on the nodes [m], the stitch-wire nodes' heights [m]; None or
+        empty: at rest). ValueError where the row does not belong to this case (its node
+        count, or SS: its pantograph position)."""
         m = self.model
         carrier = np.asarray(carrier, dtype=float)
         contact = np.asarray(contact, dtype=float)
@@ -146,29 +162,60 @@ class Scene:
         else:
             s = 0.0
             w0c, w0w = m.static_u[: m.N], m.static_u[m.N :]
-        xd, tension = m.droppers_at(j, carrier, contact)
+        if self.stitches and (stitch is None or np.size(stitch) == 0):
+            stitch = None
+        xd, tension = m.droppers_at(j, carrier, contact, stitch)
+        x = m.x + s
+        xd = np.asarray(xd) + s
+        top = np.interp(xd, x, carrier)
+        sx, sz = self._stitch_polyline(x, carrier, stitch)
+        if sx.size:  # droppers between a stitch wire's clamps hang from it
+            on = np.zeros(xd.size, dtype=bool)
+            for _, _, xl, xr in self.stitches:
+                on |= (xd > xl) & (xd < xr)
+            ok = ~np.isnan(sz)
+            top[on] = np.interp(xd[on], sx[ok], sz[ok])
         return View(
             t=float(t),
-            x=m.x + s,
+            x=x,
             carrier=carrier,
             contact=contact,
             carrier_dyn=carrier - w0c,
             uplift=contact - w0w,
-            dropper_x=np.asarray(xd) + s,
+            dropper_x=xd,
             tension=np.asarray(tension, dtype=float),
+            dropper_top=top,
+            stitch_x=sx,
+            stitch=sz,
             pantographs=pantograph_x + self.offsets,
         )
 
+    def _stitch_polyline(self, x, carrier, stitch) -> tuple[np.ndarray, np.ndarray]:
+        """The stitch wires inside [x[0], x[-1]] as one polyline (clamp, nodes, clamp; NaN
+        between wires): positions and heights [m] (``stitch`` None: at rest)."""
+        if not self.stitches:
+            return np.zeros(0), np.zeros(0)
+        static = self.model if self.formulation == "LS" else self.model.line_static
+        z = static.static_z if stitch is None else np.asarray(stitch, dtype=float)
+        xs, zs = [], []
+        for q0, q1, xl, xr in self.stitches:
+            if xl < x[0] or xr > x[-1]:
+                continue
+            xs += [xl, *self._stitch_x[q0 : q1 + 1], xr, np.nan]
+            zs += [float(np.interp(xl, x, carrier)), *z[q0 : q1 + 1],
+                   float(np.interp(xr, x, carrier)), np.nan]  # fmt: skip
+        return np.array(xs, dtype=float), np.array(zs, dtype=float)
+
     def views(self, fields: Path, every: int = 1, t0: float = -math.inf, t1: float = math.inf):
         """:meth:`view` of every ``every``-th row of ``fields`` in [t0, t1], one at a time."""
-        n, _ = fields_header(fields)
-        if n != self.model.N:
+        x, sx = fields_header(fields)
+        if x.size != self.model.N:
             raise ValueError(
-                f"{fields} has {n} nodes a wire, the case's catenary {self.model.N}: it is not "
-                "this run's fields file"
+                f"{fields} has {x.size} nodes a wire, the case's catenary {self.model.N}: it "
+                "is not this run's fields file"
             )
-        for t, xp, wc, ww in iter_fields(fields, every, t0, t1):
-            yield self.view(t, xp, wc, ww)
+        for t, xp, wc, ww, wz in iter_fields(fields, every, t0, t1):
+            yield self.view(t, xp, wc, ww, wz if sx.size else None)
 
     def static_tension_max(self) -> float:
         """The largest static dropper tension [N] (the colour scale's reference)."""
@@ -239,6 +286,8 @@ class CatenaryFigure:
         kw = {"cmap": TENSION_CMAP, "norm": self.norm}
         (self._carrier,) = cat.plot([], [], color="tab:blue", lw=1.3, label="carrier wire")
         (self._contact,) = cat.plot([], [], color="tab:red", lw=1.3, label="contact wire")
+        (self._stitch,) = cat.plot([], [], color="tab:green", lw=1.2,
+                                   label="stitch wires" if scene.stitches else None)  # fmt: skip
         self._droppers = LineCollection([], lw=1.6, **kw)
         self._slack = LineCollection([], lw=1.6, colors=SLACK_COLOR, linestyles="dotted")
         cat.add_collection(self._droppers)
@@ -292,6 +341,11 @@ class CatenaryFigure:
             ax.grid(True, alpha=0.35)
         self._support_lines: list = []
 
+    def legend(self) -> None:
+        """The catenary axes' legend, below the figure (it would hide wires inside)."""
+        self.fig.legend(*self.axes[0].get_legend_handles_labels(), loc="outside lower center",
+                        ncols=7, fontsize="small", frameon=False)  # fmt: skip
+
     def draw_supports(self, lo: float, hi: float) -> None:
         """Dashed vertical lines at the supports in [lo, hi] on the wire axes."""
         for k, xs in enumerate(self.scene.supports(lo, hi)):
@@ -304,12 +358,13 @@ class CatenaryFigure:
         cursor on the force trace at its time."""
         x = view.x
         xd, ten = view.dropper_x, view.tension
-        top = np.interp(xd, x, view.carrier)
+        top = view.dropper_top
         bottom = np.interp(xd, x, view.contact)
         segs = np.stack([np.column_stack([xd, top]), np.column_stack([xd, bottom])], axis=1)
         slack = view.slack
         self._carrier.set_data(x, view.carrier)
         self._contact.set_data(x, view.contact)
+        self._stitch.set_data(view.stitch_x, view.stitch)
         self._droppers.set_segments(list(segs[~slack]))
         self._droppers.set_array(ten[~slack])
         self._slack.set_segments(list(segs[slack]))
@@ -379,7 +434,7 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     cat.set_xlim(lo, hi)
     where = f"pantograph at x = {last.pantographs[0]:.1f} m"
     cat.set_title(f"{scene.title}: wires at t = {last.t:.2f} s ({where})")
-    cat.legend(loc="center", fontsize="x-small", ncols=3)
+    fig.legend()
     fig.axes[2].legend(loc="best", fontsize="x-small", ncols=len(views))
     return plots.save(fig.fig, fig.axes, Path(out) / "wires.png", legend=None, tight=True)
 
@@ -387,10 +442,11 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
 def _nearest_views(scene: Scene, fields: Path, times: list[float]) -> list[View]:
     """The views of the fields rows nearest each of ``times`` (increasing), read once."""
     best: list = [None] * len(times)
-    for t, xp, wc, ww in iter_fields(fields):
+    for row in iter_fields(fields):
+        t = row[0]
         for i, want in enumerate(times):
             if best[i] is None or abs(t - want) < abs(best[i][0] - want):
-                best[i] = (t, xp, wc, ww)
+                best[i] = row
         if t > times[-1] + 1e-9 and all(b is not None for b in best):
             break
     rows = {b[0]: b for b in best if b is not None}  # one view per row

@@ -29,7 +29,8 @@ pantograph the FMU is what it was.
 ``fields_file`` (String): when not empty, the FMU writes both wires' total displacement every
 ``fields_interval`` seconds to this CSV file: columns ``time``, ``pantograph_x``, then
 ``carrier@X`` and ``contact@X`` for each node coordinate X [m] (SS: moving-frame coordinate from
-the rear boundary; LS: line coordinate from the first mast).
+the rear boundary; LS: line coordinate from the first mast), then ``stitch@X`` for each node of
+the line's stitch wires (X: line coordinate; none without stitch wires).
 
 A communication step must be a positive whole multiple of ``dt``; otherwise, or for a
 non-finite input, ``do_step`` logs the reason and returns False (fmi2Discard). A state that
@@ -463,10 +464,12 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
                     f"{'' if os.path.isdir(folder) else ' does not exist'})"
                 )
             x = self._core.fields()[0]
+            sx = self._core.stitch_fields()[0]
             head = (
                 ["time", "pantograph_x"]
                 + [f"carrier@{xi:.6g}" for xi in x]
                 + [f"contact@{xi:.6g}" for xi in x]
+                + [f"stitch@{xi:.6g}" for xi in sx]
             )
             self._fields.write(",".join(head) + "\n")
             self._write_fields()
@@ -478,12 +481,14 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
     def _write_fields(self):
         core = self._core
         _, wc, ww = core.fields()
+        wz = core.stitch_fields()[1]
         if self._fields_fmt is None:  # one format for the whole row: %.17g reads back exactly
-            self._fields_fmt = ",".join(["%.17g"] * (2 + wc.size + ww.size)) + "\n"
+            self._fields_fmt = ",".join(["%.17g"] * (2 + wc.size + ww.size + wz.size)) + "\n"
         self._fields.write(
             self._fields_fmt
-            % (self._start_time + core.t, core.pantograph_x, *wc.tolist(), *ww.tolist())
-        )
+            % (self._start_time + core.t, core.pantograph_x, *wc.tolist(), *ww.tolist(),
+               *wz.tolist())
+        )  # fmt: skip
 
     def do_step(self, current_time, step_size):
         n = self._steps_for(current_time, step_size)

@@ -444,13 +444,19 @@ class LargeScaleCatenary(CatenaryModel):
         f = self._dk * (dw - self._l0)
         return np.maximum(f, 0.0) if slack else f
 
-    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray):
-        """(x, tension [N]) of every dropper of the line for the wires' displacements
-        ``carrier``, ``contact`` on the line's nodes (a ``fields`` row; ``j`` is not needed in
-        the fixed frame): as :meth:`dropper_forces` computes them, a dropper on a stitch wire
-        with the stitch wire at its rest position (its nodes are not in ``fields``)."""
+    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray, stitch=None):
+        """(x, tension [N]) of every dropper of the line for the wires' heights ``carrier``,
+        ``contact`` on the line's nodes and the stitch-wire nodes' ``stitch`` (a ``fields``
+        row; None: at rest; ``j`` is not needed in the fixed frame), as
+        :meth:`dropper_forces` computes them."""
         u = np.concatenate([np.asarray(carrier), np.asarray(contact)])
-        return self.dropper_x.copy(), self._dropper_tensions(u, self._slack)
+        z = None if stitch is None else np.asarray(stitch, dtype=float)
+        return self.dropper_x.copy(), self._dropper_tensions(u, self._slack, z)
+
+    def stitch_fields(self) -> tuple[np.ndarray, np.ndarray]:
+        """(line positions [m], heights [m]) of the stitch wires' nodes now (empty: none)."""
+        ms = self._st_m.size
+        return np.asarray(self._st_x, dtype=float).copy(), self._st_z[:ms].copy()
 
     # ------------------------------------------------------------------ outputs
     @property

@@ -606,20 +606,31 @@ class SmallScaleCatenary(CatenaryModel):
             k[on] = dropper_stiffness(kb[on], a[on], self._dropper_cw)
         return k * dw
 
-    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray):
+    def droppers_at(self, j: int, carrier: np.ndarray, contact: np.ndarray, stitch=None):
         """(x^, tension [N]) of every dropper inside the domain at step j for the wires'
-        total displacements ``carrier``, ``contact`` on the domain's nodes (a ``fields`` row
-        of step j): static + dynamic tension as :meth:`dropper_forces` computes it (negative:
-        slack, where the model lets droppers go slack it is 0), a dropper on a stitch wire with
-        the stitch wire at its rest position (its nodes are not in ``fields``)."""
+        heights ``carrier``, ``contact`` on the domain's nodes and the stitch-wire nodes'
+        ``stitch`` (a ``fields`` row of step j; None: at rest): static + dynamic tension as
+        :meth:`dropper_forces` computes it (negative: slack; where the model lets droppers go
+        slack, 0)."""
         x, ids = self._active_droppers(j)
         w0c, w0w = self.pseudo_static(j)
         U = np.concatenate([np.asarray(carrier) - w0c, np.asarray(contact) - w0w])
         top = self._dropper_top[ids] if self._line is not None else np.full(ids.size, -1)
-        forces = self._static_dropper_forces[ids] + self._dynamic_tension(
-            x, top, U, np.zeros(self._st_m.size)
-        )
+        z = np.zeros(self._st_m.size)
+        if stitch is not None and z.size:
+            z = np.asarray(stitch, dtype=float) - self.line_static.static_z
+        forces = self._static_dropper_forces[ids] + self._dynamic_tension(x, top, U, z)
         return x, np.maximum(forces, 0.0) if self._slack else forces
+
+    def stitch_fields(self) -> tuple[np.ndarray, np.ndarray]:
+        """(line positions [m], heights [m]) of the stitch wires' nodes now (empty: none):
+        their static heights plus their dynamic coordinates."""
+        ms = self._st_m.size
+        if not ms:
+            return np.zeros(0), np.zeros(0)
+        return np.asarray(self._st_x, dtype=float).copy(), self.line_static.static_z + self._st_z[
+            :ms
+        ]
 
     def _check_window(self, j: int) -> None:
         """On a described line the domain must stay on the line (its static solution)."""
