@@ -16,6 +16,7 @@ range are read in a first pass over the fields, so every frame has the same axes
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -31,7 +32,7 @@ from master.scene import CatenaryFigure, Scene
 FORMATS = ("mp4", "gif")
 WINDOWS = ("follow", "line")
 #: the frame rate's bounds [1/s]: the default plays in real time within them
-FPS_RANGE = (1.0, 30.0)
+FPS_RANGE = (1, 30)
 #: the most samples of the force trace drawn
 TRACE_SAMPLES = 20000
 
@@ -52,7 +53,7 @@ class Film:
     frames: int
     t0: float
     t1: float
-    fps: float
+    fps: int
     seconds: float
     bytes: int
 
@@ -78,7 +79,7 @@ def _check(run_dir: Path, fmt: str | None, out: Path | None, every: int, width, 
         if value is not None and not (math.isfinite(value) and value > 0):
             raise CaseError(f"{name} {value:g} must be a finite number > 0")
     if fps is not None and not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
-        raise CaseError(f"--fps {fps:g} must be {FPS_RANGE[0]:g}-{FPS_RANGE[1]:g} frames a second")
+        raise CaseError(f"--fps {fps:g} must be {FPS_RANGE[0]}-{FPS_RANGE[1]} frames a second")
     if fmt is None and out is not None and out.suffix.lstrip(".") in FORMATS:
         fmt = out.suffix.lstrip(".")
     if fmt is None:
@@ -127,7 +128,7 @@ def animate(
     every: int = 1,
     t0: float = -math.inf,
     t1: float = math.inf,
-    fps: float | None = None,
+    fps: int | None = None,
     dpi: float = 100.0,
     progress: bool = True,
 ) -> Film:
@@ -154,7 +155,7 @@ def animate(
         )
     interval = scene.case.simulation.fields_interval * every
     if fps is None:
-        fps = min(max(1.0 / interval, FPS_RANGE[0]), FPS_RANGE[1])
+        fps = min(max(round(1.0 / interval), FPS_RANGE[0]), FPS_RANGE[1])
     span = scene.span
     if width is None and scene.formulation == "LS":
         width = 3.0 * span
@@ -180,27 +181,35 @@ def animate(
     start = time.perf_counter()
     bar = tqdm(total=extent["frames"], unit="frame", desc=path.name,
                disable=not progress or None, mininterval=0.5)  # fmt: skip
-    frames, first, last = 0, None, None
+    frames, first, last = 0, math.nan, math.nan
+    writer.setup(fig.fig, str(tmp), dpi)
     try:
-        with writer.saving(fig.fig, str(tmp), dpi):
-            for view in scene.views(fields, every, t0, t1):
-                fig.set_view(view)
-                if window == "follow":
+        for view in scene.views(fields, every, t0, t1):
+            fig.set_view(view)
+            if window == "follow":
+                if width is None:  # SS: its moving domain
+                    cat.set_xlim(float(view.x[0]), float(view.x[-1]))
+                else:
                     xp = float(view.pantographs[0])
-                    if width is None:  # SS: its moving domain
-                        cat.set_xlim(float(view.x[0]), float(view.x[-1]))
-                    else:
-                        cat.set_xlim(xp - 0.5 * width, xp + 0.5 * width)
-                where = f"pantograph at x = {view.pantographs[0]:.1f} m"
-                cat.set_title(f"{scene.title}: t = {view.t:.2f} s, {where}")
-                if frames == 0:  # lay out once: the axes keep their places in every frame
-                    fig.fig.canvas.draw()
-                    fig.fig.set_layout_engine("none")
-                writer.grab_frame()
-                frames += 1
-                first = view.t if first is None else first
-                last = view.t
-                bar.update(1)
+                    cat.set_xlim(max(xp - 0.5 * width, lo), min(xp + 0.5 * width, hi))
+            where = f"pantograph at x = {view.pantographs[0]:.1f} m"
+            cat.set_title(f"{scene.title}: t = {view.t:.2f} s, {where}")
+            if frames == 0:  # lay out once: the axes keep their places in every frame
+                fig.fig.canvas.draw()
+                fig.fig.set_layout_engine("none")
+            writer.grab_frame()
+            frames += 1
+            first = view.t if frames == 1 else first
+            last = view.t
+            bar.update(1)
+    except BaseException:
+        # the writer's own clean-up (ffmpeg's process, pillow's frames); what it makes of a
+        # broken film is thrown away with the temporary file, the first error is the one told
+        with contextlib.suppress(Exception):
+            writer.finish()
+        raise
+    else:
+        writer.finish()
         os.replace(tmp, path)
     finally:
         bar.close()
@@ -208,9 +217,9 @@ def animate(
     return Film(
         path=path,
         frames=frames,
-        t0=float(first),
-        t1=float(last),
-        fps=float(fps),
+        t0=first,
+        t1=last,
+        fps=fps,
         seconds=time.perf_counter() - start,
         bytes=path.stat().st_size,
     )

@@ -695,7 +695,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a frame every K-th fields row (default 1)")  # fmt: skip
     an.add_argument("--from", dest="t_from", type=float, metavar="S", help="first time [s]")
     an.add_argument("--to", dest="t_to", type=float, metavar="S", help="last time [s]")
-    an.add_argument("--fps", type=float,
+    an.add_argument("--fps", type=int,
                     help="frames a second (default: real time, within 1-30)")  # fmt: skip
     an.add_argument("--dpi", type=float, default=100.0, help="pixels per inch (default 100)")
     an.set_defaults(func=_cmd_animate)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,6 +82,7 @@ class Scene:
         self.p = p
         self.formulation = p.formulation
         self.speed = p.speed
+        self.model: Any
         if p.formulation == "SS":
             self.model = SmallScaleCatenary(p, compiled=False)
         else:  # the line's geometry and static equilibrium only: nothing to step
@@ -283,7 +285,7 @@ class CatenaryFigure:
         for ax in (car, con):
             ax.sharex(cat)
         self.norm = Normalize(0.0, max(tension_max, 1.0))
-        kw = {"cmap": TENSION_CMAP, "norm": self.norm}
+        kw: dict[str, Any] = {"cmap": TENSION_CMAP, "norm": self.norm}
         (self._carrier,) = cat.plot([], [], color="tab:blue", lw=1.3, label="carrier wire")
         (self._contact,) = cat.plot([], [], color="tab:red", lw=1.3, label="contact wire")
         (self._stitch,) = cat.plot([], [], color="tab:green", lw=1.2,

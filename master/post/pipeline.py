@@ -46,6 +46,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -480,9 +481,9 @@ class PostWorkers:
         ctx = multiprocessing.get_context("forkserver")
         # the forkserver imports numpy and this module once; both workers fork from it
         ctx.set_forkserver_preload([__name__])
-        self._run_over = ctx.Event()
-        self._log_queue = ctx.Queue()
-        self._listener = logging.handlers.QueueListener(self._log_queue, _ToMasterLoggers())
+        self._run_over: Any = ctx.Event()
+        self._log_queue: Any = ctx.Queue()
+        self._listener: Any = logging.handlers.QueueListener(self._log_queue, _ToMasterLoggers())
         self._listener.start()
         level = logging.getLogger(__name__).getEffectiveLevel()
         self._pools = {}
