@@ -588,7 +588,7 @@ def test_rerun_without_plots_leaves_no_old_figure(all_fmus, tmp_path):
     r = _cli(["run", "--t-end", "1.0", "--out", str(out)], all_fmus, tmp_path)  # passes a mast
     assert r.returncode == 0, r.stderr
     figures = sorted(p.name for p in out.glob("*.png"))
-    assert "uplift.png" in figures and len(figures) == 5
+    assert "uplift.png" in figures and len(figures) == 6
     r = _cli(["run", "--t-end", "1.0", "--out", str(out), "--set", "simulation.plots=false"],
              all_fmus, tmp_path)  # fmt: skip
     assert r.returncode == 0, r.stderr
