@@ -222,8 +222,13 @@ def _cmd_run(args) -> int:
                 f"(first at steps {', '.join(map(str, rt['first_misses']))}; realtime.csv)",
                 file=sys.stderr,
             )
-    print(f"results in {out}/")
+    print(f"results in {out}/" + _report_line(out))
     return 0
+
+
+def _report_line(out: Path) -> str:
+    """``; report: OUT/report.html`` where the folder has its page, else nothing."""
+    return f"; report: {out}/report.html" if (out / "report.html").is_file() else ""
 
 
 def _cmd_export_ssp(args) -> int:
@@ -365,7 +370,7 @@ def _cmd_sweep(args) -> int:
         )
     for run_id, status, error in res["failures"]:
         print(f"  {run_id} {status}: {error}")
-    print(f"results in {res['out']}/results.csv")
+    print(f"results in {res['out']}/results.csv" + _report_line(Path(res["out"])))
     if args.estimate:
         return 0
     return 0 if res["ok"] == res["runs"] else 1

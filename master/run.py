@@ -12,6 +12,8 @@ Output folder (default ``runs/<case>``):
 - ``fields.csv``: both wires every ``fields_interval`` s (written by the catenary FMU).
 - ``summary.json``: statistics over the analysis window (docs/cases.md), wall time, real-time
   factor, the processes' peak memory; ``case.toml``: the effective case; PNG plots.
+- ``report.html``: all of it on one self-contained page (:mod:`master.post.report`), written
+  after ``summary.json`` by every run that writes one, a failed or interrupted one too.
 
 The post-processing runs in two worker processes started at the start (master/post/pipeline.py):
 the stats worker (scipy.signal: filter, statistics, PSD) and the writer worker (matplotlib:
@@ -76,6 +78,8 @@ RUN_FILES = (
     "wires.png",
     "uplift.png",
     "contact_force_pantographs.png",
+    "report.html",
+    "report.html.tmp",
 )
 RUN_DIRS = ("ssp",)
 
@@ -924,10 +928,27 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
 
 def _write_summary(out: Path, summary: dict, post) -> None:
     """``summary.json``, with what went wrong in the post-processing's workers (``warnings``:
-    a worker that died, whose jobs the master then did itself)."""
+    a worker that died, whose jobs the master then did itself), then ``report.html`` from
+    it (:func:`_write_report`)."""
     if post.notes:
         summary["warnings"] = list(post.notes)
     write_json(out / "summary.json", summary)
+    _write_report(out, summary)
+
+
+def _write_report(out: Path, summary: dict) -> None:
+    """``report.html`` (:func:`master.post.report.write_run_report`) for the folder whose
+    ``summary.json`` was just written. A page that cannot be written changes nothing about
+    the run: a warning in the log and in summary.json's ``warnings`` (rewritten)."""
+    from master.post import report
+
+    try:
+        report.write_run_report(out)
+    except Exception as err:  # noqa: BLE001 - the page is an extra: the results stand
+        note = f"report.html not written: {type(err).__name__}: {err}"
+        log.warning("%s", note)
+        summary.setdefault("warnings", []).append(note)
+        write_json(out / "summary.json", summary)
 
 
 def _post_failed(post, stream, summary: dict, out: Path, timing, status: str, error: str) -> None:
