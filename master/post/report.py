@@ -142,6 +142,8 @@ th { background: #f6f8fa; font-weight: 600; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.what, span.what { color: #57606a; }
 .scroll { overflow-x: auto; }
+td.long { min-width: 30em; }
+td.id { white-space: nowrap; }
 .meta { color: #57606a; margin: 0 0 1em; }
 .headline { font-size: 1.05em; margin: 0.8em 0; }
 .status { display: inline-block; padding: 0.05em 0.55em; border-radius: 0.8em;
@@ -392,6 +394,8 @@ def _caption(name: str) -> str:
     if name in FIGURE_CAPTIONS:
         return FIGURE_CAPTIONS[name]
     stem = name[:-4] if name.lower().endswith(".png") else name
+    if stem.startswith("sweep_"):
+        return f"The sweep's plotted outputs against {stem[6:]}"
     return stem.replace("_", " ")
 
 
@@ -475,14 +479,17 @@ def source_commit() -> str | None:
     return lines[1] + (" + local changes" if status.strip() else "")
 
 
-def _version_html(summary_version: object) -> str:
-    rows = [
-        (
-            "results made by",
-            f"pantocat {esc(summary_version)}" if summary_version else "unknown (no summary)",
-        ),
-        ("report written by", f"pantocat {esc(__version__)}, Python {esc(sys.version.split()[0])}"),
-    ]
+def _version_html(summary_version: object, run: bool = True) -> str:
+    """The code's version: the summary's ``pantocat_version`` (``run``: a run's page), the
+    version and the source's commit (:func:`source_commit`) of the code writing the page,
+    and the time written."""
+    rows = []
+    if run:
+        made = f"pantocat {esc(summary_version)}" if summary_version else "unknown (no summary)"
+        rows.append(("results made by", made))
+    rows.append(
+        ("report written by", f"pantocat {esc(__version__)}, Python {esc(sys.version.split()[0])}")
+    )
     commit = source_commit()
     if commit is not None:
         rows.append(("source commit", f"<code>{esc(commit)}</code>"))
@@ -621,6 +628,7 @@ def write_run_report(out: Path) -> Path:
         else "<p>(no <code>case.toml</code>)</p>"
     )
     parts.append('<h2 id="files">Files</h2>')
+    parts.append("<p>The folder's files when this page was written (links relative to it).</p>")
     parts.append(_files_html(out))
     parts.append('<h2 id="version">Version</h2>')
     parts.append(_version_html(s.get("pantocat_version")))
@@ -649,7 +657,7 @@ def _cell_html(text: str) -> str:
     try:
         value = float(text)
     except ValueError:
-        return f"<td>{esc(text)}</td>"
+        return f'<td class="long">{esc(text)}</td>' if len(text) > 40 else f"<td>{esc(text)}</td>"
     return f'<td class="num" title="{esc(text)}">{esc(number(value))}</td>'
 
 
@@ -691,7 +699,7 @@ def write_sweep_report(
             f"<td>{esc(_values_text(v))}</td></tr>"
             for k, v in params.items()
         )
-        parts.append(_table(rows, ("parameter", "values", "")))
+        parts.append(_table(rows, ("parameter", "count", "values")))
     else:
         parts.append("<p>(no swept parameters: one run)</p>")
     if settings:
@@ -712,7 +720,7 @@ def write_sweep_report(
         f"<pre>{esc(sweep_text)}</pre>" if sweep_text is not None else "<p>(no sweep.toml)</p>"
     )
     parts.append('<h2 id="version">Version</h2>')
-    parts.append(_version_html(__version__))
+    parts.append(_version_html(None, run=False))
     return _write(out, _page(f"sweep {name} (pantocat)", "\n".join(parts)))
 
 
@@ -760,13 +768,18 @@ def _results_html(out: Path, max_rows: int) -> str:
                      f"{link}.</p>")  # fmt: skip
     else:
         parts.append(f"<p>Every run, as in {link}; a run's id links its own report.</p>")
+    # shown as run, run_id, status, then the rest in the file's order (the error last)
+    first = [header.index(c) for c in ("run", "run_id", "status") if c in header]
+    order = first + [j for j in range(len(header)) if j not in first]
     body = []
     for row in shown:
         cells = []
-        for j, text in enumerate(row):
-            if j == i_id and (out / text / REPORT).is_file():
+        for j in order:
+            text = row[j] if j < len(row) else ""
+            if j == i_id and text and (out / text / REPORT).is_file():
                 cells.append(
-                    f'<td><a class="run" href="{_href(f"{text}/{REPORT}")}">{esc(text)}</a></td>'
+                    f'<td class="id"><a class="run" href="{_href(f"{text}/{REPORT}")}">'
+                    f"{esc(text)}</a></td>"
                 )
             elif j == i_status:
                 cells.append(
@@ -775,7 +788,7 @@ def _results_html(out: Path, max_rows: int) -> str:
             else:
                 cells.append(_cell_html(text))
         body.append(f"<tr>{''.join(cells)}</tr>")
-    head = "".join(f"<th><code>{esc(h)}</code></th>" for h in header)
+    head = "".join(f"<th><code>{esc(header[j])}</code></th>" for j in order)
     parts.append(
         f'<div class="scroll"><table id="results-table"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(body)}</tbody></table></div>"

@@ -41,11 +41,15 @@ Output folder ``OUT`` (default ``runs/sweep-<name>``):
   (one line per combination of the other parameters in a grid); against the speed the
   EN 50318:2002 ranges at 250 and 300 km/h are drawn where the speeds lie in the plot.
 - ``sweep.toml``: the sweep file.
+- ``report.html``: the parameters, the status counts, the table (its first rows) linking each
+  run's own ``report.html``, the figures, on one self-contained page
+  (:mod:`master.post.report`), written at the end, also of a stopped sweep.
 """
 
 from __future__ import annotations
 
 import csv
+import html
 import io
 import json
 import logging
@@ -546,9 +550,16 @@ def run_sweep(
                 table.add(run, rec)
         skipped = n_runs - len(todo)
         ex = _Execution(sweep, out, table, paths, allow_large, progress, estimate)
+        state = None  # how the sweep stopped, where it did not run to its end
         try:
             if todo:
                 ex.run(todo, scheduler, workers, send_fmus)
+        except KeyboardInterrupt:
+            state = "interrupted (Ctrl-C): the runs not finished are pending"
+            raise
+        except Exception as err:
+            state = f"stopped: {' '.join(str(err).split())}"
+            raise
         finally:
             table.write(final=True)
             plot_results(sweep, table.plot_rows(), out)
@@ -557,6 +568,7 @@ def run_sweep(
             # (a stopped sweep's), the marker the workers looked for
             shutil.rmtree(out / ATTEMPTS, ignore_errors=True)
             (out / MARKER).unlink(missing_ok=True)
+            write_report(sweep, out, state)
     finally:
         lock.release()
     return {
@@ -575,6 +587,33 @@ def run_sweep(
         "estimate": ex.projection,
         "wall_time_s": time.perf_counter() - t0,
     }
+
+
+def write_report(sweep: Sweep, out: Path, state: str | None = None) -> Path | None:
+    """The sweep's ``report.html`` (:func:`master.post.report.write_sweep_report`) from what
+    its folder holds; ``state``: how the sweep stopped, where it did not run to its end. A
+    page that cannot be written is a warning in the log, not the sweep's failure (None)."""
+    from master.post.report import write_sweep_report
+
+    settings = {
+        "base": sweep.base,
+        "mode": sweep.mode,
+        "runs": sweep.count(),
+        "overrides": sweep.overrides,
+        "outputs": list(sweep.outputs),
+    }
+    try:
+        return write_sweep_report(
+            out,
+            sweep.name,
+            sweep.parameters,
+            description=sweep.description,
+            settings=settings,
+            state=state,
+        )
+    except Exception as err:  # noqa: BLE001 - the page is an extra: the table stands
+        log.warning("the sweep's report.html not written: %s: %s", type(err).__name__, err)
+        return None
 
 
 def local_cluster(n: int, local_directory: str | None = None):
@@ -920,18 +959,23 @@ def _worker_run_task(task: dict, fmu_files: dict | None) -> dict:
 
 
 def _relocate(run_dir: Path, attempt: Path, rec: dict) -> dict:
-    """The record, ``summary.json`` and ``run.log`` of a run moved from its attempt folder:
-    the attempt's path in their text (an error naming the time series, say) made the run's."""
+    """The record, ``summary.json``, ``run.log`` and ``report.html`` of a run moved from its
+    attempt folder: the attempt's path in their text (an error naming the time series, say)
+    made the run's."""
     old, new = str(attempt), str(run_dir)
     rec = json.loads(json.dumps(rec).replace(json.dumps(old)[1:-1], json.dumps(new)[1:-1]))
     rec["attempt"] = attempt.name
-    for name in ("summary.json", "run.log"):
+    for name, was, now in (
+        ("summary.json", old, new),
+        ("run.log", old, new),
+        ("report.html", html.escape(old), html.escape(new)),
+    ):
         path = run_dir / name
         if path.exists():
             text = path.read_text(encoding="utf-8", errors="replace")
-            if old in text:
+            if was in text:
                 tmp = path.with_name(name + ".tmp")
-                tmp.write_text(text.replace(old, new), encoding="utf-8")
+                tmp.write_text(text.replace(was, now), encoding="utf-8")
                 os.replace(tmp, path)
     return rec
 
