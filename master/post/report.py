@@ -770,11 +770,11 @@ def _results_html(out: Path, max_rows: int) -> str:
         parts.append(f"<p>Every run, as in {link}; a run's id links its own report.</p>")
     # shown as run, run_id, status, then the rest in the file's order (the error last)
     first = [header.index(c) for c in ("run", "run_id", "status") if c in header]
-    order = first + [j for j in range(len(header)) if j not in first]
+    columns = first + [j for j in range(len(header)) if j not in first]
     body = []
     for row in shown:
         cells = []
-        for j in order:
+        for j in columns:
             text = row[j] if j < len(row) else ""
             if j == i_id and text and (out / text / REPORT).is_file():
                 cells.append(
@@ -788,7 +788,7 @@ def _results_html(out: Path, max_rows: int) -> str:
             else:
                 cells.append(_cell_html(text))
         body.append(f"<tr>{''.join(cells)}</tr>")
-    head = "".join(f"<th><code>{esc(header[j])}</code></th>" for j in order)
+    head = "".join(f"<th><code>{esc(header[j])}</code></th>" for j in columns)
     parts.append(
         f'<div class="scroll"><table id="results-table"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(body)}</tbody></table></div>"
