@@ -180,7 +180,7 @@ def test_report_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
 def test_sweep_report_shows_the_first_rows(tmp_path):
     """A large table: the first 500 rows, a line saying how many there are with a link to
     results.csv, a run's id linked only where its report.html exists, the status counts over
-    every row."""
+    every row; a stopped sweep's state on top, a long list of values shortened."""
     out = tmp_path / "sweep"
     out.mkdir()
     statuses = ["ok", "failed", "ok", "pending"] * 150
@@ -195,8 +195,9 @@ def test_sweep_report_shows_the_first_rows(tmp_path):
     (out / "run-0002" / "report.html").write_text("")
     (out / "run-0550").mkdir()  # beyond the rows shown
     (out / "run-0550" / "report.html").write_text("")
+    stopped = "interrupted (Ctrl-C): the runs not finished are pending"
     path = report.write_sweep_report(
-        out, "big", {"catenary.speed_kmh": [200.0 + i for i in range(600)]}
+        out, "big", {"catenary.speed_kmh": [200.0 + i for i in range(600)]}, state=stopped
     )
     page = _Page(path.read_text(encoding="utf-8"))
     assert page.all_text().count("run-0") == 500
@@ -209,6 +210,8 @@ def test_sweep_report_shows_the_first_rows(tmp_path):
     assert "600 runs" in counts and "300 ok" in counts and "150 failed" in counts
     assert "150 pending" in counts and "0 crashed" in counts
     assert "<bad>" in page.all_text() and "bad" not in {t for t, _ in page.tags}
+    assert page.text_of("state") == stopped  # a stopped sweep says so on top
+    assert "200, 201, 202, 203, 204, 205, …, 794, 795" in page.all_text()  # 600 values, short
 
 
 def test_source_commit_only_for_a_checkout(tmp_path):
