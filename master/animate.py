@@ -214,6 +214,10 @@ def animate(
     finally:
         bar.close()
         tmp.unlink(missing_ok=True)
+    if path.parent.resolve() == run_dir.resolve() and (run_dir / "report.html").exists():
+        from master.post import report
+
+        report.write_run_report(run_dir)  # the run's page links its new film
     return Film(
         path=path,
         frames=frames,

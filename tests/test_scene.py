@@ -198,7 +198,7 @@ def _film_frames_gif(path: Path):
 @pytest.mark.parametrize("name", ["thesis-tc1", "stitched-ls"])
 def test_animate_gif(runs, name, tmp_path):
     """A GIF of one frame per fields row, at the fields' rate (real time: 20 fps), that
-    moves."""
+    moves; the run's report.html then links it."""
     from master.cli import main
 
     out = tmp_path / name
@@ -210,6 +210,7 @@ def test_animate_gif(runs, name, tmp_path):
     assert frames[0][0].shape == (round(8.5 * 40), round(10 * 40), 3)
     assert np.mean(frames[0][0] != frames[-1][0]) > 0.01
     assert not list(out.glob(".animation*"))
+    assert 'href="animation.gif"' in (out / "report.html").read_text()  # the page links it
 
 
 @pytest.mark.fmu

@@ -50,12 +50,15 @@ FIGURE_ORDER = (
     "contact_force_pantographs.png",
 )
 FIGURE_CAPTIONS = {
-    "contact_force.png": "Contact force over time, raw and filtered (low-pass at cutoff_hz)",
+    "contact_force.png": "Contact force over time, raw and filtered (low-pass at cutoff_hz), "
+    "the analysis window shaded",
     "contact_force_histogram.png": "Distribution of the filtered contact force over the "
-    "analysis window",
-    "psd.png": "Power spectral density of the filtered contact force over the analysis window",
+    "analysis window, with the EN 50318 statistics (mean, mean +- 3 std, min, max)",
+    "psd.png": "Power spectral density of the filtered contact force over the analysis window; "
+    "f_s the span-passing frequency and its harmonics, f_d the dropper-passing frequency",
     "head_displacement.png": "Pantograph head displacement over time",
-    "wires.png": "Carrier and contact wire at the snapshot time (simulation.snapshot_time)",
+    "wires.png": "The catenary at the snapshot time (droppers coloured by tension), the carrier "
+    "wire's displacement and the contact wire's uplift at it and three earlier times",
     "uplift.png": "Largest uplift of the contact wire at each support passed",
     "contact_force_pantographs.png": "Every pantograph's filtered contact force",
 }
