@@ -202,6 +202,7 @@ PANTOGRAPHS_COST = ["python", "benchmarks/pantographs.py"]
 DOUBLE_CASES = ("en50318-double-250", "en50318-double")
 LINE_LENGTH = ["python", "benchmarks/line_length.py"]
 SWEEP_BENCH = ["python", "benchmarks/sweep_bench.py"]
+PICTURES = ["python", "benchmarks/pictures.py"]
 LATENCY = ["python", "benchmarks/latency.py"]
 PACED = ["python", "-m", "master", "run", "thesis-tc1", "--t-end", "600", "--realtime",
          "--no-post-workers", "--set", "simulation.fields_interval=0",
@@ -603,6 +604,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "double-compare": (["python", "-m", "master", "compare", "CASE"], gen_double_compare),
     "pantographs-cost": (PANTOGRAPHS_COST, lambda r: gen_printed(r, PANTOGRAPHS_COST)),
     "sweep-bench": (SWEEP_BENCH, lambda r: gen_printed(r, SWEEP_BENCH)),
+    "pictures-cost": (PICTURES, lambda r: gen_printed(r, PICTURES)),
     "sweep-estimate": (SWEEP_ESTIMATE, gen_sweep_estimate),
     "latency": (LATENCY, lambda r: gen_printed(r, LATENCY)),
     "paced-run": (PACED, gen_paced),

@@ -194,9 +194,6 @@ def animate(
                     cat.set_xlim(max(xp - 0.5 * width, lo), min(xp + 0.5 * width, hi))
             where = f"pantograph at x = {view.pantographs[0]:.1f} m"
             cat.set_title(f"{scene.title}: t = {view.t:.2f} s, {where}")
-            if frames == 0:  # lay out once: the axes keep their places in every frame
-                fig.fig.canvas.draw()
-                fig.fig.set_layout_engine("none")
             writer.grab_frame()
             frames += 1
             first = view.t if frames == 1 else first

@@ -276,14 +276,22 @@ class CatenaryFigure:
         from matplotlib.figure import Figure
 
         self.scene = scene
-        ratios = [1.4, 1.0, 1.3] + ([1.1] if trace is not None else [])
-        fig = Figure(figsize=figsize, layout="constrained")
+        fig = Figure(figsize=figsize)
         FigureCanvasAgg(fig)
-        axes = list(fig.subplots(len(ratios), 1, gridspec_kw={"height_ratios": ratios}))
+        # a fixed layout in inches (no layout engine: it would measure every frame's text):
+        # the three wire axes in one block, the force trace below it, the colour bar beside
+        # the block, the legend under everything
+        w, h = figsize
+        outer = fig.add_gridspec(
+            2 if trace is not None else 1, 1, height_ratios=[3.7, 1.1][: 1 + (trace is not None)],
+            left=1.0 / w, right=1.0 - 1.05 / w, top=1.0 - 0.4 / h, bottom=0.95 / h, hspace=0.3,
+        )  # fmt: skip
+        wires = outer[0].subgridspec(3, 1, height_ratios=[1.4, 1.0, 1.3], hspace=0.1)
+        cat = fig.add_subplot(wires[0])
+        car = fig.add_subplot(wires[1], sharex=cat)
+        con = fig.add_subplot(wires[2], sharex=cat)
+        axes = [cat, car, con] + ([fig.add_subplot(outer[1])] if trace is not None else [])
         self.fig, self.axes = fig, axes
-        cat, car, con = axes[:3]
-        for ax in (car, con):
-            ax.sharex(cat)
         self.norm = Normalize(0.0, max(tension_max, 1.0))
         kw: dict[str, Any] = {"cmap": TENSION_CMAP, "norm": self.norm}
         (self._carrier,) = cat.plot([], [], color="tab:blue", lw=1.3, label="carrier wire")
@@ -312,7 +320,9 @@ class CatenaryFigure:
         for ax in (car, con):
             ax.axhline(0.0, color="0.3", lw=0.7)
         # one colour bar beside all three wire axes, so that they keep one width (one x)
-        cbar = fig.colorbar(self._droppers, ax=axes[:3], pad=0.01, fraction=0.02, aspect=50)
+        top, bottom = wires[0].get_position(fig), wires[2].get_position(fig)
+        cax = fig.add_axes((1.0 - 0.95 / w, bottom.y0, 0.12 / w, top.y1 - bottom.y0))
+        cbar = fig.colorbar(self._droppers, cax=cax)
         cbar.set_label("dropper tension [N]")
         cat.set_ylabel("height [m]")
         car.set_ylabel("carrier wire\ndisplacement [mm]")
@@ -345,7 +355,7 @@ class CatenaryFigure:
 
     def legend(self) -> None:
         """The catenary axes' legend, below the figure (it would hide wires inside)."""
-        self.fig.legend(*self.axes[0].get_legend_handles_labels(), loc="outside lower center",
+        self.fig.legend(*self.axes[0].get_legend_handles_labels(), loc="lower center",
                         ncols=7, fontsize="small", frameon=False)  # fmt: skip
 
     def draw_supports(self, lo: float, hi: float) -> None:
@@ -437,8 +447,11 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     where = f"pantograph at x = {last.pantographs[0]:.1f} m"
     cat.set_title(f"{scene.title}: wires at t = {last.t:.2f} s ({where})")
     fig.legend()
-    fig.axes[2].legend(loc="best", fontsize="x-small", ncols=len(views))
-    return plots.save(fig.fig, fig.axes, Path(out) / "wires.png", legend=None, tight=True)
+    con = fig.axes[2]
+    y0, y1 = con.get_ylim()
+    con.set_ylim(y0, y1 + 0.25 * (y1 - y0))  # room for the times' legend above the curves
+    con.legend(loc="upper left", fontsize="x-small", ncols=len(views))
+    return plots.save(fig.fig, fig.axes, Path(out) / "wires.png", legend=None, layout=False)
 
 
 def _nearest_views(scene: Scene, fields: Path, times: list[float]) -> list[View]:

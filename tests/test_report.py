@@ -29,6 +29,10 @@ from master.post import report
 
 REPO = Path(__file__).resolve().parent.parent
 
+#: the figures of a run of one pantograph that passes a support: contact force, its histogram,
+#: PSD, head displacement, wires, uplift at the supports
+RUN_FIGURES = 6
+
 
 def _cli(args, fmu_dir, cwd):
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
@@ -275,7 +279,7 @@ def test_rerun_rewrites_the_report(all_fmus, tmp_path):
     r = _cli(["run", "thesis-tc1", "--t-end", "1.0", "--out", str(out)], all_fmus, tmp_path)
     assert r.returncode == 0, r.stderr
     first = _Page((out / "report.html").read_text(encoding="utf-8"))
-    assert len(first.find("img")) == len(list(out.glob("*.png"))) == 5
+    assert len(first.find("img")) == len(list(out.glob("*.png"))) == RUN_FIGURES
     (out / "report.html.tmp").write_text("left by a killed run")
     r = _cli(["run", "thesis-tc1", "--t-end", "0.5", "--out", str(out), "--set",
               "simulation.plots=false"], all_fmus, tmp_path)  # fmt: skip
@@ -398,7 +402,7 @@ def _check_screenshot(path: Path) -> None:
 
 @pytest.fixture(scope="module")
 def tc1_run(tmp_path_factory, all_fmus):
-    """A short run of test case 1 that passes a mast (all five figures)."""
+    """A short run of test case 1 that passes a mast (all RUN_FIGURES figures)."""
     base = tmp_path_factory.mktemp("report-run")
     out = base / "tc1"
     r = _cli(["run", "thesis-tc1", "--t-end", "1.0", "--out", str(out)], all_fmus, base)
@@ -413,7 +417,7 @@ def test_run_report_in_a_browser(browser, tc1_run, tmp_path):
     out = tc1_run
     s = json.loads((out / "summary.json").read_text())
     n_png = len(list(out.glob("*.png")))
-    assert n_png == 5
+    assert n_png == RUN_FIGURES
     visit = _Visit(browser, out / "report.html", tmp_path / "report.png")
     try:
         visit.check(n_png)

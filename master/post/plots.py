@@ -50,13 +50,15 @@ def save(
     tight: bool = False,
     grid: str = "major",
     legend_size: str | float = "small",
+    layout: bool = True,
 ) -> Path:
     """Grid, legend (where there are labels; ``legend=None``: none added here) and the PNG at
     ``path`` (120 dpi).
 
     ``ax`` may be one axes or a list. ``tight``: lay out with ``tight_layout`` (figures of
     several axes, a suptitle) instead of the fixed margins that suit :func:`new_axes`'s single
-    axes. ``grid="both"``: minor grid lines too (log axes)."""
+    axes; ``layout=False``: neither (the caller placed the axes). ``grid="both"``: minor grid
+    lines too (log axes)."""
     axes = ax if isinstance(ax, list | tuple) else [ax]
     for a in axes:
         a.grid(True, which=grid, alpha=0.4)
@@ -64,8 +66,8 @@ def save(
             # "best" tests every vertex of every curve against the legend box: for long time
             # series a fixed corner (``legend``) is much cheaper
             a.legend(loc=legend, fontsize=legend_size)
-    if fig.get_layout_engine() is not None:
-        pass  # the figure lays itself out (e.g. layout="constrained": colour bars)
+    if not layout or fig.get_layout_engine() is not None:
+        pass  # the caller placed the axes, or the figure lays itself out
     elif tight:
         fig.tight_layout()
     else:
@@ -236,22 +238,25 @@ def plot_wires(
     path: PathLike,
     snapshots: Sequence[tuple[str, ArrayLike, ArrayLike, ArrayLike]],
     title: str = "Catenary",
-    ylabel: str = "vertical position w [m]",
+    xlabel: str = "position x [m]",
 ) -> Path:
-    """Carrier wire (solid) and contact wire (dashed) in one axes, in metres.
+    """Both wires of several snapshots on two axes sharing x: the carrier wire's height [m]
+    above, the contact wire's [mm] below (its millimetres would be a flat line beside the
+    carrier wire's metre of sag).
 
     ``snapshots = [(label, x, w_carrier, w_contact), ...]``: one colour per snapshot (e.g. one
     time, or LS vs SS at the same time); x and w in metres. Returns the PNG path.
     """
-    fig, ax = new_axes((9.0, 4.5))
+    fig, (top, bottom) = new_axes((9.0, 5.5), rows=2, sharex=True)
     for i, (label, x, w_carrier, w_contact) in enumerate(snapshots):
         color = f"C{i % 10}"
-        ax.plot(x, w_carrier, color=color, lw=1.2, label=f"{label} carrier wire")
-        ax.plot(x, w_contact, color=color, lw=1.2, ls="--", label=f"{label} contact wire")
-    ax.set_xlabel("position x [m]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    return save(fig, ax, path)
+        top.plot(x, w_carrier, color=color, lw=1.2, label=label)
+        bottom.plot(x, 1e3 * np.asarray(w_contact, dtype=float), color=color, lw=1.2, label=label)
+    top.set_ylabel("carrier wire height [m]")
+    bottom.set_ylabel("contact wire height [mm]")
+    bottom.set_xlabel(xlabel)
+    top.set_title(title)
+    return save(fig, [top, bottom], path, tight=True)
 
 
 def plot_fit_over_time(

@@ -201,7 +201,8 @@ def _snapshot(out: Path, reference: Path, xp_domain: float, when: float, name: s
             ("LS", x_s, np.interp(x_cut, x_l, c_l), np.interp(x_cut, x_l, w_l)),
             ("SS", x_s, c_s, w_s),
         ],
-        title=f"{name}: LS (cut-out) and SS at t = {ts:.2f} s, moving-frame coordinate",
+        title=f"{name}: LS (cut-out) and SS at t = {ts:.2f} s",
+        xlabel="moving-frame coordinate x [m] (from the SS domain's rear boundary)",
     )
 
 

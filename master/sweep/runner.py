@@ -1145,6 +1145,33 @@ def _unit(name: str) -> str:
     return ""
 
 
+#: the units of the case's simulation keys (those of catenary and pantograph keys are in the
+#: FMUs' model descriptions)
+SIMULATION_UNITS = {"t_end": "s", "step": "s", "output_interval": "s", "fields_interval": "s",
+                    "snapshot_time": "s", "cutoff_hz": "Hz", "analysis_window": "s"}  # fmt: skip
+
+
+def parameter_unit(key: str, model: str = "2mass") -> str:
+    """The unit of a swept parameter ``table.name``: the simulation's from
+    :data:`SIMULATION_UNITS`, a catenary's or a built-in pantograph's (``model``) from its
+    FMU's model description where the FMU is built; "" where none is known."""
+    from master.cosim.engine import model_description
+    from master.paths import fmu_dir
+    from master.registry import BUILTIN_PANTOGRAPHS
+
+    table, _, name = key.partition(".")
+    if table == "simulation":
+        return SIMULATION_UNITS.get(name, "")
+    file = {"catenary": "catenary.fmu", "pantograph": BUILTIN_PANTOGRAPHS.get(model)}.get(table)
+    path = fmu_dir() / file if file else None
+    if path is None or not path.is_file():
+        return ""
+    for v in model_description(path).modelVariables:
+        if v.name == name:
+            return v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+    return ""
+
+
 def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
     """``sweep_<parameter>.png`` for each swept parameter: the plotted outputs against it."""
     from master.post import EN50318_RANGES, plots
@@ -1207,7 +1234,8 @@ def plot_results(sweep: Sweep, rows: list[dict], out: Path) -> list[Path]:
             ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize="small")
         if categories:
             axes[-1].set_xticks(range(len(categories)), categories)
-        axes[-1].set_xlabel(key)
+        unit = parameter_unit(key, load_case(sweep.base).pantograph.model)
+        axes[-1].set_xlabel(key + (f" [{unit}]" if unit else ""))
         axes[0].set_title(
             f"{sweep.name}: {len(done)} runs against {key}"
             + ("\n(red bars: EN 50318:2002 reference-model ranges)" if en_drawn else ""),
