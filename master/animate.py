@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,7 @@ import numpy as np
 
 from master.errors import CaseError
 from master.files import fields_header, read_timeseries_csv
-from master.scene import CatenaryFigure, Scene
+from master.scene import MIN_MM, CatenaryFigure, Scene
 
 FORMATS = ("mp4", "gif")
 WINDOWS = ("follow", "line")
@@ -35,6 +36,10 @@ WINDOWS = ("follow", "line")
 FPS_RANGE = (1, 30)
 #: the most samples of the force trace drawn
 TRACE_SAMPLES = 20000
+#: the resolution's bounds [pixels per inch]: a frame of 200-4000 pixels across
+DPI_RANGE = (20, 400)
+#: the shortest view along the line [m]
+MIN_WIDTH = 1.0
 
 
 def ffmpeg_available() -> bool:
@@ -78,6 +83,12 @@ def _check(run_dir: Path, fmt: str | None, out: Path | None, every: int, width, 
     for name, value in (("--width", width), ("--fps", fps), ("--dpi", dpi)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise CaseError(f"{name} {value:g} must be a finite number > 0")
+    if width is not None and width < MIN_WIDTH:
+        raise CaseError(f"--width {width:g} m must be at least {MIN_WIDTH:g} m (the view's length)")
+    if not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise CaseError(
+            f"--dpi {dpi:g} must be {DPI_RANGE[0]}-{DPI_RANGE[1]} (100: 1000 x 850 pixels)"
+        )
     if fps is not None and not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
         raise CaseError(f"--fps {fps:g} must be {FPS_RANGE[0]}-{FPS_RANGE[1]} frames a second")
     if fmt is None and out is not None and out.suffix.lstrip(".") in FORMATS:
@@ -96,12 +107,15 @@ def _check(run_dir: Path, fmt: str | None, out: Path | None, every: int, width, 
         raise CaseError(f"--out {path} must end in .{fmt} for --format {fmt}")
     if not path.parent.is_dir():
         raise CaseError(f"--out {path}: its folder {path.parent} does not exist")
+    if path.is_dir():
+        raise CaseError(f"--out {path} is a folder: give a file name ending in .{fmt}")
     return fmt, path, fields
 
 
 def _trace(run_dir: Path, scene: Scene):
     """The contact force over time for the film's bottom axes: (t, [(label, force), ...],
-    analysis window); None where the run has no time series."""
+    analysis window): pantograph 1's raw and filtered force, with several pantographs each
+    one's filtered force (the case's low-pass); None where the run has no time series."""
     ts = run_dir / "timeseries.csv"
     if not ts.is_file():
         return None
@@ -110,12 +124,23 @@ def _trace(run_dir: Path, scene: Scene):
     if t.size < 2:
         return None
     k = max(1, t.size // TRACE_SAMPLES)
-    curves = [("raw", cols["contact_force"][::k])]
+    others = [i for i in range(2, 5) if f"contact_force_{i}" in cols]
+    first = "pantograph 1 " if others else ""
+    curves = [(f"{first}raw", cols["contact_force"][::k])]
     if "contact_force_filtered" in cols:
-        curves.append(("filtered", cols["contact_force_filtered"][::k]))
-    for i in range(2, 5):
-        if f"contact_force_{i}" in cols:
-            curves.append((f"pantograph {i} (raw)", cols[f"contact_force_{i}"][::k]))
+        curves.append((f"{first}filtered", cols["contact_force_filtered"][::k]))
+    if others:
+        from master.post import lowpass
+
+        dt = float(t[1] - t[0])
+        for i in others:
+            try:
+                f = lowpass(cols[f"contact_force_{i}"], dt, scene.case.simulation.cutoff_hz)
+            except ValueError:  # too short a record to filter: the raw force
+                f, label = cols[f"contact_force_{i}"], f"pantograph {i} raw"
+            else:
+                label = f"pantograph {i} filtered"
+            curves.append((label, f[::k]))
     return t[::k], curves, scene.case.window
 
 
@@ -140,25 +165,35 @@ def animate(
     run_dir = Path(run_dir)
     if window not in WINDOWS:
         raise CaseError(f"--window {window!r} must be one of {', '.join(WINDOWS)}")
+    for name, value in (("--from", t0), ("--to", t1)):
+        if math.isnan(value):
+            raise CaseError(f"{name} {value} must be a time [s]")
     fmt, path, fields = _check(run_dir, fmt, None if out is None else Path(out), every, width,
                                fps, dpi)  # fmt: skip
     try:
         scene = Scene.from_run(run_dir)
-        fields_header(fields)
-        extent = _first_pass(scene, fields, every, t0, t1)
-    except ValueError as err:
+        times = _row_times(fields)
+        if times.size == 0:
+            raise ValueError(f"{fields} has no rows (a run that stopped before its first step?)")
+        # --from/--to take the rows within a quarter row of them (the rows' times are whole
+        # steps: 0.1001 s for "0.1 s")
+        tol = 0.25 * float(np.median(np.diff(times))) if times.size > 1 else 0.0
+        extent = _first_pass(scene, fields, every, t0 - tol, t1 + tol)
+    except (ValueError, UnicodeDecodeError) as err:
         raise CaseError(f"{run_dir}: {err}") from None
     if extent["frames"] == 0:
         raise CaseError(
-            f"{fields} has no row with {t0:g} <= t <= {t1:g} s: give --from/--to within the "
-            "run's time"
+            f"{fields} has no row with {t0:g} <= t <= {t1:g} s (its rows: {times[0]:g} to "
+            f"{times[-1]:g} s): give --from/--to within them"
         )
-    interval = scene.case.simulation.fields_interval * every
-    if fps is None:
-        fps = min(max(round(1.0 / interval), FPS_RANGE[0]), FPS_RANGE[1])
+    if fps is None:  # real time: the rows' own spacing
+        interval = extent["interval"]
+        fps = FPS_RANGE[1] if interval <= 0 else round(1.0 / interval)
+        fps = min(max(fps, FPS_RANGE[0]), FPS_RANGE[1])
     span = scene.span
+    train = float(np.ptp(scene.offsets))
     if width is None and scene.formulation == "LS":
-        width = 3.0 * span
+        width = 3.0 * span + train
     fig = CatenaryFigure(
         scene, extent["tension"], trace=_trace(run_dir, scene), figsize=(10.0, 8.5)
     )
@@ -167,8 +202,7 @@ def animate(
     fig.draw_supports(lo, hi)
     for ax, key in ((cat, "height"), (car, "carrier"), (con, "uplift")):
         a, b = extent[key]
-        pad = 0.08 * (b - a) if b > a else 1.0
-        ax.set_ylim(a - pad, b + pad)
+        ax.set_ylim(*fig.limits(a, b, 0.05 if key == "height" else MIN_MM))
     if window == "line":
         cat.set_xlim(lo, hi)
     fig.legend()
@@ -183,15 +217,18 @@ def animate(
                disable=not progress or None, mininterval=0.5)  # fmt: skip
     frames, first, last = 0, math.nan, math.nan
     writer.setup(fig.fig, str(tmp), dpi)
+    # a TERM (a batch system, timeout) ends the film as Ctrl-C does: cleaned up, not killed
+    term = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _terminated)
     try:
-        for view in scene.views(fields, every, t0, t1):
+        for view in scene.views(fields, every, extent["t0"], extent["t1"]):
             fig.set_view(view)
             if window == "follow":
                 if width is None:  # SS: its moving domain
                     cat.set_xlim(float(view.x[0]), float(view.x[-1]))
-                else:
-                    xp = float(view.pantographs[0])
-                    cat.set_xlim(max(xp - 0.5 * width, lo), min(xp + 0.5 * width, hi))
+                else:  # the middle of the train (one pantograph: the pantograph)
+                    xm = float(np.mean(view.pantographs))
+                    cat.set_xlim(max(xm - 0.5 * width, lo), min(xm + 0.5 * width, hi))
             where = f"pantograph at x = {view.pantographs[0]:.1f} m"
             cat.set_title(f"{scene.title}: t = {view.t:.2f} s, {where}")
             writer.grab_frame()
@@ -209,6 +246,7 @@ def animate(
         writer.finish()
         os.replace(tmp, path)
     finally:
+        signal.signal(signal.SIGTERM, term)
         bar.close()
         tmp.unlink(missing_ok=True)
     if path.parent.resolve() == run_dir.resolve() and (run_dir / "report.html").exists():
@@ -227,13 +265,16 @@ def animate(
 
 
 def _first_pass(scene: Scene, fields: Path, every: int, t0: float, t1: float) -> dict:
-    """Over the frames: their count, the x range they cover, the wires' height, carrier
-    displacement and uplift ranges [m, mm, mm] and the largest dropper tension [N]."""
-    n, lo, hi = 0, math.inf, -math.inf
+    """Over the frames: their count, first and last time [s] and mean spacing [s], the x
+    range they cover, the wires' height, carrier displacement and uplift ranges [m, mm, mm]
+    and the largest dropper tension [N]."""
+    n, lo, hi, t_first, t_last = 0, math.inf, -math.inf, math.nan, math.nan
     ranges = {k: [math.inf, -math.inf] for k in ("height", "carrier", "uplift")}
     tension = scene.static_tension_max()
     for v in scene.views(fields, every, t0, t1):
         n += 1
+        t_first = v.t if n == 1 else t_first
+        t_last = v.t
         lo, hi = min(lo, float(v.x[0])), max(hi, float(v.x[-1]))
         for key, values in (
             ("height", np.concatenate([v.carrier, v.contact])),
@@ -245,7 +286,28 @@ def _first_pass(scene: Scene, fields: Path, every: int, t0: float, t1: float) ->
         tension = max(tension, float(v.tension.max(initial=0.0)))
     return {
         "frames": n,
+        "t0": t_first,
+        "t1": t_last,
+        "interval": (t_last - t_first) / (n - 1) if n > 1 else 0.0,
         "x": (lo, hi),
         "tension": tension,
         **{k: tuple(v) for k, v in ranges.items()},
     }
+
+
+def _row_times(fields: Path) -> np.ndarray:
+    """The times of a fields file's rows [s] (its first column)."""
+    fields_header(fields)
+    with open(fields) as fh:
+        fh.readline()
+        out = []
+        for number, line in enumerate(fh, 2):
+            try:
+                out.append(float(line.split(",", 1)[0]))
+            except ValueError:
+                raise ValueError(f"{fields} line {number}: its time is not a number") from None
+    return np.array(out)
+
+
+def _terminated(signum, frame):
+    raise KeyboardInterrupt

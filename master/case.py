@@ -105,7 +105,9 @@ class Simulation:
         for k in ("step", "output_interval", "fields_interval", "snapshot_time"):
             value = _number(k, getattr(self, k), positive=False)
             if value < 0:
-                raise CaseError(f"simulation.{k} = {value!r} must be >= 0 (0 = default)")
+                zero = {"step": "the catenary's dt", "output_interval": "every step",
+                        "fields_interval": "none", "snapshot_time": "t = 0"}[k]  # fmt: skip
+                raise CaseError(f"simulation.{k} = {value!r} must be >= 0 (0: {zero})")
             setattr(self, k, value)
         self.cutoff_hz = _number("cutoff_hz", self.cutoff_hz)
         if not isinstance(self.plots, bool):

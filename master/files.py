@@ -273,24 +273,35 @@ def iter_fields(path: Path, every: int = 1, t0: float = -math.inf, t1: float = m
     """The rows of a ``fields.csv`` one at a time, as (time, pantograph_x, w_carrier,
     w_contact, w_stitch): every ``every``-th row with t0 <= time <= t1, read line by line (a
     long file is never held whole). A last line cut short (a run killed while it wrote) ends
-    the iteration."""
+    the iteration; ValueError (naming the line) for any other row that is not one."""
     x, sx = fields_header(path)
     n = x.size
     width = 2 + 2 * n + sx.size
     with open(path) as fh:
         fh.readline()
         k = -1
-        for line in fh:
-            t = float(line.split(",", 1)[0])
-            if t < t0:
-                continue
-            if t > t1:
-                break
-            k += 1
-            if k % every:
-                continue
-            vals = np.array(line.split(","), dtype=float)
+        for number, line in enumerate(fh, 2):
+            try:
+                t = float(line.split(",", 1)[0])
+                if t < t0:
+                    continue
+                if t > t1:
+                    break
+                k += 1
+                if k % every:
+                    continue
+                vals = np.array(line.split(","), dtype=float)
+            except ValueError:
+                if not line.endswith("\n"):
+                    break  # the last line, cut short
+                raise ValueError(
+                    f"{path} line {number} holds a value that is not a number"
+                ) from None
             if vals.size != width:
+                if line.endswith("\n"):
+                    raise ValueError(
+                        f"{path} line {number} has {vals.size} values, the header {width}"
+                    )
                 break
             yield (float(vals[0]), float(vals[1]), vals[2 : 2 + n], vals[2 + n : 2 + 2 * n],
                    vals[2 + 2 * n :])  # fmt: skip

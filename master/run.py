@@ -598,6 +598,11 @@ def _check_values_and_times(eff: Case, allow_large: bool = False):
             f"time); for exactly t_end give {math.floor(sim.t_end / step) * step:.10g} or "
             f"{math.ceil(sim.t_end / step) * step:.10g} s"
         )
+    if sim.plots and sim.fields_interval > 0 and sim.snapshot_time > t_stop:
+        notes.append(
+            f"simulation.snapshot_time = {sim.snapshot_time:g} s is after the run's end "
+            f"(t = {t_stop:.6g} s): wires.png shows the last snapshot"
+        )
     try:
         pipeline.check_record(n_steps, record_every, step, eff.window, sim.cutoff_hz)
     except ValueError as err:
@@ -866,6 +871,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
             TRAIN_COLUMNS,
         )
         title = f"{eff.name} ({cat_params.formulation}, {cat_params.speed_kmh:g} km/h)"
+        who = ", pantograph 1" if eff.extra_pantographs else ""  # the figures of one
         head_plot = wires_plot = None  # simulation.plots = false: no figures
         if sim.plots:
             # the head displacement for its plot, read here while the stats worker reads its columns
@@ -886,7 +892,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
                 head["t"],
                 head["head"],
                 win,
-                title,
+                title + who,
                 head["band"],
             )
             if sim.fields_interval > 0 and fields.exists():
@@ -908,6 +914,7 @@ def _run_case(plan: Plan, quiet: bool, post) -> dict:
                 win,
                 title,
                 psd_marks(cat_params),
+                who,
             )
             if sim.plots
             else None

@@ -15,6 +15,7 @@ moves one view through the run.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,9 @@ from master.registry import catenary_values, drop_ss_keys
 
 #: what a process that draws scenes imports (the post-processing's writer, when it starts)
 WRITER_MODULES = ("master.scene", "fmus.catenary.moving", "fmus.catenary.fixed")
+
+#: the least span of a displacement axis [mm]
+MIN_MM = 2.0
 
 #: the colour map of the droppers' tension, and that of a slack dropper
 TENSION_CMAP = "viridis"
@@ -113,8 +117,22 @@ class Scene:
 
     @classmethod
     def from_run(cls, run_dir: Path) -> Scene:
-        """The scene of the run in ``run_dir`` (its ``case.toml``)."""
-        return cls(load_case(Path(run_dir) / "case.toml"))
+        """The scene of the run in ``run_dir`` (its ``case.toml``); ValueError where the
+        folder's ``summary.json`` says the run was another (formulation, speed: case.toml
+        edited after the run)."""
+        scene = cls(load_case(Path(run_dir) / "case.toml"))
+        summary = Path(run_dir) / "summary.json"
+        if summary.is_file():
+            said = json.loads(summary.read_text())
+            for key, ours in (("formulation", scene.formulation),
+                              ("speed_kmh", scene.p.speed_kmh)):  # fmt: skip
+                if key in said and said[key] != ours:
+                    raise ValueError(
+                        f"case.toml gives {key} = {ours!r}, the run's summary.json "
+                        f"{said[key]!r}: case.toml was changed after the run (its fields.csv "
+                        "is of the other)"
+                    )
+        return scene
 
     @property
     def title(self) -> str:
@@ -163,6 +181,12 @@ class Scene:
             w0c, w0w = m.pseudo_static(j)
         else:
             s = 0.0
+            if not -0.5 * m.dx <= pantograph_x <= float(m.x[-1]) + 0.5 * m.dx:
+                raise ValueError(
+                    f"the fields row at t = {t:g} s has the pantograph at x = {pantograph_x:.3f}"
+                    f" m, off the case's line (0-{float(m.x[-1]):g} m): fields.csv and "
+                    "case.toml are of different runs"
+                )
             w0c, w0w = m.static_u[: m.N], m.static_u[m.N :]
         if self.stitches and (stitch is None or np.size(stitch) == 0):
             stitch = None
@@ -211,10 +235,12 @@ class Scene:
     def views(self, fields: Path, every: int = 1, t0: float = -math.inf, t1: float = math.inf):
         """:meth:`view` of every ``every``-th row of ``fields`` in [t0, t1], one at a time."""
         x, sx = fields_header(fields)
-        if x.size != self.model.N:
+        m = self.model
+        if x.size != m.N or np.max(np.abs(x - m.x)) > 1e-6 * max(float(m.x[-1]), 1.0):
             raise ValueError(
-                f"{fields} has {x.size} nodes a wire, the case's catenary {self.model.N}: it "
-                "is not this run's fields file"
+                f"{fields} has {x.size} nodes a wire from {x[0]:g} to {x[-1]:g} m, the case's "
+                f"catenary {m.N} from 0 to {float(m.x[-1]):g} m: fields.csv and case.toml are "
+                "of different runs"
             )
         for t, xp, wc, ww, wz in iter_fields(fields, every, t0, t1):
             yield self.view(t, xp, wc, ww, wz if sx.size else None)
@@ -319,6 +345,7 @@ class CatenaryFigure:
         (self._con_arms,) = con.plot([], [], **arm)
         for ax in (car, con):
             ax.axhline(0.0, color="0.3", lw=0.7)
+            ax.ticklabel_format(axis="y", useOffset=False)
         # one colour bar beside all three wire axes, so that they keep one width (one x)
         top, bottom = wires[0].get_position(fig), wires[2].get_position(fig)
         cax = fig.add_axes((1.0 - 0.95 / w, bottom.y0, 0.12 / w, top.y1 - bottom.y0))
@@ -398,10 +425,23 @@ class CatenaryFigure:
             self._cursor.set_xdata([view.t, view.t])
 
     def autoscale(self) -> None:
-        """The wire axes' y limits to what they show now (set_data does not update them)."""
-        for ax in self.axes[:3]:
+        """The wire axes' y limits to what they show now (set_data does not update them),
+        spanning at least MIN_MM on the displacement axes (wires at rest are not read as
+        millimetres of uplift)."""
+        for ax, least in zip(self.axes[:3], (0.05, MIN_MM, MIN_MM), strict=True):
             ax.relim()
             ax.autoscale_view(scalex=False)
+            ax.set_ylim(*self.limits(*ax.get_ylim(), least))
+
+    @staticmethod
+    def limits(lo: float, hi: float, least: float) -> tuple[float, float]:
+        """y limits around [lo, hi] with 8 % room, spanning at least ``least``."""
+        pad = 0.08 * (hi - lo)
+        lo, hi = lo - pad, hi + pad
+        if hi - lo < least:
+            mid = 0.5 * (lo + hi)
+            lo, hi = mid - 0.5 * least, mid + 0.5 * least
+        return lo, hi
 
     def overlay(self, view: View, color, label: str) -> None:
         """One view's carrier displacement and uplift [mm] in ``color``, its pantographs
@@ -423,10 +463,12 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     scene = Scene.from_run(Path(out))
     sim = scene.case.simulation
     span_time = scene.span / scene.speed if scene.speed > 0 else 0.0
-    wanted = pick_times(snapshot_time, sim.fields_interval, span_time)
-    views = _nearest_views(scene, Path(fields), wanted)
-    if not views:
+    last_row = _last_time(Path(fields))
+    if last_row is None:
         return None
+    # a snapshot_time after the last row: the last row, and the earlier ones before it
+    wanted = pick_times(min(snapshot_time, last_row), sim.fields_interval, span_time)
+    views = _nearest_views(scene, Path(fields), wanted)
     last = views[-1]
     tension = max(float(np.max(v.tension, initial=0.0)) for v in views)
     fig = CatenaryFigure(scene, max(tension, scene.static_tension_max()), figsize=(10.0, 7.0))
@@ -452,6 +494,14 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     con.set_ylim(y0, y1 + 0.25 * (y1 - y0))  # room for the times' legend above the curves
     con.legend(loc="upper left", fontsize="x-small", ncols=len(views))
     return plots.save(fig.fig, fig.axes, Path(out) / "wires.png", legend=None, layout=False)
+
+
+def _last_time(fields: Path) -> float | None:
+    """The time of the last whole row of a fields file [s] (None: no row)."""
+    last = None
+    for row in iter_fields(fields):
+        last = row[0]
+    return last
 
 
 def _nearest_views(scene: Scene, fields: Path, times: list[float]) -> list[View]:

@@ -177,10 +177,14 @@ def test_fields_file_with_stitch_wires(runs, tmp_path):
     assert f.carrier.shape == f.contact.shape == (f.time.size, f.x.size)
     lines = (runs["stitched-ls"] / "fields.csv").read_text().splitlines()
     cut = tmp_path / "fields.csv"
-    cut.write_text("\n".join(lines[:-1] + [lines[-1][: len(lines[-1]) // 2]]) + "\n")
+    cut.write_text("\n".join(lines[:-1] + [lines[-1][: len(lines[-1]) // 2]]))  # no newline
     rows = list(iter_fields(cut))
     assert len(rows) == f.time.size - 1
     np.testing.assert_array_equal(rows[-1][4], f.stitch[-2])
+    bad = tmp_path / "bad.csv"  # a whole row that is not one: named, not skipped
+    bad.write_text("\n".join(lines[:3] + [lines[3].replace(",", ",abc,", 1)] + lines[4:]) + "\n")
+    with pytest.raises(ValueError, match="line 4 holds a value that is not a number"):
+        list(iter_fields(bad))
 
 
 def _film_frames_gif(path: Path):
@@ -274,6 +278,11 @@ def test_animate_refuses_bad_requests(runs, tmp_path, monkeypatch, capsys):
     no_fields = tmp_path / "nf"
     shutil.copytree(runs["thesis-tc1"], no_fields)
     (no_fields / "fields.csv").unlink()
+    edited = tmp_path / "edited"  # the SS run's rows under a case.toml made LS afterwards
+    shutil.copytree(runs["thesis-tc1"], edited)
+    toml = (edited / "case.toml").read_text()
+    assert 'formulation = "SS"' in toml
+    (edited / "case.toml").write_text(toml.replace('formulation = "SS"', 'formulation = "LS"'))
     cases = [
         ([str(tmp_path / "missing")], "is not a folder"),
         ([str(tmp_path)], "has no case.toml"),
@@ -282,7 +291,15 @@ def test_animate_refuses_bad_requests(runs, tmp_path, monkeypatch, capsys):
         ([str(out), "--fps", "100"], "--fps 100 must be 1-30"),
         ([str(out), "--from", "5"], "--from/--to"),
         ([str(out), "--format", "gif", "--out", str(out / "x.mp4")], "must end in .gif"),
+        ([str(out), "--out", str(tmp_path)], "must end in"),
+        ([str(out), "--dpi", "5"], "--dpi 5 must be 20-400"),
+        ([str(out), "--width", "0.001"], "must be at least 1 m"),
+        ([str(out), "--from", "nan"], "--from nan must be a time"),
+        ([str(edited)], "case.toml was changed after the run"),
     ]
+    (tmp_path / "film.gif").mkdir()
+    assert main(["animate", str(out), "--out", str(tmp_path / "film.gif")]) == 2
+    assert "is a folder" in capsys.readouterr().err
     for args, words in cases:
         assert main(["animate", *args]) == 2, args
         err = capsys.readouterr().err

@@ -319,28 +319,31 @@ def plot_head(out: str, t, head, window, title: str, band=None) -> None:
 
     series, bands = [], []
     if band is None:
-        series = [("head displacement", t, head)]
+        series = [("head displacement", t, 1e3 * np.asarray(head))]
     else:
         mid, lo, hi, width = band
-        bands = [(f"head displacement, range per {width:.3g} s", mid, lo, hi)]
+        bands = [(f"head displacement, range per {width:.3g} s", mid, 1e3 * lo, 1e3 * hi)]
     plots.plot_overlay(
         Path(out) / "head_displacement.png",
         series,
-        "head displacement w [m]",
+        "head displacement w [mm]",
         f"{title}: pantograph-head displacement",
         bands=bands,
         window=window,
     )
 
 
-def plot_force_and_psd(out: str, plot: dict, window, title: str, marks=()) -> float:
+def plot_force_and_psd(out: str, plot: dict, window, title: str, marks=(), who: str = "") -> float:
     """contact_force.png, contact_force_histogram.png (the filtered force in the window with
     its statistics), psd.png (``marks``: (label, frequency [Hz]) drawn on it, the case's
     passing frequencies) from :func:`summarize`'s plot data, and uplift.png /
     contact_force_pantographs.png where there are data for them; returns this process's peak
-    RSS [MiB]. ``title``: the run's (case, formulation, speed)."""
+    RSS [MiB]. ``title``: the run's (case, formulation, speed); ``who``: which pantograph
+    the figures of one pantograph show (with several: ", pantograph 1")."""
     from master import post
     from master.post import plots
+
+    one = title + who
 
     post.plot_contact_force(
         Path(out) / "contact_force.png",
@@ -348,7 +351,7 @@ def plot_force_and_psd(out: str, plot: dict, window, title: str, marks=()) -> fl
         plot["force"],
         plot["filtered"],
         window=window,
-        title=f"{title}: contact force",
+        title=f"{one}: contact force",
         raw_band=plot["band"],
         filtered_band=plot.get("band_filtered"),
     )
@@ -360,17 +363,17 @@ def plot_force_and_psd(out: str, plot: dict, window, title: str, marks=()) -> fl
             edges,
             plot["statistics"],
             window,
-            f"{title}: filtered contact force in the analysis window",
+            f"{one}: filtered contact force in the analysis window",
         )
     post.plot_psd(
         Path(out) / "psd.png",
         [("filtered contact force", plot["psd_f"], plot["psd"])],
         marks=list(marks),
         note=_marks_note(marks),
-        title=f"{title}: PSD of the filtered contact force ({window[0]:g}-{window[1]:g} s)",
+        title=f"{one}: PSD of the filtered contact force ({window[0]:g}-{window[1]:g} s)",
     )
     if plot.get("uplift"):
-        plots.plot_uplift_per_support(Path(out) / "uplift.png", plot["uplift"], title)
+        plots.plot_uplift_per_support(Path(out) / "uplift.png", plot["uplift"], one)
     if plot.get("train"):  # several pantographs: their filtered forces overlaid
         series = [("pantograph 1", plot["t"], plot["filtered"])]
         series += [(label, plot["t"], y) for label, y in plot["train"]]

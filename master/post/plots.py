@@ -216,18 +216,20 @@ def plot_force_histogram(
         ("min", float(stats["min"]), ":", "tab:purple"),
         ("max", float(stats["max"]), ":", "tab:purple"),
     )
-    for label, value, ls, color in lines:
+    for level, (label, value, ls, color) in enumerate(sorted(lines, key=lambda q: q[1])):
         ax.axvline(value, ls=ls, lw=1.3, color=color)
+        # neighbours' labels on alternate heights: close values (max and mean + 3 std) do not
+        # run together
         ax.annotate(f"{label}\n{value:.1f} N", (value, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(3, -22), textcoords="offset points", fontsize="x-small",
-                    color=color)  # fmt: skip
+                    xytext=(3, -22 - 22 * (level % 2)), textcoords="offset points",
+                    fontsize="x-small", color=color)  # fmt: skip
     loss = stats.get("loss_percent")
     text = f"mean {mean:.1f} N, std {std:.1f} N\n{window[0]:g}-{window[1]:g} s"
     if loss is not None:
         text += f"\ncontact loss (raw force) {float(loss):.2f} %"
     ax.text(0.99, 0.70, text, transform=ax.transAxes, ha="right", va="top", fontsize="small",
             bbox={"facecolor": "white", "alpha": 0.8, "lw": 0.5})  # fmt: skip
-    ax.set_ylim(0.0, 1.25 * float(density.max(initial=0.0)) or 1.0)
+    ax.set_ylim(0.0, 1.4 * float(density.max(initial=0.0)) or 1.0)
     ax.set_xlabel("filtered contact force F [N]")
     ax.set_ylabel("probability density [1/N]")
     ax.set_title(title)
