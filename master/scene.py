@@ -329,9 +329,15 @@ class CatenaryFigure:
         cat.add_collection(self._droppers)
         cat.add_collection(self._slack)
         self._slack.set_label("slack dropper")
-        head = {"marker": "^", "ls": "none", "ms": 9, "color": "k", "zorder": 4}
+        head: dict[str, Any] = {"marker": "^", "ls": "none", "ms": 9, "color": "k", "zorder": 4}
         (self._heads,) = cat.plot([], [], label="pantograph head", **head)
-        arm = {"marker": "s", "ls": "none", "ms": 7, "mfc": "none", "color": "tab:purple"}
+        arm: dict[str, Any] = {
+            "marker": "s",
+            "ls": "none",
+            "ms": 7,
+            "mfc": "none",
+            "color": "tab:purple",
+        }
         (self._arms,) = cat.plot(
             [], [], label="steady arms" if scene.steady_arms.size else None, **arm
         )
@@ -362,7 +368,7 @@ class CatenaryFigure:
             ft = axes[3]
             t, curves, window = trace
             for i, (label, force) in enumerate(curves):
-                style = (
+                style: dict[str, Any] = (
                     {"lw": 0.6, "color": "0.55"} if i == 0 else {"lw": 1.4, "color": f"C{i - 1}"}
                 )
                 ft.plot(t, force, label=label, **style)
