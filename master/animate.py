@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from master.errors import CaseError
-from master.files import fields_header, read_timeseries_csv
+from master.files import fields_times, read_timeseries_csv
 from master.scene import MIN_MM, CatenaryFigure, Scene
 
 FORMATS = ("mp4", "gif")
@@ -172,7 +172,7 @@ def animate(
                                fps, dpi)  # fmt: skip
     try:
         scene = Scene.from_run(run_dir)
-        times = _row_times(fields)
+        times = fields_times(fields)
         if times.size == 0:
             raise ValueError(f"{fields} has no rows (a run that stopped before its first step?)")
         # --from/--to take the rows within a quarter row of them (the rows' times are whole
@@ -293,20 +293,6 @@ def _first_pass(scene: Scene, fields: Path, every: int, t0: float, t1: float) ->
         "tension": tension,
         **{k: tuple(v) for k, v in ranges.items()},
     }
-
-
-def _row_times(fields: Path) -> np.ndarray:
-    """The times of a fields file's rows [s] (its first column)."""
-    fields_header(fields)
-    with open(fields) as fh:
-        fh.readline()
-        out = []
-        for number, line in enumerate(fh, 2):
-            try:
-                out.append(float(line.split(",", 1)[0]))
-            except ValueError:
-                raise ValueError(f"{fields} line {number}: its time is not a number") from None
-    return np.array(out)
 
 
 def _terminated(signum, frame):

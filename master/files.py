@@ -79,10 +79,21 @@ def check_creatable(path: Path, what: str, shown: Path | None = None) -> None:
 # ------------------------------------------------------------------ JSON out
 def write_json(path: Path, data: dict) -> None:
     """``data`` as indented JSON at ``path``, there whole or not at all."""
+    write_text(path, json.dumps(data, indent=2))
+
+
+def write_text(path: Path, text: str) -> Path:
+    """``text`` (UTF-8) at ``path``, there whole or not at all: written to ``path.tmp`` and
+    renamed over it (the temporary file removed where that fails)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
 
 
 # ------------------------------------------------------------------ raw stream
@@ -305,6 +316,21 @@ def iter_fields(path: Path, every: int = 1, t0: float = -math.inf, t1: float = m
                 break
             yield (float(vals[0]), float(vals[1]), vals[2 : 2 + n], vals[2 + n : 2 + 2 * n],
                    vals[2 + 2 * n :])  # fmt: skip
+
+
+def fields_times(path: Path) -> np.ndarray:
+    """The times [s] of a ``fields.csv``'s rows, its first column alone (the rows are not
+    parsed); ValueError naming a line whose time is not a number."""
+    fields_header(path)
+    out = []
+    with open(path) as fh:
+        fh.readline()
+        for number, line in enumerate(fh, 2):
+            try:
+                out.append(float(line.split(",", 1)[0]))
+            except ValueError:
+                raise ValueError(f"{path} line {number}: its time is not a number") from None
+    return np.array(out)
 
 
 def read_snapshot(path: Path, time_s: float):

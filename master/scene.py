@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from master.case import Case, load_case
-from master.files import fields_header, iter_fields
+from master.files import fields_header, fields_times, iter_fields
 from master.registry import catenary_values, drop_ss_keys
 
 #: what a process that draws scenes imports (the post-processing's writer, when it starts)
@@ -253,10 +253,6 @@ class Scene:
         _, f = m.droppers_at(0, m.static_u[: m.N], m.static_u[m.N :])
         return float(np.max(f))
 
-    def passing_frequencies(self) -> dict[str, float]:
-        """:func:`passing_frequencies` of this case."""
-        return passing_frequencies(self.p)
-
 
 def passing_frequencies(p) -> dict[str, float]:
     """The frequencies a pantograph at ``p``'s speed v excites on its line [Hz]: ``span`` v /
@@ -363,7 +359,7 @@ class CatenaryFigure:
         con.set_xlabel("position along the line x [m]")
         for ax in (cat, car):
             ax.tick_params(labelbottom=False)
-        self._cursor = self._marker = None
+        self._cursor = None
         if trace is not None:
             ft = axes[3]
             t, curves, window = trace
@@ -469,9 +465,10 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     scene = Scene.from_run(Path(out))
     sim = scene.case.simulation
     span_time = scene.span / scene.speed if scene.speed > 0 else 0.0
-    last_row = _last_time(Path(fields))
-    if last_row is None:
+    times = fields_times(Path(fields))
+    if times.size == 0:
         return None
+    last_row = float(times[-1])
     # a snapshot_time after the last row: the last row, and the earlier ones before it
     wanted = pick_times(min(snapshot_time, last_row), sim.fields_interval, span_time)
     views = _nearest_views(scene, Path(fields), wanted)
@@ -500,14 +497,6 @@ def plot_wires_png(out: str, fields: str, snapshot_time: float) -> Path | None:
     con.set_ylim(y0, y1 + 0.25 * (y1 - y0))  # room for the times' legend above the curves
     con.legend(loc="upper left", fontsize="x-small", ncols=len(views))
     return plots.save(fig.fig, fig.axes, Path(out) / "wires.png", legend=None, layout=False)
-
-
-def _last_time(fields: Path) -> float | None:
-    """The time of the last whole row of a fields file [s] (None: no row)."""
-    last = None
-    for row in iter_fields(fields):
-        last = row[0]
-    return last
 
 
 def _nearest_views(scene: Scene, fields: Path, times: list[float]) -> list[View]:

@@ -33,6 +33,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from master import __version__
+from master.files import write_text
 from master.limits import size_text
 
 #: the page's name in the folder, and the temporary file it is written to first
@@ -517,15 +518,7 @@ def _page(title: str, body: str) -> str:
 
 def _write(folder: Path, text: str) -> Path:
     """``folder/report.html``, whole or not at all."""
-    path = folder / REPORT
-    tmp = folder / REPORT_TMP
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(folder / REPORT, text)
 
 
 def _read_json(path: Path) -> tuple[dict | None, str | None]:
