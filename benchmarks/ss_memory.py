@@ -6,8 +6,9 @@ own subprocess.
 
 Per case: the peak of the memory Python allocates (tracemalloc, numpy's arrays included) and
 the peak RSS above the process's RSS before building (VmHWM - VmRSS, Linux), while building
-the model and taking N steps ``advance(120)``; and the mean step cost of those steps [ms]. A
-domain the model refuses up front prints the first words of its message.
+the model and taking N steps ``advance(120)``, also per node of a wire (the figure behind
+moving.SS_BUILD_BYTES_PER_NODE, the projection by which a domain too large is refused); and the
+mean step cost of those steps [ms]. A domain the model refuses up front prints its message.
 """
 
 from __future__ import annotations
@@ -68,7 +69,10 @@ def main(argv=None):
         f"machine: {os.cpu_count()} cores, Python {platform.python_version()}; "
         f"{args.steps} steps per case"
     )
-    print(f"{'spans':>6}{'nodes':>8}  {'path':<9}{'traced MiB':>11}{'RSS MiB':>9}{'ms/step':>9}")
+    print(
+        f"{'spans':>6}{'nodes':>8}  {'path':<9}{'traced MiB':>11}{'B/node':>8}{'RSS MiB':>9}"
+        f"{'ms/step':>9}"
+    )
     for spans in args.spans:
         for path in paths:
             child = [sys.executable, "-c", CHILD, str(spans), str(int(path == "compiled"))]
@@ -80,7 +84,8 @@ def main(argv=None):
                 continue
             r = json.loads(proc.stdout.strip().splitlines()[-1])
             head = f"{spans:>6}{r.get('nodes', ''):>8}  {path:<9}"
-            mem = f"{r['traced_mib']:>11.1f}{r['rss_mib']:>9.1f}"
+            per_node = r["traced_mib"] * 2**20 / r["nodes"]
+            mem = f"{r['traced_mib']:>11.1f}{per_node:>8.0f}{r['rss_mib']:>9.1f}"
             if "refused" in r:
                 print(f"{head}{mem}  refused: {r['refused']}")
             else:

@@ -19,24 +19,21 @@ sees inside them; each row says how it is attributed:
   model's own arrays: the right-hand side of (2.15), [B C] by diagonals. The SS's damping
   layers are coefficients of these diagonals (beam.beam_operators), so they cost nothing per
   node here: their cost is their nodes (the line under the table).
-- ``A w = r``: ``kernels._gttrs_two_blocks`` alone (a copy of the right-hand side restored
-  before each solve; the copy timed alone and subtracted). The LS's A is diagonal (its
-  ``r /= a`` is in the remainder).
-- ``masts: columns of A_c^-1``: one ``kernels._gttrs`` of a unit vector with the carrier's
-  factors (the kernel's miss path of its column cache, zeroing included), timed alone, times
-  the columns solved per step, counted over the profiled steps.
-- ``masts: S, lambda, w += G lambda``: ablation: the kernel with the masts' slot emptied (no
-  mast in the domain, checked to step) against the whole kernel, minus the columns' row. The
-  LS's masts are Dirichlet rows (in the remainder). The columns solved per step are the
-  masts in the domain times the nodes a mast crosses per step (v dt / dx).
+- ``A w = r``: ``kernels._tridiagonal_two_wires`` alone (a copy of the right-hand side
+  restored before each solve; the copy timed alone and subtracted). The LS's A is diagonal
+  (its ``r /= a`` is in the remainder).
+- ``masts: S, lambda, w += g lambda``: ablation: the kernel with the masts' slot emptied (no
+  mast in the domain, checked to step) against the whole kernel: the constraints from the
+  band of columns of A_carrier^-1 (2K + 2 nodes a mast). The LS's masts are Dirichlet rows
+  (in the remainder).
 - ``droppers``: ablation: the droppers' slot emptied (LS: also the dropper outputs, 9
   tensions), the forces (3.16) with their blend and four-node spreading (SS) or two nodes (LS).
 - ``state check``, ``shift U``: ``kernels._state_status`` and ``kernels._shift`` alone.
 - ``outputs``: ``ss_outputs`` / ``ls_outputs`` alone (the monitors; the SS's pseudo-static w0
   (3.25)-(3.27) is read here, at the pantographs only: no part of the step visits every node
   of it).
-- the line under the table: the nodes within which a column of A_carrier^-1 stays above
-  1e-16 of its peak (counted on the middle node's column): how local a mast's correction is.
+- the line under the table: the masts' reach K (moving.mast_reach: a column of A_carrier^-1
+  is held on 2K + 1 nodes) against the carrier's nodes.
 - ``remainder``: the kernel from a compiled loop minus the sum of its parts above: what no
   row isolates (f zeroed, the contact force, the ABC rows, the LS's r /= a and Dirichlet rows,
   the slot views) and what the parts cost more together than alone (a part timed alone finds
@@ -60,10 +57,9 @@ from numba import njit
 from fmus.catenary import CatenaryParams, kernels, make_catenary
 from fmus.catenary.kernels import (
     _banded_matvec_add,
-    _gttrs,
-    _gttrs_two_blocks,
     _shift,
     _state_status,
+    _tridiagonal_two_wires,
     ls_outputs,
     ls_step,
     ss_outputs,
@@ -98,18 +94,10 @@ def _copy(b, rhs, n):
 
 
 @njit
-def _solve_two(dl, d, du, du2, ipiv, b, rhs, nodes, n):
+def _solve_two(low, inv_u, up, b, rhs, nodes, n):
     for _ in range(n):
         b[:] = rhs
-        _gttrs_two_blocks(dl, d, du, du2, ipiv, b, nodes)
-
-
-@njit
-def _column(dl, d, du, du2, ipiv, col, node, n):
-    for _ in range(n):
-        col[:] = 0.0
-        col[node] = 1.0
-        _gttrs(dl, d, du, du2, ipiv, col)
+        _tridiagonal_two_wires(low, inv_u, up, b, nodes)
 
 
 @njit
@@ -256,35 +244,17 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
         "outputs": lambda n: _outputs(outputs, fo, io, model.j, n),
     }
     if ss:
-        lu = [fslot(fa, ia, k) for k in (kernels._LU_DL, kernels._LU_D, kernels._LU_DU)]
-        lu += [fslot(fa, ia, kernels._LU_DU2), islot(ia, kernels._LU_IPIV)]
-        lu_c = [fslot(fa, ia, k) for k in (kernels._LU_C_DL, kernels._LU_C_D, kernels._LU_C_DU)]
-        lu_c += [fslot(fa, ia, kernels._LU_C_DU2), islot(ia, kernels._LU_C_IPIV)]
-        col = np.empty(model.N)
+        tri = [fslot(fa, ia, k) for k in (kernels._TRI_L, kernels._TRI_INV_U, kernels._TRI_UPPER)]
         isolated["copy"] = lambda n: _copy(b, w, n)
-        isolated["solve"] = lambda n: _solve_two(*lu, b, w, model.N, n)
-        isolated["column"] = lambda n: _column(*lu_c, col, model.N // 2, n)
+        isolated["solve"] = lambda n: _solve_two(*tri, b, w, model.N, n)
     t.update(best_us(isolated, steps, repeat))
     parts["B u + C u + f"] = t["B u + C u + f"]
     if ss:
         parts["A w = r"] = t["solve"] - t["copy"]
-        # the columns of A_c^-1 solved per step: the cache's slots that changed their column
-        whole.prepare()
-        col_node = islot(whole.ia, kernels._COL_NODE)
-        before, solved = col_node.copy(), 0
-        for _ in range(steps):
-            whole(1)
-            solved += int(np.count_nonzero(col_node != before))
-            before[:] = col_node
-        per_step = solved / steps
-        parts["masts: columns of A_c^-1"] = t["column"] * per_step
-        parts["masts: S, lambda, w += G lambda"] = (
-            in_kernel - t["no masts"] - t["column"] * per_step
-        )
+        parts["masts: S, lambda, w += g lambda"] = in_kernel - t["no masts"]
     else:
         parts["A w = r"] = None
-        parts["masts: columns of A_c^-1"] = None
-        parts["masts: S, lambda, w += G lambda"] = None
+        parts["masts: S, lambda, w += g lambda"] = None
     parts["droppers"] = in_kernel - t["no droppers"]
     for name in ("state check", "shift U", "outputs"):
         parts[name] = t[name]
@@ -293,25 +263,11 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
     layer = p.layer_length if p.boundary == "damping-layer" else 0.0
     return {
         "parts": parts,
-        "columns_per_step": per_step if ss else None,
         "whole": t["advance"],
         "unknowns": n2,
         "layer_share": min(2.0 * layer / model.L, 1.0),
-        "column_reach": column_reach(model) if ss else None,
+        "reach": model._reach if ss else None,
     }
-
-
-def column_reach(model) -> int:
-    """The nodes from its mast within which a column of A_carrier^-1 (the middle node's) stays
-    above 1e-16 of its peak: a mast's correction is significant on 2 reach + 1 of the N
-    nodes (a count, for the masts' lever; the kernel uses the whole column)."""
-    from scipy.linalg import lapack
-
-    node = model.N // 2
-    e = np.zeros(model.N)
-    e[node] = 1.0
-    g = np.abs(lapack.dgttrs(*model._lu_c, e)[0])
-    return int(np.max(np.abs(np.flatnonzero(g > 1e-16 * g.max()) - node)))
 
 
 def cpu_model() -> str:
@@ -362,10 +318,7 @@ def main(argv=None) -> int:
         cells = []
         for _, _, prof in columns:
             v = prof["parts"][key]
-            cell = "-" if v is None else f"{v:.1f} ({100 * v / prof['whole']:.0f} %)"
-            if v is not None and key.startswith("masts: columns"):
-                cell += f", {prof['columns_per_step']:.2f} solved per step"
-            cells.append(cell)
+            cells.append("-" if v is None else f"{v:.1f} ({100 * v / prof['whole']:.0f} %)")
         row(key, cells)
     row("**whole step** (advance, direct)", [f"**{c[2]['whole']:.1f}**" for c in columns])
     row("ns per unknown", [f"{1e3 * c[2]['whole'] / c[2]['unknowns']:.2f}" for c in columns])
@@ -377,9 +330,9 @@ def main(argv=None) -> int:
             f"{kmh:.0f} km/h: SS / LS default per step {ss['whole'] / ls16['whole']:.2f}, per "
             f"unknown {ss['whole'] / ss['unknowns'] / (ls16['whole'] / ls16['unknowns']):.2f} "
             f"(against the LS of the SS's size: {ss['whole'] / ls4['whole']:.2f}); "
-            f"{100 * ss['layer_share']:.0f} % of the SS's nodes are in its damping layers; a "
-            f"column of A_carrier^-1 is above 1e-16 of its peak within {ss['column_reach']} "
-            f"nodes of its mast, of the carrier's {ss['unknowns'] // 2}"
+            f"{100 * ss['layer_share']:.0f} % of the SS's nodes are in its damping layers; the "
+            f"masts' reach K = {ss['reach']} nodes (a column of A_carrier^-1 held on 2K + 1), "
+            f"of the carrier's {ss['unknowns'] // 2}"
         )
     print(f"profiled in {time.perf_counter() - t0:.0f} s")
     return 0

@@ -580,17 +580,18 @@ def gen_paced(r: Runner) -> str:
 
 def gen_ss_memory(r: Runner) -> str:
     res = r.run(SS_MEMORY)
-    head = ["spans", "nodes", "path", "traced [MiB]", "peak RSS [MiB]", "ms per step"]
+    head = ["spans", "nodes", "path", "traced [MiB]", "traced per node [B]", "peak RSS [MiB]",
+            "ms per step"]  # fmt: skip
     rows = []
     for line in res["stdout"].splitlines():
-        m = re.match(r"^\s*(\d+)\s+(\d+)\s+(compiled|numpy)\s+(\S+)\s+(\S+)\s*(.*)$", line)
+        m = re.match(r"^\s*(\d+)\s+(\d+)\s+(compiled|numpy)\s+(\S+)\s+(\S+)\s+(\S+)\s*(.*)$", line)
         if m:
-            last = m.group(6)
+            last = m.group(7)
             if last.startswith("refused:"):  # what the message says, in short
                 need = re.search(r"need (\d+) MiB.*limit (\d+) MiB.*(spans <= \d+)", last)
                 if need:
                     last = "refused: {} MiB > {} MiB, {}".format(*need.groups())
-            rows.append([*m.group(1, 2, 3, 4, 5), last])
+            rows.append([*m.group(1, 2, 3, 4, 5, 6), last])
     return table(head, rows) + "\n" + note(res)
 
 

@@ -217,19 +217,23 @@ def test_pantograph_refuses_booleans():
 
 # ---------------------------------------------------------------- SS size limit (item 7)
 def test_ss_domain_too_large_is_refused_up_front():
-    """Not a MemoryError traceback: a ValueError naming spans, the memory and the limit. The
-    mast constraints keep 2 (spans + 2) + 2 columns of A_carrier^-1 of 150 spans + 1 values
-    (dx = 0.4 m): 667 spans fit in 1 GiB, 668 do not; 60 spans (refused while A_carrier^-1
-    was held whole) now build."""
+    """Not a MemoryError traceback: a ValueError naming spans, the memory and the limit, from
+    the projection moving.ss_domain_bytes (the band of the mast constraints and the rest,
+    linear in the nodes): at dx = 0.4 m the largest domain that fits in 1 GiB is refused one
+    span beyond it; 60 spans (refused while A_carrier^-1 was held whole) build."""
+    from fmus.catenary import moving
     from fmus.catenary.moving import make_catenary
 
-    assert 8 * (2 * 669 + 2) * (150 * 667 + 1) <= 2**30 < 8 * (2 * 670 + 2) * (150 * 668 + 1)
-    for spans in (668, 1000):
+    small = make_catenary(CatenaryParams(spans=60, **THESIS_GRID), compiled=False)
+    assert small.N == 60 * 150 + 1
+    most = max(
+        s for s in range(1, 10**5) if moving.ss_domain_bytes(150 * s + 1, small._reach) <= 2**30
+    )
+    for spans in (most + 1, 10 * most):
         with pytest.raises(
-            ValueError, match=rf"spans = {spans} .* MiB .*limit 1024 MiB.*spans <= 667 at dx"
+            ValueError, match=rf"spans = {spans} .* MiB \(limit 1024 MiB\).*spans <= {most} at dx"
         ):
             make_catenary(CatenaryParams(spans=spans, **THESIS_GRID))
-    assert make_catenary(CatenaryParams(spans=60, **THESIS_GRID), compiled=False).N == 60 * 150 + 1
 
 
 @pytest.mark.fmu

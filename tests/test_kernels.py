@@ -13,7 +13,6 @@ import pytest
 from scipy.linalg import lapack
 
 from fmus.catenary import CatenaryParams, kernels, make_catenary, moving
-from fmus.catenary.beam import beam_operators
 from fmus.catenary.params import THESIS_GRID
 
 REPO = Path(__file__).resolve().parent.parent
@@ -72,27 +71,54 @@ def test_compiled_step_equals_numpy_step(name):
 
 
 @needs_numba
-@pytest.mark.parametrize(
-    "name, two_blocks", [("SS", 1), ("SS", 0), ("SS-TC3-springs", 1), ("LS-slack", None)]
-)
+@pytest.mark.parametrize("name", ["SS", "SS-TC3-springs", "LS-slack"])
 @pytest.mark.slow
-def test_compiled_run_equals_numpy_run(name, two_blocks):
-    """Whole runs of 2000 steps agree to 1e-12, with the SS kernel's solve of both wires at
-    once and with its general one (A w = r has condition number ~3e6 here, so a solver that
-    rounds differently would drift apart at ~1e-10 per step: the kernel does dgtts2's
-    operations exactly)."""
-    ref = make_catenary(CASES[name], compiled=False)
-    fast = make_catenary(CASES[name], compiled=True)
-    if two_blocks is not None:
-        flag = fast._packed.view("ipar")[kernels.SS_IPAR.index("two_blocks")]
-        assert flag == 1
-        fast._packed.view("ipar")[kernels.SS_IPAR.index("two_blocks")] = two_blocks
-    for k in range(2000):
+def test_compiled_run_equals_numpy_run(name):
+    """Whole runs of 2000 steps agree to kernels.RUN_ROUND_OFF: the kernel's A w = r (L U
+    without pivoting, U's diagonal as reciprocals) and the numpy step's (LAPACK dgttrs with the
+    ABC rows scaled, so that it does not pivot) differ in the last bits each step (1e-12 at
+    the step: test_compiled_step_equals_numpy_step), and the run accumulates that round-off
+    (6e-12 of the state and 5e-11 of the dropper forces after 2000 steps of the default, 4e-11
+    of the state after 8000), not growing as an instability would."""
+    _runs_agree(make_catenary(CASES[name], compiled=False), make_catenary(CASES[name], True))
+
+
+def _runs_agree(ref, other, steps=2000, rel=kernels.RUN_ROUND_OFF):
+    """``other`` runs as ``ref`` along ``steps`` steps of a pressing and lifting head: contact
+    force, state and monitors to ``rel`` of their largest value."""
+    for k in range(steps):
         w = _head(ref, k)
-        assert fast.step(w) == pytest.approx(ref.step(w), rel=1e-12, abs=1e-9)
+        assert other.step(w) == pytest.approx(ref.step(w), rel=rel, abs=1e-9)
     u_ref = ref.get_state()["U"]
-    assert np.abs(fast.get_state()["U"] - u_ref).max() <= 1e-12 * np.abs(u_ref).max()
-    np.testing.assert_allclose(fast.monitors(), ref.monitors(), rtol=1e-12, atol=1e-12)
+    assert np.abs(other.get_state()["U"] - u_ref).max() <= rel * np.abs(u_ref).max()
+    m_ref = ref.monitors()
+    assert np.abs(other.monitors() - m_ref).max() <= rel * np.abs(m_ref).max()
+
+
+@pytest.mark.parametrize("name", ["SS", "SS-thesis", "SS-TC3-springs"])
+def test_tridiagonal_factors_solve_as_the_dense_matrix(name):
+    """The kernel's factors of A (moving.tridiagonal_factors, no pivoting) and the numpy
+    step's LAPACK factors (ABC rows scaled) both solve A w = r of the assembled matrix to
+    round-off of the dense solve (numpy.linalg.solve of the equilibrated matrix), the ABC
+    rows' small values included: LAPACK on the unscaled matrix pivots there and is off by
+    ~1e-10 of the solution."""
+    cat = make_catenary(CASES[name], compiled=False)
+    N = cat.N
+    dl, d, du = cat._tridiagonal
+    A = np.diag(d) + np.diag(dl, -1) + np.diag(du, 1)
+    rng = np.random.default_rng(7)
+    r = rng.standard_normal(2 * N) * np.abs(d)  # displacements of order 1
+    SA, sc = _equilibrated(A)
+    exact = np.linalg.solve(SA, sc * r)
+    low, inv_u, up = moving.tridiagonal_factors(dl, d, du)
+    x = r.copy()
+    kernels._tridiagonal_two_wires(low, inv_u, up, x, N)
+    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
+    rs = r.copy()
+    rs[cat._abc_rows] *= cat._abc_scale
+    y = lapack.dgttrs(*cat._lu, rs)[0]
+    np.testing.assert_allclose(y, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
+    assert np.array_equal(cat._lu[4], np.arange(1, 2 * N + 1))  # no interchange
 
 
 @needs_numba
@@ -110,143 +136,84 @@ def test_compiled_state_restore_refreshes_outputs():
     assert first == again
 
 
-# ------------------------------------------------- SS mast columns (issue 13, item 7)
+# ------------------------------------------------- SS mast constraints (issues 13 and 28)
 PATHS = [False, pytest.param(True, marks=needs_numba)]
 MAST_CASES = ["SS-thesis", "SS-nearest-node-masts", "SS-3-spans"]
 
 
-# the whole-inverse mode's runs leave the fast tier (they run in the README's command and CI)
-@pytest.fixture(params=["on-demand", pytest.param("whole", marks=pytest.mark.slow)])
-def column_mode(request, monkeypatch):
-    """The cache of columns of A_carrier^-1 as a long domain has it (two per mast and two
-    spare, solved on demand) or as a small one (every column, solved up front)."""
-    if request.param == "on-demand":
-        monkeypatch.setattr(moving, "FULL_INVERSE_BYTES", 0)
-    return request.param
+def _equilibrated(A):
+    """(S A, S) with S the diagonal scaling that makes every row's largest entry 1: A's
+    identity (ABC) rows are 1 beside interior rows of ~1e7, and a dense LU with partial
+    pivoting on A itself loses digits at them; on S A it does not."""
+    s = 1.0 / np.abs(A).max(axis=1)
+    return A * s[:, None], s
 
 
 def _carrier_inverse(cat):
-    """A_carrier^-1 of an SS model with 'thesis-abc' boundaries, N x N: the dense inverse of
-    the carrier's tridiagonal matrix, assembled here from beam_operators (numpy.linalg.inv,
-    not the model's LU factors)."""
-    p = cat.p
-    assert p.boundary in ("thesis-abc", "thesis-abc-springs")
-    op = beam_operators(p.carrier_wire, cat.v, p.dx, p.dt, cat.N, "abc")
-    A = np.diag(op.a_diag) + np.diag(op.a_lower, -1) + np.diag(op.a_upper, 1)
-    return np.linalg.inv(A)
-
-
-def _full_inverse_reference(params):
-    """The numpy path as it was with the N x N matrix: every column of A_carrier^-1 solved
-    up front (LAPACK dgttrs(A_c, I)), slot n holding column n, no cache."""
-    ref = make_catenary(params, compiled=False)
-    G = lapack.dgttrs(*ref._lu_c, np.eye(ref.N))[0]
-    ref._cols = np.ascontiguousarray(G.T)  # row n = column n of G
-    ref._whole_inverse = True  # G[:, nm] as the model did (also where the test solves on demand)
-    return ref, G
-
-
-@pytest.mark.parametrize("compiled", PATHS)
-@pytest.mark.parametrize("name", MAST_CASES)
-def test_mast_columns_are_columns_of_the_carrier_inverse(name, compiled, column_mode):
-    """The SS mast constraints use cached columns of A_carrier^-1: on demand, two per mast
-    and two spare (N values each), a column solved when a mast first needs it; along a run in
-    which the masts cross a span's nodes and leave and enter the domain (many more distinct
-    columns than slots), every cached column is the column of the dense inverse (1e-12 of its
-    largest entry) and of the N x N matrix dgttrs(A_c, I) the model held before (numpy: bit
-    for bit; compiled, dgtts2's operations in the kernel: to 1e-15); the run agrees with the
-    whole-inverse reference."""
-    params = CASES[name]
-    cat = make_catenary(params, compiled=compiled)
-    ref, G = _full_inverse_reference(params)
-    inv = _carrier_inverse(cat)
-    scale = np.abs(inv).max()
-    np.testing.assert_allclose(G, inv, rtol=0, atol=1e-12 * scale)
+    """A_carrier^-1 of an SS model, N x N: the dense inverse (numpy.linalg.inv, of the
+    equilibrated matrix) of the carrier's block of the model's A (damping layers, ABC rows)."""
     N = cat.N
-    slots = 2 * (params.spans + 2) + 2 if column_mode == "on-demand" else N
-    assert cat._cols.shape == (slots, N)
-    if column_mode == "whole":
-        assert np.array_equal(cat._col_node, np.arange(N))
-    seen: set[int] = set()
-    for k in range(1400):  # 68 m: more than a span
-        cat.step(_head(ref, k))
-        ref.step(_head(ref, k))
-        if column_mode == "whole" and k < 1399:  # solved up front, never changes: at the end
-            continue
-        held = cat._col_node >= 0
-        nodes = cat._col_node[held]
-        seen.update(nodes.tolist())
-        assert np.unique(nodes).size == nodes.size
-        assert np.array_equal(cat._slot_of[nodes], np.flatnonzero(held))
-        assert np.count_nonzero(cat._slot_of >= 0) == nodes.size
-        np.testing.assert_allclose(cat._cols[held], inv.T[nodes], rtol=0, atol=1e-12 * scale)
-        if compiled:
-            np.testing.assert_allclose(cat._cols[held], G.T[nodes], rtol=0, atol=1e-15 * scale)
-        else:
-            assert np.array_equal(cat._cols[held], G.T[nodes])
-    if column_mode == "on-demand":
-        assert len(seen) > 3 * slots  # columns were evicted and solved again as masts moved
-    u = ref.get_state()["U"]
-    assert np.abs(cat.get_state()["U"] - u).max() <= 1e-12 * np.abs(u).max()
+    dl, d, du = cat._tridiagonal
+    A = np.diag(d[:N]) + np.diag(dl[: N - 1], -1) + np.diag(du[: N - 1], 1)
+    SA, s = _equilibrated(A)
+    return np.linalg.inv(SA) * s[None, :]
 
 
-@pytest.mark.parametrize("name", MAST_CASES + ["SS-TC3-springs"])
-@pytest.mark.slow
-def test_cached_mast_columns_run_as_the_full_inverse(name, column_mode):
-    """The numpy path with its column cache runs bit for bit as with the whole N x N
-    A_carrier^-1 (the reference above), and the compiled path to 1e-12, over 2000 steps."""
-    params = CASES[name]
-    ref, _ = _full_inverse_reference(params)
-    cat = make_catenary(params, compiled=False)
-    fast = make_catenary(params, compiled=True) if kernels.AVAILABLE else None
-    for k in range(2000):
-        w = _head(ref, k)
-        f = ref.step(w)
-        assert cat.step(w) == f
-        if fast is not None:
-            assert fast.step(w) == pytest.approx(f, rel=1e-12, abs=1e-9)
-    u = ref.get_state()["U"]
-    assert np.array_equal(cat.get_state()["U"], u)
-    assert np.array_equal(cat.monitors(), ref.monitors())
-    if fast is not None:
-        assert np.abs(fast.get_state()["U"] - u).max() <= 1e-12 * np.abs(u).max()
+@pytest.mark.parametrize("name", MAST_CASES + ["SS"])
+def test_mast_band_holds_the_columns_of_the_carrier_inverse(name):
+    """The masts use the columns of A_carrier^-1 as a band of 2K + 1 values around their node:
+    each equals the dense inverse's column there to round-off of its peak; beyond the band the
+    dense column is round-off (below 1e-15 of its peak); and K is the least reach at which the
+    column's fall-off, measured on the dense inverse, is below MAST_BAND_TOLERANCE."""
+    cat = make_catenary(CASES[name], compiled=False)
+    N, K = cat.N, cat._reach
+    inv = _carrier_inverse(cat)
+    band = cat._band
+    assert band.shape == (N, 2 * K + 1)
+    for n in range(N):
+        col = inv[:, n]
+        peak = np.abs(col).max()
+        lo, hi = max(n - K, 0), min(n + K + 1, N)
+        np.testing.assert_allclose(band[n, lo - n + K : hi - n + K], col[lo:hi], rtol=0,
+                                   atol=1e-15 * peak)  # fmt: skip
+        outside = np.r_[col[:lo], col[hi:]]
+        assert np.all(np.abs(outside) <= 1e-15 * peak)
+    mid = N // 2  # the measured fall-off per node in the interior
+    rho = abs(inv[mid + 3, mid] / inv[mid + 2, mid])
+    assert rho**K <= moving.MAST_BAND_TOLERANCE * 1.0001 < rho ** (K - 1)
 
 
 @pytest.mark.parametrize("compiled", PATHS)
-def test_state_restore_is_independent_of_the_column_cache(compiled, monkeypatch):
-    """get_state/set_state (the FMU's get/setFMUstate and serialization) carry U and j, not
-    the column cache (solved on demand here): restored into the same model (its cache holding
-    the columns of later steps) and into a fresh one (an empty cache), the steps after repeat
-    bit for bit."""
-    monkeypatch.setattr(moving, "FULL_INVERSE_BYTES", 0)
-    params = CASES["SS-3-spans"]
-    cat = make_catenary(params, compiled=compiled)
-    for k in range(300):
-        cat.step(_head(cat, k))
-    saved = cat.get_state()
-    before = cat._col_node.copy()
-
-    def go_on(model):
-        return [model.step(_head(model, 300 + k)) for k in range(900)] + [
-            *model.monitors(),
-            *model.get_state()["U"],
-        ]
-
-    first = go_on(cat)
-    assert not np.array_equal(np.sort(cat._col_node), np.sort(before))  # the cache moved on
-    cat.set_state(saved)
-    fresh = make_catenary(params, compiled=compiled)
-    fresh.set_state(saved)
-    assert np.all(fresh._col_node == -1)
-    assert go_on(cat) == first
-    assert go_on(fresh) == first
+@pytest.mark.parametrize("name", MAST_CASES + ["SS-TC3-springs"])
+def test_mast_band_runs_as_the_whole_columns(name, compiled, monkeypatch):
+    """The steps with the band run as with the whole columns of A_carrier^-1 (the reach set to
+    the domain, so the band holds every column whole): 2000 steps of a pressing and lifting
+    head, along which the masts cross nodes and enter and leave the domain, agree to
+    kernels.RUN_ROUND_OFF (the round-off of 2000 steps: test_compiled_run_equals_numpy_run);
+    each step from the same state to 1e-14."""
+    params = CASES[name]
+    band, band_run = (make_catenary(params, compiled=compiled) for _ in range(2))
+    monkeypatch.setattr(moving, "mast_reach", lambda *a: band.N)
+    whole, whole_step = (make_catenary(params, compiled=compiled) for _ in range(2))
+    assert whole._band.shape == (band.N, 2 * band.N + 1) and band._reach < band.N // 4
+    for k in range(2000):  # along the whole-column run, each step from its state
+        if k % 20 == 0:
+            whole_step.set_state(whole.get_state())
+            band.set_state(whole.get_state())
+            f = whole_step.step(_head(whole, k))
+            assert band.step(_head(whole, k)) == pytest.approx(f, rel=1e-14, abs=1e-12)
+            u = whole_step.get_state()["U"]
+            assert np.abs(band.get_state()["U"] - u).max() <= 1e-14 * np.abs(u).max()
+        whole.step(_head(whole, k))
+    whole = make_catenary(params, compiled=compiled)
+    _runs_agree(whole, band_run)
 
 
 @pytest.mark.parametrize("compiled", PATHS)
 def test_long_ss_domain_memory_is_linear_in_nodes(compiled):
-    """40 spans (6001 nodes) held A_carrier^-1 twice (N x N, 550 MiB); the column cache of its
-    up to 41 masts is 86 x 6001 values (4 MiB): building the model and stepping it (every
-    column solved in the first step) stays under 32 MiB of Python allocations (tracemalloc)."""
+    """40 spans (6001 nodes): the masts' band is 6001 x (2K + 1) values; building the model and
+    stepping it stays under 32 MiB of Python allocations (tracemalloc), within the projection
+    by which a larger domain is refused (moving.ss_domain_bytes)."""
     import tracemalloc
 
     params = CatenaryParams(spans=40, **THESIS_GRID)
@@ -259,8 +226,8 @@ def test_long_ss_domain_memory_is_linear_in_nodes(compiled):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert cat._cols.shape == (86, 6001)  # not every column: 6001^2 doubles are 275 MiB
-    assert peak < 32 * 2**20, peak / 2**20
+    assert cat._band.shape == (6001, 2 * cat._reach + 1)
+    assert peak < min(32 * 2**20, moving.ss_domain_bytes(cat.N, cat._reach)), peak / 2**20
 
 
 @pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.catenary import CatenaryParams, LargeScaleCatenary, make_catenary
+from fmus.catenary import CatenaryParams, LargeScaleCatenary, kernels, make_catenary
 from fmus.catenary.line import builtin_lines, read_line
 from fmus.catenary.params import THESIS_GRID, params_from_values
 from fmus.catenary.static import design_dropper_lengths, linear_weights, point_compliance
@@ -23,6 +23,13 @@ from master.registry import catenary_values
 REPO = Path(__file__).resolve().parent.parent
 TABLE = "droppers = [5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0]\n"
 LENGTHS = "dropper_lengths = [0.984, 0.803, 0.646, 0.552, 0.520, 0.552, 0.646, 0.803, 0.984]\n"
+
+
+def _agreement(formulation: str) -> float:
+    """Relative agreement of whole runs of the numpy and compiled paths: the LS's do the same
+    operations (1e-12: bit for bit in practice); the SS's round differently in the solve
+    (kernels.RUN_ROUND_OFF)."""
+    return 1e-12 if formulation == "LS" else kernels.RUN_ROUND_OFF
 
 
 def _write(tmp_path: Path, text: str, name: str = "line.toml") -> Path:
@@ -313,7 +320,7 @@ def test_ss_on_a_described_line_numpy_and_compiled_agree(compiled):
     ra = _run(a, 2500)
     if compiled:
         rb = _run(make_catenary(p, compiled=True), 2500)
-        assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max()
+        assert np.abs(ra - rb).max() <= kernels.RUN_ROUND_OFF * np.abs(ra).max()
     assert ra[0, 2] < 180.0 < ra[-1, 2]  # the pantograph passed the mast at 180 m
 
 
@@ -506,7 +513,7 @@ def test_ss_with_elastic_supports_follows_the_ls(tmp_path):
     p = CatenaryParams(formulation="SS", line_file=line, dx=0.2, dt=3.5e-4)
     ra = _run(make_catenary(p, compiled=False), 1500)
     rb = _run(make_catenary(p, compiled=True), 1500)
-    assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max()
+    assert np.abs(ra - rb).max() <= kernels.RUN_ROUND_OFF * np.abs(ra).max()
 
 
 def test_a_stiffness_at_an_end_support_is_refused(tmp_path):
@@ -581,9 +588,9 @@ def test_steady_arms_rest_and_agree_numpy_and_compiled(tmp_path):
     for p in (ls, ss):
         a, b = make_catenary(p, compiled=False), make_catenary(p, compiled=True)
         ra, rb = _run(a, 1500), _run(b, 1500)
-        assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max(), p.formulation
+        assert np.abs(ra - rb).max() <= _agreement(p.formulation) * np.abs(ra).max(), p.formulation
         state = 2 * a._sa_z.size // 3  # [z^j | z^{j-1}]; the rest is the kernel's scratch
-        assert np.abs(a._sa_z[:state] - b._sa_z[:state]).max() <= 1e-12
+        assert np.abs(a._sa_z[:state] - b._sa_z[:state]).max() <= _agreement(p.formulation)
         assert np.ptp(a._sa_z[:state]) > 1e-3  # the arms did move
 
 
@@ -624,7 +631,7 @@ def test_clamps_and_dropper_masses(tmp_path):
         p = CatenaryParams(formulation=form, line_file=path, dx=0.2, dt=3.5e-4)
         ra = _run(make_catenary(p, compiled=False), 1000)
         rb = _run(make_catenary(p, compiled=True), 1000)
-        assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max(), form
+        assert np.abs(ra - rb).max() <= _agreement(form) * np.abs(ra).max(), form
     head, force = _ss_against_ls(path)
     assert head >= 0.95 and force >= 0.9
 
@@ -699,9 +706,9 @@ def test_stitch_wires_numpy_and_compiled_agree(formulation):
         p = p.with_changes(spans=None, pantograph_position=None, start_offset=None)
     a, b = make_catenary(p, compiled=False), make_catenary(p, compiled=True)
     ra, rb = _run(a, 2000), _run(b, 2000)
-    assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max()
+    assert np.abs(ra - rb).max() <= kernels.RUN_ROUND_OFF * np.abs(ra).max()
     ms = a._st_m.size
-    assert ms > 0 and np.abs(a._st_z[: 2 * ms] - b._st_z[: 2 * ms]).max() <= 1e-12
+    assert ms > 0 and np.abs(a._st_z[: 2 * ms] - b._st_z[: 2 * ms]).max() <= kernels.RUN_ROUND_OFF
     moved = a._st_z[:ms] - (a.static_z if formulation == "LS" else 0.0)
     assert np.abs(moved).max() > 1e-3
 

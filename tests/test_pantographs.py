@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fmus.catenary import CatenaryParams, make_catenary
+from fmus.catenary import CatenaryParams, kernels, make_catenary
 from fmus.pantograph.core import TwoMassPantograph
 from master import post
 from master.case import load_case
@@ -76,7 +76,8 @@ def test_several_pantographs_numpy_and_compiled_agree(formulation):
     a, b = make_catenary(p, compiled=False), make_catenary(p, compiled=True)
     ra, rb = (_forced(m, [150.0, 130.0, 110.0], 1500) for m in (a, b))
     assert ra.shape[1] == 3 + p.dropper_outputs + 6
-    assert np.abs(ra - rb).max() <= 1e-12 * np.abs(ra).max()
+    agree = 1e-12 if formulation == "LS" else kernels.RUN_ROUND_OFF  # the SS's solve rounds
+    assert np.abs(ra - rb).max() <= agree * np.abs(ra).max()  # differently (kernels.py)
 
 
 def _train_rows(formulation: str, offset: float, t_end: float):

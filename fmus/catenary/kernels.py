@@ -10,13 +10,11 @@ SS, dynamic parts u = [carrier | contact] (moving.py)::
         + contact force (3.22); ABC rows zeroed
     r = B u^j + C u^{j-1} + f                        (2.15), [B C] stored by diagonals
     r_0 /= 1 + g_rear k(s), r_{N-1} /= 1 + g_front k(s)      TC3 boundary springs (4.2)
-    A w = r                                          LAPACK dgtts2 with the dgttrf factors
+    A w = r                                          L U without pivoting (tridiagonal_factors)
     w_c += sum_m g_m lambda_m,  S lambda = -resid    mast Lagrange constraints, g_m = A_c^-1 e_m
 
-    the columns of A_c^-1 the masts need, cached: a column is solved (dgtts2 with the carrier's
-    own dgttrf factors) when a mast first needs it and kept while one does (masts move ~0.1
-    node per step), so a long domain holds N values per mast, not A_c^-1 whole (a small one
-    has every column, solved up front: moving.FULL_INVERSE_BYTES)
+    the columns of A_c^-1 the masts need as a band of 2K + 1 values around their node
+    (moving.carrier_inverse_band, made once): a mast's correction touches 2K + 2 nodes
 
 LS, total displacement (fixed.py)::
 
@@ -95,6 +93,14 @@ OK, NONFINITE, OUTSIDE, BLOWUP = 0, 1, 2, 3
 #: 0.1-0.2 m); a stable run stays two orders of magnitude below it. The same bound on the
 #: pantograph head's penetration into the wire bounds the contact force (base.CatenaryModel).
 BLOWUP_DISPLACEMENT = 2.0
+
+#: How closely whole runs of the two implementations of the SS step agree (relative to the
+#: largest value of what is compared): each step agrees to 1e-12 (the compiled solve of
+#: A w = r rounds differently from LAPACK's, in the last bits), and a run of a few thousand
+#: steps of contact and slack droppers accumulates that round-off, bounded but not at once:
+#: 1e-11 on the periodic line, 1.5e-10 at its worst with stitch wires after 2000 steps. The
+#: LS's two paths do the same operations and agree bit for bit.
+RUN_ROUND_OFF = 1e-9
 
 #: The link between a body (a steady arm, a clamp with its share of a dropper's mass; docs/
 #: lines.md) and its wire [N/m]: stiff, so that the body moves with the wire well beyond the
@@ -245,62 +251,30 @@ def _banded_matvec_add(offsets, diagonals, x, f, r):
 
 
 @njit
-def _gttrs(dl, d, du, du2, ipiv, b):
-    """Solve A x = b in place with the LU factors of LAPACK dgttrf (reference dgtts2, one
-    right-hand side; ``ipiv`` 1-based as dgttrf returns it)."""
-    n = b.size
-    for i in range(n - 1):  # L x = b, row interchanges
-        ip = ipiv[i] - 1
-        temp = b[2 * i + 1 - ip] - dl[i] * b[ip]
-        b[i] = b[ip]
-        b[i + 1] = temp
-    b[n - 1] = b[n - 1] / d[n - 1]  # U x = b
-    if n > 1:
-        b[n - 2] = (b[n - 2] - du[n - 2] * b[n - 1]) / d[n - 2]
-    for i in range(n - 3, -1, -1):
-        b[i] = (b[i] - du[i] * b[i + 1] - du2[i] * b[i + 2]) / d[i]
-
-
-@njit
-def _gttrs_two_blocks(dl, d, du, du2, ipiv, b, n):
-    """:func:`_gttrs` for A = blockdiag(A_c, A_w) of two n x n blocks whose factors do not
-    couple (zero dl, du, du2 and no interchange between the blocks, checked when packing): the
-    same operations as dgtts2, bit for bit, with the two wires' recurrences interleaved (they
-    are independent chains of dependent operations, so the processor overlaps them) and each
-    recurrence's last values kept in registers instead of re-read from ``b`` (a store and its
-    re-load sat on the chain and made it slower)."""
+def _tridiagonal_two_wires(lower, inv_u, upper, b, n):
+    """Solve A x = b in place for A = blockdiag(A_c, A_w), two n x n tridiagonal blocks, with
+    the factors of moving.tridiagonal_factors (A = L U without pivoting: L's sub-diagonal
+    ``lower``, U's reciprocal diagonal ``inv_u`` and its super-diagonal ``upper``, A's own).
+    The two wires' recurrences are independent chains of dependent operations, interleaved so
+    that the processor overlaps them; each keeps its last value in a register (a store and its
+    re-load on the chain made it slower), and U's diagonal is applied as a product (a division
+    on the chain costs several times a product)."""
     x, y = b[0], b[n]
-    for i in range(n - 1):  # L x = b; the step between the blocks changes nothing
+    for i in range(1, n):  # L x = b
         k = n + i
-        nxt = b[i + 1]
-        if ipiv[i] == i + 1:  # no interchange: b[i+1] -= dl[i] b[i]
-            x = nxt - dl[i] * x
-        else:  # rows i, i+1 interchanged
-            b[i] = nxt
-            x = x - dl[i] * nxt
-        b[i + 1] = x
-        nxt = b[k + 1]
-        if ipiv[k] == k + 1:
-            y = nxt - dl[k] * y
-        else:
-            b[k] = nxt
-            y = y - dl[k] * nxt
-        b[k + 1] = y
-    last, klast = n - 1, 2 * n - 1  # U x = b: the last two rows of each block
-    x1 = b[last] / d[last]
-    y1 = b[klast] / d[klast]
-    b[last], b[klast] = x1, y1
-    x0 = (b[last - 1] - du[last - 1] * x1) / d[last - 1]
-    y0 = (b[klast - 1] - du[klast - 1] * y1) / d[klast - 1]
-    b[last - 1], b[klast - 1] = x0, y0
-    x2, x1, y2, y1 = x1, x0, y1, y0
-    for i in range(n - 3, -1, -1):
+        x = b[i] - lower[i] * x
+        b[i] = x
+        y = b[k] - lower[k] * y
+        b[k] = y
+    x = b[n - 1] * inv_u[n - 1]  # U x = b
+    y = b[2 * n - 1] * inv_u[2 * n - 1]
+    b[n - 1], b[2 * n - 1] = x, y
+    for i in range(n - 2, -1, -1):
         k = n + i
-        x0 = (b[i] - du[i] * x1 - du2[i] * x2) / d[i]
-        b[i] = x0
-        y0 = (b[k] - du[k] * y1 - du2[k] * y2) / d[k]
-        b[k] = y0
-        x2, x1, y2, y1 = x1, x0, y1, y0
+        x = (b[i] - upper[i] * x) * inv_u[i]
+        b[i] = x
+        y = (b[k] - upper[k] * y) * inv_u[k]
+        b[k] = y
 
 
 @njit
@@ -367,25 +341,21 @@ def _shift(U, w):
 def _state_status(w, ref):
     """OK, NONFINITE (a value not finite) or BLOWUP (|w - ref| beyond BLOWUP_DISPLACEMENT at a
     node) for a new state w; ``ref`` is the static state (LS) or has size 0 (SS: w is the
-    dynamic part). One pass: the sum of |w - ref| is finite iff every value is, and the
-    comparisons do not lengthen its chain of additions."""
-    acc = 0.0
-    over = False
+    dynamic part). One pass of comparisons (``not d <= limit`` is also true for NaN), which
+    vectorise, and a second only for a state that fails, to say how."""
+    bad = False
     if ref.size > 0:
         for i in range(w.size):
-            d = abs(w[i] - ref[i])
-            acc += d
-            over |= d > BLOWUP_DISPLACEMENT
+            bad |= not abs(w[i] - ref[i]) <= BLOWUP_DISPLACEMENT
     else:
         for i in range(w.size):
-            d = abs(w[i])
-            acc += d
-            over |= d > BLOWUP_DISPLACEMENT
-    if not math.isfinite(acc):
-        return NONFINITE
-    if over:
-        return BLOWUP
-    return OK
+            bad |= not abs(w[i]) <= BLOWUP_DISPLACEMENT
+    if not bad:
+        return OK
+    for i in range(w.size):
+        if not math.isfinite(w[i]):
+            return NONFINITE
+    return BLOWUP
 
 
 # ---------------------------------------------------------------------------- SS
@@ -395,15 +365,10 @@ SS_FLOATS = (
     "f",
     "r",
     "M_diagonals",
-    "lu_dl",
-    "lu_d",
-    "lu_du",
-    "lu_du2",
-    "lu_c_dl",
-    "lu_c_d",
-    "lu_c_du",
-    "lu_c_du2",
-    "cols",
+    "tri_l",
+    "tri_inv_u",
+    "tri_upper",
+    "band",
     "S",
     "xm",
     "am",
@@ -439,13 +404,7 @@ SS_FLOATS = (
 )
 SS_INTS = (
     "M_offsets",
-    "lu_ipiv",
-    "lu_c_ipiv",
     "nm",
-    "col_node",
-    "slot_of",
-    "col_used",
-    "mast_cols",
     "sa_off",
     "dropper_top",
     "ipar",
@@ -456,15 +415,10 @@ SS_INTS = (
     _F,
     _R,
     _M_DIAGONALS,
-    _LU_DL,
-    _LU_D,
-    _LU_DU,
-    _LU_DU2,
-    _LU_C_DL,
-    _LU_C_D,
-    _LU_C_DU,
-    _LU_C_DU2,
-    _COLS,
+    _TRI_L,
+    _TRI_INV_U,
+    _TRI_UPPER,
+    _BAND,
     _S,
     _XM,
     _AM,
@@ -498,13 +452,7 @@ SS_INTS = (
     _SS_OUT,
     _SS_PAR,
     _SS_M_OFFSETS,
-    _LU_IPIV,
-    _LU_C_IPIV,
     _NM,
-    _COL_NODE,
-    _SLOT_OF,
-    _COL_USED,
-    _MAST_COLS,
     _SS_SA_OFF,
     _SS_DROPPER_TOP,
     _SS_IPAR,
@@ -543,10 +491,9 @@ SS_IPAR = (
     "nodes_per_span",
     "n_p",
     "springs",
-    "two_blocks",
     "slack",
     "mast_nearest_node",
-    "whole_inverse",
+    "mast_reach",
 )
 
 
@@ -615,55 +562,14 @@ def _ss_masts(fa, ia, par, j, xm):
 
 
 @njit
-def _carrier_columns(fa, ia, nm, m, N):
-    """The columns n_b and n_b + 1 of G = A_c^-1 that the m masts need (moving.py's
-    ``_carrier_columns``): their slots in ``cols`` into mast_cols[2 b], mast_cols[2 b + 1]
-    (``slot_of[n]``: the slot holding column n, -1 none; ``col_node[s]``: the column in slot
-    s). A cached column is reused; a missing one is solved into a slot whose column no mast
-    needs this step (dgtts2 on the unit vector with the carrier's factors: the operations
-    LAPACK's dgttrs(A_c, I) does for that column). ``cols`` has more slots than two per mast,
-    so such a slot always exists; which slot a column sits in changes nothing computed."""
-    slot_of, mast_cols = _islot(ia, _SLOT_OF), _islot(ia, _MAST_COLS)
-    missing = False
-    for q in range(2 * m):
-        s = slot_of[nm[q >> 1] + (q & 1)]
-        mast_cols[q] = s
-        if s < 0:
-            missing = True
-    if not missing:
-        return
-    cols, col_node, used = _fslot(fa, ia, _COLS), _islot(ia, _COL_NODE), _islot(ia, _COL_USED)
-    for s in range(col_node.size):
-        used[s] = 0
-    for q in range(2 * m):
-        if mast_cols[q] >= 0:
-            used[mast_cols[q]] = 1
-    free = 0
-    for q in range(2 * m):
-        node = nm[q >> 1] + (q & 1)
-        if slot_of[node] >= 0:  # cached, or solved a moment ago for another mast
-            mast_cols[q] = slot_of[node]
-            continue
-        while used[free]:
-            free += 1
-        if col_node[free] >= 0:  # evicted
-            slot_of[col_node[free]] = -1
-        col = cols[free * N : (free + 1) * N]
-        for i in range(N):
-            col[i] = 0.0
-        col[node] = 1.0
-        _gttrs(
-            _fslot(fa, ia, _LU_C_DL),
-            _fslot(fa, ia, _LU_C_D),
-            _fslot(fa, ia, _LU_C_DU),
-            _fslot(fa, ia, _LU_C_DU2),
-            _islot(ia, _LU_C_IPIV),
-            col,
-        )
-        col_node[free] = node
-        slot_of[node] = free
-        used[free] = 1
-        mast_cols[q] = free
+def _mast_shape(band, K, N, n, a, i):
+    """g = A_c^-1 ((1 - a) e_n + a e_{n+1}) at node i (moving.mast_shape: the band of column n
+    times (1 - a) plus that of column n + 1 times a; 0 beyond them)."""
+    W = 2 * K + 1
+    k = i - n + K
+    g0 = band[n * W + k] if 0 <= k < W else 0.0
+    g1 = band[(n + 1) * W + k - 1] if 1 <= k <= W else 0.0
+    return g0 * (1 - a) + g1 * a
 
 
 @_njit_cached
@@ -730,7 +636,7 @@ def ss_outputs(fa, ia, j):
             else:  # hanging from a stitch wire's node
                 kb = _dropper_stiffness(kd * _blend(L - x, bw), a, par[17], par[18], par[19])
                 out[3 + d] += kb * (st_z[top] - _wire_at(U, n, a, N, N))
-        if ipar[6] and out[3 + d] < 0.0:
+        if ipar[5] and out[3 + d] < 0.0:
             out[3 + d] = 0.0
     pan_xp = _fslot(fa, ia, _SS_PAN_XP)
     nd = out.size - 3 - 3 * (pan_xp.size - 1)
@@ -780,7 +686,7 @@ def ss_step(fa, ia, j, force):
         st_f[st_hi] = 0.0
         st_hi += 1
     dropper_xi = _fslot(fa, ia, _DROPPER_XI)
-    dropper_static, slack = _fslot(fa, ia, _DROPPER_STATIC), ipar[6]
+    dropper_static, slack = _fslot(fa, ia, _DROPPER_STATIC), ipar[5]
     dropper_top = _islot(ia, _SS_DROPPER_TOP)
     for d in range(_first_at_or_after(dropper_xi, sig), dropper_xi.size):
         x = dropper_xi[d] - sig
@@ -877,25 +783,9 @@ def ss_step(fa, ia, j, force):
         k = _interp(sig, _fslot(fa, ia, _SPRING_X), _fslot(fa, ia, _SPRING_K))
         r[0] /= 1.0 + par[10] * k
         r[N - 1] /= 1.0 + par[11] * k
-    if ipar[5]:  # the factors of the two wires do not couple: both solved together
-        _gttrs_two_blocks(
-            _fslot(fa, ia, _LU_DL),
-            _fslot(fa, ia, _LU_D),
-            _fslot(fa, ia, _LU_DU),
-            _fslot(fa, ia, _LU_DU2),
-            _islot(ia, _LU_IPIV),
-            r,
-            N,
-        )
-    else:
-        _gttrs(
-            _fslot(fa, ia, _LU_DL),
-            _fslot(fa, ia, _LU_D),
-            _fslot(fa, ia, _LU_DU),
-            _fslot(fa, ia, _LU_DU2),
-            _islot(ia, _LU_IPIV),
-            r,
-        )
+    _tridiagonal_two_wires(
+        _fslot(fa, ia, _TRI_L), _fslot(fa, ia, _TRI_INV_U), _fslot(fa, ia, _TRI_UPPER), r, N
+    )
     w = r
     # masts at t_{j+1}: (1 - alpha) w_n + alpha w_{n+1} = 0 by Lagrange multipliers lambda,
     # w_c += sum_b g_b lambda_b with g_b = A_c^-1 (constraint b), S lambda = -residual
@@ -904,31 +794,21 @@ def ss_step(fa, ia, j, force):
     nm = _islot(ia, _NM)
     m = _ss_masts(fa, ia, par, j + 1, xm)
     if m:
-        # cols: columns of G = A_c^-1 as rows (slots mast_cols); S row-major
-        cols, S = _fslot(fa, ia, _COLS), _fslot(fa, ia, _S)
+        # the band of columns of A_c^-1 (moving.carrier_inverse_band); S row-major
+        band, S, K = _fslot(fa, ia, _BAND), _fslot(fa, ia, _S), ipar[7]
         ld = xm.size
         for b in range(m):
             nm[b], am[b] = _node_weights(xm[b], dx, N)
-            if ipar[7]:  # held at the nearest node instead of its exact position
+            if ipar[6]:  # held at the nearest node instead of its exact position
                 if am[b] >= 0.5:
                     nm[b] += 1
                 am[b] = 0.0
                 if nm[b] > N - 2:
                     nm[b], am[b] = N - 2, 1.0
-        mast_cols = _islot(ia, _MAST_COLS)
-        if ipar[8]:  # every column cached, slot n holding column n (no look-up needed)
-            for q in range(2 * m):
-                mast_cols[q] = nm[q >> 1] + (q & 1)
-        else:
-            _carrier_columns(fa, ia, nm, m, N)
-        # g_b = (1 - alpha_b) G[:, n_b] + alpha_b G[:, n_b + 1], evaluated where it is needed
-        # (at the constraint nodes for S, then in the correction) instead of stored whole
         for a in range(m):
             for b in range(m):
-                c0, c1 = mast_cols[2 * b] * N, mast_cols[2 * b + 1] * N
-                i = nm[a]
-                g0 = cols[c0 + i] * (1 - am[b]) + cols[c1 + i] * am[b]
-                g1 = cols[c0 + i + 1] * (1 - am[b]) + cols[c1 + i + 1] * am[b]
+                g0 = _mast_shape(band, K, N, nm[b], am[b], nm[a])
+                g1 = _mast_shape(band, K, N, nm[b], am[b], nm[a] + 1)
                 S[a * ld + b] = (1 - am[a]) * g0 + am[a] * g1
             lam[a] = -((1 - am[a]) * w[nm[a]] + am[a] * w[nm[a] + 1])
             S[a * ld + a] += _mast_compliance(xm[a], L, par[12], dx)
@@ -937,24 +817,15 @@ def ss_step(fa, ia, j, force):
             _solve_small(S, ld, lam, m)
         else:
             lam[0] = lam[0] / S[0]
-        if m == 2:  # one span: two masts (the common case), the loop unrolled
-            c0, c1 = mast_cols[0] * N, mast_cols[1] * N
-            d0, d1 = mast_cols[2] * N, mast_cols[3] * N
-            a0, a1, l0, l1 = am[0], am[1], lam[0], lam[1]
-            for i in range(N):
-                acc = 0.0
-                acc += (cols[c0 + i] * (1 - a0) + cols[c1 + i] * a0) * l0
-                acc += (cols[d0 + i] * (1 - a1) + cols[d1 + i] * a1) * l1
-                w[i] += acc
-        else:
-            for i in range(N):
-                acc = 0.0
-                for b in range(m):
-                    acc += (
-                        cols[mast_cols[2 * b] * N + i] * (1 - am[b])
-                        + cols[mast_cols[2 * b + 1] * N + i] * am[b]
-                    ) * lam[b]
-                w[i] += acc
+        W = 2 * K + 1
+        for b in range(m):  # w_c += g_b lambda_b on the nodes n_b - K .. n_b + 1 + K
+            n, a0, lb = nm[b], am[b], lam[b]
+            lo = n - K
+            for i in range(max(lo, 0), min(lo + W + 1, N)):
+                k = i - lo
+                g0 = band[n * W + k] if k < W else 0.0
+                g1 = band[(n + 1) * W + k - 1] if k >= 1 else 0.0
+                w[i] += (g0 * (1 - a0) + g1 * a0) * lb
     status = _state_status(w, w[:0])
     if status != OK:
         return status

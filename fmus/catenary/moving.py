@@ -34,12 +34,14 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
 - masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
   mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
   with a Lagrange multiplier (the mast reaction) through the columns n and n + 1 of A_c^-1
-  (A_c the carrier's block of A), cached: in a long domain two per mast (and two spare), one
-  solved with the carrier's LU factors when a mast first needs it and kept while a mast does
-  (a mast moves ~0.1 node per step), so memory is N values per mast, not N x N; where A_c^-1
-  is small (FULL_INVERSE_BYTES) every column, solved up front. As the mast moves, alpha moves
-  continuously, so its passage across the nodes is smooth; it enters abruptly at x^ = L as in
-  the thesis.
+  (A_c the carrier's block of A). A_c is strongly diagonally dominant (off-diagonal / diagonal
+  = v dt / (2 dx), under 0.1 on the default grids), so a column of A_c^-1 falls off
+  geometrically away from its node: it is held as a band of 2 K + 1 values around its node
+  (:func:`carrier_inverse_band`), K the reach beyond which every entry is below
+  MAST_BAND_TOLERANCE of the column's peak (:func:`mast_reach`), and a mast's correction
+  touches 2 K + 2 nodes, not the domain: O(masts K) per step, memory O(N K). As the mast moves,
+  alpha moves continuously, so its passage across the nodes is smooth; it enters abruptly at
+  x^ = L as in the thesis (or blended in over ``mast_blend_width``).
 A is constant and tridiagonal: factored once (LAPACK dgttrf), each step costs O(N).
 
 Two implementations of the step: :meth:`SmallScaleCatenary._advance_numpy` (numpy/scipy, the
@@ -58,7 +60,7 @@ from scipy.linalg import lapack
 
 from . import kernels
 from .base import CatenaryModel
-from .beam import beam_operators, layer_damping_profile
+from .beam import beam_operators, interior_stencil, layer_damping_profile
 from .geometry import (
     DomainGeometry,
     blend,
@@ -105,34 +107,113 @@ def dropper_compliances(p: CatenaryParams) -> tuple[float, float, float]:
 #: wires); above about 0.93 c a three-span thesis set-up grows at dx = 0.4 m.
 SPEED_LIMIT = 0.9
 
-#: The most memory the cached columns of A_carrier^-1 may take (mast_column_slots rows of N
-#: values): 1 GiB, 667 spans at the default dx. Memory and the step's mast work both grow as N
-#: times the number of masts, i.e. as spans^2, so a larger domain is refused up front (its
-#: memory and time per step by number of spans: docs/performance.md, "Memory of an SS domain
-#: of many spans").
-MAX_MAST_COLUMNS_BYTES = 2**30
+#: Entries of a column of A_carrier^-1 below this fraction of the column's peak are left out
+#: of the mast constraints (2^-60, under the round-off of the peak itself, 2^-52): the band
+#: of :func:`carrier_inverse_band` gives the mast corrections of the whole columns to
+#: round-off (tests/test_kernels.py compares them with the dense inverse).
+MAST_BAND_TOLERANCE = 2.0**-60
 
-#: Where A_carrier^-1 whole takes at most this (N <= 1024: up to 6 spans at the default dx),
-#: the cache has a slot for every column and all are solved up front: solved on demand, the
-#: masts need a new column every few steps (one per mast and node crossed), each about the
-#: cost of the step's own solve, which makes a small domain's step measurably slower
-#: (docs/performance.md).
-FULL_INVERSE_BYTES = 8 * 2**20
+#: The most memory an SS domain's arrays may take (:func:`ss_domain_bytes`): 1 GiB. The SS
+#: domain needs 2-4 spans; a domain that would take more is refused up front with one line.
+MAX_SS_DOMAIN_BYTES = 2**30
 
+#: Bytes per node (of each wire) that building and stepping an SS domain takes at its peak
+#: besides the mast band, an upper bound: its operators, factors, state and scratch, the sparse
+#: matrices they are assembled from, and what does not grow with the domain (the static
+#: solution of a span), which a short domain spreads over fewer nodes (``python
+#: benchmarks/ss_memory.py`` prints the traced peak per node of 2 to 1000 spans).
+SS_BUILD_BYTES_PER_NODE = 4096
 
-def mast_column_slots(spans: int, nodes: int, masts: int | None = None) -> int:
-    """Slots of the cache of columns of A_carrier^-1: every column where that is small
-    (FULL_INVERSE_BYTES); else two per mast the domain can hold (``masts``, by default
-    spans + 2: at most spans + 1 are inside it) and two spare, so a slot whose column no mast
-    needs is always there to take a missing one."""
-    fewest = 2 * (spans + 2 if masts is None else masts) + 2
-    return nodes if 8 * nodes * nodes <= FULL_INVERSE_BYTES or nodes <= fewest else fewest
+#: Windows of :func:`carrier_inverse_band` solved at once.
+BAND_WINDOWS = 4096
 
 
-def mast_columns_bytes(spans: int, nodes_per_span: int) -> int:
-    """Memory of the column cache of an SS domain of ``spans`` spans [bytes]."""
-    nodes = spans * nodes_per_span + 1
-    return 8 * mast_column_slots(spans, nodes) * nodes
+def mast_reach(lower: float, diag: float, upper: float) -> int:
+    """The reach K of a column of A_carrier^-1: away from the boundaries the column of a
+    tridiagonal Toeplitz matrix (``lower``, ``diag``, ``upper``) falls off by the ratio rho of
+    the smaller root of upper z^2 + diag z + lower = 0 per node on either side (|rho| < 1 where
+    the matrix is diagonally dominant), so its entries K nodes away are rho^K of its peak; K is
+    the least with rho^K <= MAST_BAND_TOLERANCE. The damping layers only add to the diagonal
+    (a faster fall-off) and the boundary rows are identity rows, so the interior's K holds
+    everywhere."""
+    b = abs(lower * upper)
+    if b == 0.0:
+        return 1
+    rho = math.sqrt(b) / (0.5 * abs(diag) + math.sqrt(0.25 * diag * diag + b))
+    if not rho < 1.0:  # pragma: no cover - A is diagonally dominant for every valid grid
+        raise ValueError("the carrier's matrix A_c is not diagonally dominant")
+    return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
+
+
+def carrier_inverse_band(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, reach: int):
+    """Columns of A_c^-1 (tridiagonal: ``lower``, ``diag``, ``upper``) as a band, N x (2K + 1),
+    K = ``reach``: row n holds column n at the nodes n - K .. n + K (0 outside the domain).
+    Each is the solution of A_c g = e_n on those nodes with g = 0 beyond them, which differs
+    from the column by about rho^K of its peak (:func:`mast_reach`). The windows are solved
+    BAND_WINDOWS at a time as one tridiagonal system in which they do not couple (LAPACK
+    dgtsv), so the scratch stays a few times BAND_WINDOWS (2K + 1) values."""
+    N, K = diag.size, reach
+    W = 2 * K + 1
+    band = np.empty((N, W))
+    for first in range(0, N, BAND_WINDOWS):
+        nodes = np.arange(first, min(first + BAND_WINDOWS, N))
+        rows = nodes[:, None] - K + np.arange(W)[None, :]  # the node of each band entry
+        inside = (rows >= 0) & (rows < N)
+        d = np.where(inside, diag[np.clip(rows, 0, N - 1)], 1.0)  # outside: a decoupled 1 = 0
+        both = inside[:, 1:] & inside[:, :-1]  # entry (n, k) coupled to (n, k - 1)
+        lo = np.zeros(rows.shape)
+        up = np.zeros(rows.shape)
+        lo[:, 1:] = np.where(both, lower[np.clip(rows[:, 1:] - 1, 0, N - 2)], 0.0)
+        up[:, :-1] = np.where(both, upper[np.clip(rows[:, :-1], 0, N - 2)], 0.0)
+        e = np.zeros(rows.shape)
+        e[:, K] = 1.0
+        # each row scaled to its largest entry: the identity (ABC) rows are 1 beside interior
+        # rows of ~1e7, and dgtsv would pivot at them and lose digits there
+        s = 1.0 / np.maximum(np.maximum(np.abs(lo), np.abs(up)), np.abs(d))
+        lo, d, up, e = lo * s, d * s, up * s, e * s
+        g, info = lapack.dgtsv(lo.ravel()[1:], d.ravel(), up.ravel()[:-1], e.ravel())[3:]
+        if info != 0:  # pragma: no cover - A_c is diagonally dominant
+            raise ValueError("the carrier's matrix A_c is singular for these parameters")
+        band[nodes] = g.reshape(rows.shape)
+    return band
+
+
+def mast_shape(band: np.ndarray, n: int, a: float) -> np.ndarray:
+    """g = A_c^-1 ((1 - a) e_n + a e_{n+1}) of a mast between nodes n and n + 1 at the nodes
+    n - K .. n + 1 + K (2 K + 2 values; 0 outside the domain): the column n's band times
+    (1 - a) plus the column n + 1's times a, in that order (as the kernel sums)."""
+    W = band.shape[1]
+    g = np.zeros(W + 1)
+    g[:W] = band[n] * (1 - a)
+    g[1:] += band[n + 1] * a
+    return g
+
+
+def tridiagonal_factors(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray):
+    """A = L U of the tridiagonal A (``lower``, ``diag``, ``upper``) without pivoting, for the
+    compiled step (kernels._tridiagonal_two_wires): (L's sub-diagonal l, n values with l_0 =
+    0; 1 / U's diagonal; U's super-diagonal, which is A's). u_0 = a_0, l_i = b_{i-1} / u_{i-1},
+    u_i = a_i - l_i c_{i-1}. Without pivoting the factors are stable where A is diagonally
+    dominant, as its interior rows are (off-diagonal / diagonal = v dt / (2 dx)); its identity
+    boundary rows (0 and N - 1 of each wire) have no off-diagonal to the interior, so below
+    them u_1 = a_1 and the factors are those of the interior. LAPACK's dgttrf pivots at those
+    rows (their 1 is smaller than the next row's sub-diagonal), which changes no solution but
+    the last bits. The numpy step solves with LAPACK (dgttrs); the two agree to round-off."""
+    n = diag.size
+    low, u = np.zeros(n), np.empty(n)
+    u[0] = diag[0]
+    for i in range(1, n):
+        low[i] = lower[i - 1] / u[i - 1]
+        u[i] = diag[i] - low[i] * upper[i - 1]
+    if not np.all(np.abs(u) > 0.0):  # pragma: no cover - A is diagonally dominant
+        raise ValueError("the SS system matrix A has a zero pivot without pivoting")
+    return low, 1.0 / u, np.append(upper, 0.0)
+
+
+def ss_domain_bytes(nodes: int, reach: int) -> int:
+    """Memory of building an SS domain of ``nodes`` nodes per wire and mast reach K [bytes]:
+    the mast band's 2K + 1 values per node and SS_BUILD_BYTES_PER_NODE."""
+    return nodes * (8 * (2 * reach + 1) + SS_BUILD_BYTES_PER_NODE)
 
 
 class SmallScaleCatenary(CatenaryModel):
@@ -175,19 +256,20 @@ class SmallScaleCatenary(CatenaryModel):
         # room for the masts the domain can hold: on a described line the most supports in
         # any stretch of the domain's length, plus one
         self._mast_room = p.spans + 2 if line is None else _most_supports_within(line, N, p.dx)
-        nps = p.nodes_per_span
-        slots = mast_column_slots(p.spans, N, self._mast_room)
-        need = mast_columns_bytes(p.spans, nps)
-        if need > MAX_MAST_COLUMNS_BYTES:
-            most = 1
-            while mast_columns_bytes(most + 1, nps) <= MAX_MAST_COLUMNS_BYTES:
-                most += 1
+        a_c = interior_stencil(p.carrier_wire, v, p.dx, p.dt)[0]
+        self._reach = mast_reach(*a_c)
+        need = ss_domain_bytes(N, self._reach)
+        if need > MAX_SS_DOMAIN_BYTES:
+            most = p.spans
+            while most > 1 and ss_domain_bytes(most * p.nodes_per_span + 1, self._reach) > (
+                MAX_SS_DOMAIN_BYTES
+            ):
+                most -= 1
             raise ValueError(
-                f"spans = {p.spans} gives an SS domain of {N} nodes and up to {p.spans + 1} "
-                f"masts, whose mast constraints need {need / 2**20:.0f} MiB ({slots} columns "
-                f"of A_carrier^-1 of {N} values; limit {MAX_MAST_COLUMNS_BYTES / 2**20:.0f} "
-                f"MiB; the step cost grows with them): give spans <= {most} at dx = {p.dx:g} m "
-                "(the SS domain needs 2-3 spans), or the LS formulation for a long line"
+                f"spans = {p.spans} gives an SS domain of {N} nodes per wire whose arrays need "
+                f"{need / 2**20:.0f} MiB (limit {MAX_SS_DOMAIN_BYTES / 2**20:.0f} MiB): give "
+                f"spans <= {most} at dx = {p.dx:g} m (the SS domain needs 2-4 spans), or the "
+                "LS formulation for a long line"
             )
         self.v = v
         self.L = p.length
@@ -214,22 +296,26 @@ class SmallScaleCatenary(CatenaryModel):
         dl = np.concatenate([ops[0].a_lower, zero, ops[1].a_lower])
         d = np.concatenate([ops[0].a_diag, ops[1].a_diag])
         du = np.concatenate([ops[0].a_upper, zero, ops[1].a_upper])
-        self._lu = lapack.dgttrf(dl, d, du)[:5]
-        if lapack.dgttrf(dl, d, du)[5] != 0:  # pragma: no cover - A is diagonally dominant
+        self._tridiagonal = (dl, d, du)
+        # the numpy step's LAPACK factors of A with its identity (ABC) rows scaled to the size
+        # of the interior's diagonal: unscaled, dgttrf pivots at them (their 1 is smaller than
+        # the next row's sub-diagonal) and the solution at the boundary nodes loses about
+        # log10(diagonal) digits; scaled, nothing pivots and both steps agree to round-off
+        rows = np.array([0, N - 1, N, 2 * N - 1])
+        self._abc_scale = np.abs(d[[1, N - 2, N + 1, 2 * N - 2]])
+        scale = np.ones(2 * N)
+        scale[rows] = self._abc_scale
+        lu = lapack.dgttrf(dl * scale[1:], d * scale, du * scale[:-1])
+        if lu[5] != 0:  # pragma: no cover - A is diagonally dominant
             raise ValueError("the SS system matrix A is singular for these parameters")
+        self._lu = lu[:5]
         B = sp.block_diag([ops[0].B, ops[1].B])
         C = sp.block_diag([ops[0].C, ops[1].C])
         self._prepare_matvec(sp.hstack([B, C]))
-        # the mast constraints: the carrier's LU factors and a cache of columns of A_carrier^-1
-        # (rows of _cols; _col_node[s]: the node whose column slot s holds, _slot_of[n]: the
-        # slot holding column n; -1: none)
-        self._lu_c = lapack.dgttrf(ops[0].a_lower, ops[0].a_diag, ops[0].a_upper)[:5]
-        # (compiled: a zero array of that shape without its memory, the buffer holds the cache)
-        shape = (slots, N)
-        self._cols = np.broadcast_to(0.0, shape) if self.compiled else np.zeros(shape)
-        self._col_node = np.full(slots, -1, dtype=np.int64)
-        self._slot_of = np.full(N, -1, dtype=np.int64)
-
+        # the mast constraints: the columns of A_carrier^-1 as a band (carrier_inverse_band)
+        self._band = carrier_inverse_band(
+            ops[0].a_lower, ops[0].a_diag, ops[0].a_upper, self._reach
+        )
         self._kd = p.dropper_stiffness
         self._dropper_c = dropper_compliances(p)
         self._slack = p.slack_droppers
@@ -327,40 +413,23 @@ class SmallScaleCatenary(CatenaryModel):
         self._check_window(0)
         if self.compiled:
             self._pack()
-        self._whole_inverse = slots == N
-        if self._whole_inverse:  # A_carrier^-1 whole (small): every column solved now
-            self._carrier_columns(np.arange(N))
 
     def _pack(self):
         """The arrays of the compiled step (kernels.SS_FLOATS / SS_INTS) in two buffers."""
         p, N = self.p, self.N
         offsets, diagonals = kernels.diagonals(self._M)
-        dl, d, du, du2, ipiv = self._lu
-        c_dl, c_d, c_du, c_du2, c_ipiv = self._lu_c
+        tri_l, tri_inv_u, tri_upper = tridiagonal_factors(*self._tridiagonal)
         n_masts = self._mast_room
         springs = self._springs
-        # the LU factors of the two wires' blocks do not couple: the kernel solves both at once
-        two_blocks = (
-            dl[N - 1] == 0.0
-            and du[N - 1] == 0.0
-            and du2[N - 2] == 0.0
-            and du2[N - 1] == 0.0
-            and ipiv[N - 1] == N
-        )
         floats = {
             "U": self._U,
             "f": self._f,
             "r": np.zeros(2 * N),
             "M_diagonals": diagonals,
-            "lu_dl": dl,
-            "lu_d": d,
-            "lu_du": du,
-            "lu_du2": du2,
-            "lu_c_dl": c_dl,
-            "lu_c_d": c_d,
-            "lu_c_du": c_du,
-            "lu_c_du2": c_du2,
-            "cols": self._cols,
+            "tri_l": tri_l,
+            "tri_inv_u": tri_inv_u,
+            "tri_upper": tri_upper,
+            "band": self._band,
             "S": np.zeros((n_masts, n_masts)),
             "xm": np.zeros(n_masts),
             "am": np.zeros(n_masts),
@@ -412,13 +481,7 @@ class SmallScaleCatenary(CatenaryModel):
         }
         ints = {
             "M_offsets": offsets,
-            "lu_ipiv": ipiv,
-            "lu_c_ipiv": c_ipiv,
             "nm": np.zeros(n_masts, dtype=np.int64),
-            "col_node": self._col_node,
-            "slot_of": self._slot_of,
-            "col_used": np.zeros(self._col_node.size, dtype=np.int64),
-            "mast_cols": np.zeros(2 * n_masts, dtype=np.int64),
             "sa_off": self._sa_off,
             "dropper_top": self._dropper_top,
             "ipar": [
@@ -427,10 +490,9 @@ class SmallScaleCatenary(CatenaryModel):
                 p.nodes_per_span,
                 self._np,
                 int(springs),
-                int(two_blocks),
                 int(self._slack),
                 int(p.mast_constraint == "nearest-node"),
-                int(self._col_node.size == N),  # every column cached (filled after packing)
+                self._reach,
             ],
         }
         assert tuple(floats) == kernels.SS_FLOATS and tuple(ints) == kernels.SS_INTS
@@ -438,12 +500,9 @@ class SmallScaleCatenary(CatenaryModel):
         assert len(ints["ipar"]) == len(kernels.SS_IPAR)
         self._packed = kernels.Packed(list(floats.items()), list(ints.items()))
         self._U = self._packed.view("U")
-        self._cols = self._packed.view("cols").reshape(self._cols.shape)  # the same cache
         self._sa_z = self._packed.view("sa_z")
         self._st_z = self._packed.view("st_z")
         self._pan_f = self._packed.view("pan_f")
-        self._col_node = self._packed.view("col_node")
-        self._slot_of = self._packed.view("slot_of")
         self._out = self._packed.view("out")
         self._kernel = kernels.ss_step
         self._kernel_outputs = kernels.ss_outputs
@@ -599,32 +658,6 @@ class SmallScaleCatenary(CatenaryModel):
         super()._kernel_failed(status)
 
     # ------------------------------------------------------------------ time step
-    def _carrier_columns(self, nodes: np.ndarray) -> np.ndarray:
-        """The slots of ``_cols`` that hold the columns ``nodes`` of A_carrier^-1 (the numpy
-        reference of kernels._carrier_columns). A missing column is solved (LAPACK dgttrs with
-        the carrier's factors on the unit vector: each right-hand side is solved alone with
-        the same operations, so the column equals that of dgttrs(A_c, I)) into a slot whose
-        column none of ``nodes`` is; which slot a column sits in changes nothing computed."""
-        slot_of = self._slot_of
-        slots = slot_of[nodes]
-        if slots.min() >= 0:
-            return slots
-        col_node = self._col_node
-        used = np.zeros(col_node.size, dtype=bool)
-        used[slots[slots >= 0]] = True
-        missing = np.unique(nodes[slots < 0])
-        free = np.flatnonzero(~used)[: missing.size]
-        gone = col_node[free]
-        slot_of[gone[gone >= 0]] = -1
-        for k in range(0, missing.size, 32):  # 32 at a time: the scratch stays 32 x N
-            todo, into = missing[k : k + 32], free[k : k + 32]
-            block = np.zeros((todo.size, self.N))  # unit vectors as rows, solved in place
-            block[np.arange(todo.size), todo] = 1.0
-            self._cols[into] = lapack.dgttrs(*self._lu_c, block.T, overwrite_b=1)[0].T
-        col_node[free] = missing
-        slot_of[missing] = free
-        return slot_of[nodes]
-
     def _advance_numpy(self, force: float) -> None:
         """One step (the numpy reference of kernels.ss_step); ``force`` checked by advance."""
         p, N, dx = self.p, self.N, self.dx
@@ -690,6 +723,7 @@ class SmallScaleCatenary(CatenaryModel):
             k = float(np.interp(sig, self.static.x, self.k_boundary))
             r[0] /= 1.0 + self._spring_gain[0] * k
             r[N - 1] /= 1.0 + self._spring_gain[1] * k
+        r[self._abc_rows] *= self._abc_scale  # the rows as A's factors have them
         w, info = lapack.dgttrs(*self._lu, r)
         # masts at t_{j+1}: dynamic carrier displacement zero at the mast (Lagrange multiplier)
         xm, cm = self._masts_inside(self.j + 1)
@@ -700,24 +734,31 @@ class SmallScaleCatenary(CatenaryModel):
                 am = np.zeros_like(am)
                 last = nm > N - 2
                 nm[last], am[last] = N - 2, 1.0
-            # g[:, b] = A_c^-1 (constraint b), N x m; both ways give the same values
-            cols, m = self._cols, xm.size
-            if self._whole_inverse:  # slot n holds column n: as with the N x N matrix
-                g = cols[nm].T * (1 - am) + cols[nm + 1].T * am
-            else:  # a long domain: the slots from the cache, g by rows (no m x N temporaries)
-                slots = self._carrier_columns(np.concatenate([nm, nm + 1]))
-                g = np.empty((m, N))
-                for b in range(m):
-                    g[b] = cols[slots[b]] * (1 - am[b]) + cols[slots[m + b]] * am[b]
-                g = g.T
-            S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
+            # g_b = A_c^-1 (constraint b) on the nodes n_b - K .. n_b + 1 + K (mast_shape)
+            m, K = xm.size, self._reach
+            g = [mast_shape(self._band, int(n), float(a)) for n, a in zip(nm, am, strict=True)]
+
+            def shape_at(b: int, i: int) -> float:  # g_b at node i (0 beyond its band)
+                k = i - int(nm[b]) + K
+                return float(g[b][k]) if 0 <= k <= 2 * K + 1 else 0.0
+
+            S = np.array(
+                [
+                    [(1 - am[a]) * shape_at(b, nm[a]) + am[a] * shape_at(b, nm[a] + 1)
+                     for b in range(m)]
+                    for a in range(m)
+                ]
+            )  # fmt: skip
             resid = (1 - am) * w[nm] + am * w[nm + 1]
-            S[np.diag_indices(xm.size)] += [
+            S[np.diag_indices(m)] += [
                 kernels._mast_compliance(x, self.L, p.mast_blend_width, dx) for x in xm
             ]
-            S[np.diag_indices(xm.size)] += cm  # elastic supports (a described line)
-            lam = np.linalg.solve(S, -resid) if xm.size > 1 else -resid / S[0]
-            w[:N] += g @ lam
+            S[np.diag_indices(m)] += cm  # elastic supports (a described line)
+            lam = np.linalg.solve(S, -resid) if m > 1 else -resid / S[0]
+            for b in range(m):  # w_c += g_b lambda_b, mast by mast (as the kernel sums)
+                n0 = int(nm[b]) - K  # the band's first node
+                first, last = max(n0, 0), min(n0 + 2 * K + 2, N)
+                w[first:last] += g[b][first - n0 : last - n0] * lam[b]
         if not np.abs(w).max() <= kernels.BLOWUP_DISPLACEMENT:  # also NaN: non-finite
             self._fail_unstable(w)
         U[2 * N :] = U[: 2 * N]
