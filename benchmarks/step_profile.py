@@ -15,13 +15,14 @@ sees inside them; each row says how it is attributed:
   (the argument checks, the attribute look-ups, ``j += 1``). Direct.
 - ``numba call, unboxing``: that Python loop minus the kernel run from a compiled loop (numba
   unboxes the call's four arguments). Direct.
-- ``B u + C u + f``: ``kernels._banded_matvec_add`` alone, from a compiled loop, on the
-  model's own arrays: the right-hand side of (2.15), [B C] by diagonals. The SS's damping
-  layers are coefficients of these diagonals (beam.beam_operators), so they cost nothing per
-  node here: their cost is their nodes (the line under the table).
-- ``A w = r``: ``kernels._tridiagonal_two_wires`` alone (a copy of the right-hand side
-  restored before each solve; the copy timed alone and subtracted). The LS's A is diagonal
-  (its ``r /= a`` is in the remainder).
+- ``B u + C u + f``: the right-hand side of (2.15) alone, from a compiled loop, on the model's
+  own arrays: the SS's ``kernels._ss_rhs`` (each wire's constants at its interior nodes, the
+  stored diagonals at its boundary rows), the LS's ``kernels._banded_matvec_add`` ([B C] by
+  diagonals). The SS's damping layers are coefficients of C's diagonal (beam.beam_operators),
+  so they cost nothing per node here: their cost is their nodes (the line under the table).
+- ``A w = r``: ``kernels._ss_solve`` alone (a copy of the right-hand side restored before each
+  solve; the copy timed alone and subtracted). The LS's A is diagonal (its ``r /= a`` is in
+  the remainder).
 - ``masts: S, lambda, w += g lambda``: ablation: the kernel with the masts' slot emptied (no
   mast in the domain, checked to step) against the whole kernel: the constraints from the
   band of columns of A_carrier^-1 (2K + 2 nodes a mast). The LS's masts are Dirichlet rows
@@ -58,8 +59,9 @@ from fmus.catenary import CatenaryParams, kernels, make_catenary
 from fmus.catenary.kernels import (
     _banded_matvec_add,
     _shift,
+    _ss_rhs,
+    _ss_solve,
     _state_status,
-    _tridiagonal_two_wires,
     ls_outputs,
     ls_step,
     ss_outputs,
@@ -94,10 +96,16 @@ def _copy(b, rhs, n):
 
 
 @njit
-def _solve_two(low, inv_u, up, b, rhs, nodes, n):
+def _ss_rhss(offsets, diagonals, stencil, c_diag, U, f, r, nodes, n):
+    for _ in range(n):
+        _ss_rhs(offsets, diagonals, stencil, c_diag, U, f, r, nodes, 1.0, 1.0)
+
+
+@njit
+def _solve_two(low, inv_u, up, b, rhs, nodes, reach, n):
     for _ in range(n):
         b[:] = rhs
-        _tridiagonal_two_wires(low, inv_u, up, b, nodes)
+        _ss_solve(low, inv_u, up, b, nodes, reach)
 
 
 @njit
@@ -237,8 +245,19 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
     n2 = r.size
     w, r_scratch, U_scratch, b = U[:n2].copy(), r.copy(), U.copy(), np.empty(n2)
     fo, io = fa.copy(), ia.copy()
+    if ss:
+        stencil, c_diag = fslot(fa, ia, kernels._STENCIL), fslot(fa, ia, kernels._C_DIAG)
+        nodes = model.N
+
+        def rhs(n):
+            _ss_rhss(offsets, diagonals, stencil, c_diag, U, f, r_scratch, nodes, n)
+    else:
+
+        def rhs(n):
+            _matvec(offsets, diagonals, U, f, r_scratch, n)
+
     isolated = {
-        "B u + C u + f": lambda n: _matvec(offsets, diagonals, U, f, r_scratch, n),
+        "B u + C u + f": rhs,
         "state check": lambda n: _status(w, ref, n),
         "shift U": lambda n: _shifts(U_scratch, w, n),
         "outputs": lambda n: _outputs(outputs, fo, io, model.j, n),
@@ -246,7 +265,8 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
     if ss:
         tri = [fslot(fa, ia, k) for k in (kernels._TRI_L, kernels._TRI_INV_U, kernels._TRI_UPPER)]
         isolated["copy"] = lambda n: _copy(b, w, n)
-        isolated["solve"] = lambda n: _solve_two(*tri, b, w, model.N, n)
+        reach = int(islot(ia, kernels._SS_IPAR)[kernels.SS_IPAR.index("solve_reach")])
+        isolated["solve"] = lambda n: _solve_two(*tri, b, w, model.N, reach, n)
     t.update(best_us(isolated, steps, repeat))
     parts["B u + C u + f"] = t["B u + C u + f"]
     if ss:

@@ -250,6 +250,142 @@ def _banded_matvec_add(offsets, diagonals, x, f, r):
         r[i] += f[i]
 
 
+@njit(inline="always")
+def _banded_row(offsets, diagonals, x, f, i, n):
+    """Row i of r = M x + f (M by diagonals, n rows), summed as :func:`_banded_matvec_add`
+    sums it."""
+    acc = 0.0
+    for d in range(offsets.size):
+        k = i + offsets[d]
+        if 0 <= k < x.size:
+            acc += diagonals[d * n + i] * x[k]
+    return acc + f[i]
+
+
+@njit
+def _stencil_rows(st, cd, U, f, r, lo, hi, n2):
+    """Rows lo .. hi - 1 of r = [B C] U + f at interior nodes of one wire (2 <= i - the
+    wire's first node <= N - 3): B's five entries and C's outer two are the wire's constants
+    ``st`` = (b_-2 .. b_2, c_-1, c_1), C's diagonal ``cd[i]`` the node's (the damping layers);
+    each row summed in the order of increasing column, as :func:`_banded_row` (and scipy's CSR
+    product) sums the same entries. Slices first: indices from 0 let the loop vectorise."""
+    m = hi - lo
+    rs, fs, cs = r[lo:hi], f[lo:hi], cd[lo:hi]
+    u0, u1, u2, u3, u4 = (
+        U[lo - 2 : hi - 2],
+        U[lo - 1 : hi - 1],
+        U[lo:hi],
+        U[lo + 1 : hi + 1],
+        U[lo + 2 : hi + 2],
+    )
+    v0, v1, v2 = U[n2 + lo - 1 : n2 + hi - 1], U[n2 + lo : n2 + hi], U[n2 + lo + 1 : n2 + hi + 1]
+    s0, s1, s2, s3, s4, s5, s6 = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
+    for i in range(m):
+        acc = 0.0
+        acc += s0 * u0[i]
+        acc += s1 * u1[i]
+        acc += s2 * u2[i]
+        acc += s3 * u3[i]
+        acc += s4 * u4[i]
+        acc += s5 * v0[i]
+        acc += cs[i] * v1[i]
+        acc += s6 * v2[i]
+        rs[i] = acc + fs[i]
+
+
+@njit
+def _ss_rhs(offsets, diagonals, stencil, c_diag, U, f, r, n, g0, g1):
+    """r = B u^j + C u^{j-1} + f for the SS's two wires (n nodes each): :func:`_stencil_rows`
+    at the interior nodes (the wire's constants: no diagonals streamed from memory), the stored
+    diagonals at each wire's two boundary rows, and the TC3 springs' division of the carrier's
+    boundary rows by g0 and g1. Row for row the operations of :func:`_banded_matvec_add`."""
+    n2 = 2 * n
+    for o in (0, n):
+        _stencil_rows(stencil[7:] if o else stencil[:7], c_diag, U, f, r, o + 2, o + n - 2, n2)
+        for i in (o, o + 1, o + n - 2, o + n - 1):
+            r[i] = _banded_row(offsets, diagonals, U, f, i, n2)
+    r[0] /= g0
+    r[n - 1] /= g1
+
+
+@njit
+def _ss_solve(lower, inv_u, upper, r, n, K):
+    """r <- A^-1 r for the SS's two wires (n nodes each) with A = L U (moving.
+    tridiagonal_factors): L y = r, then U x = y, as eight chains, each quarter of each wire
+    its own recurrence, so that the processor overlaps them. A quarter's chain starts K nodes
+    into its neighbour (the quarter before it going forward, the one after going back) from 0;
+    what that leaves out has fallen to rho^K of the wire's largest value when the chain reaches
+    its own quarter, rho < 1 the largest |l_i| or |u_{i,i+1} / u_{i,i}| (K from
+    moving.solve_reach: below 2^-60). The first quarter's forward chain and the last's
+    backward chain start at the wire's ends, where l and u_{i,i+1} are 0: there it is the
+    sequential recurrence exactly. A domain too short for quarters: one chain a wire
+    (:func:`_tridiagonal_two_wires`)."""
+    q = n // 4
+    if q < 2 * K:
+        _tridiagonal_two_wires(lower, inv_u, upper, r, n)
+        return
+    s1, s2, s3 = q, 2 * q, 3 * q  # the quarters' first nodes; the last takes the rest
+    t1, t2, t3 = n + q, n + 2 * q, n + 3 * q  # the same on the contact wire
+    c0 = c1 = c2 = c3 = w0 = w1 = w2 = w3 = 0.0  # the chains: carrier c, contact w
+    for i in range(-K, 0):  # forward: quarters 1-3 from K nodes before them (r, not y yet)
+        c1 = _forward(r, lower, s1 + i, c1, False)
+        c2 = _forward(r, lower, s2 + i, c2, False)
+        c3 = _forward(r, lower, s3 + i, c3, False)
+        w1 = _forward(r, lower, t1 + i, w1, False)
+        w2 = _forward(r, lower, t2 + i, w2, False)
+        w3 = _forward(r, lower, t3 + i, w3, False)
+    for t in range(q):
+        c0 = _forward(r, lower, t, c0, True)
+        c1 = _forward(r, lower, s1 + t, c1, True)
+        c2 = _forward(r, lower, s2 + t, c2, True)
+        c3 = _forward(r, lower, s3 + t, c3, True)
+        w0 = _forward(r, lower, n + t, w0, True)
+        w1 = _forward(r, lower, t1 + t, w1, True)
+        w2 = _forward(r, lower, t2 + t, w2, True)
+        w3 = _forward(r, lower, t3 + t, w3, True)
+    for t in range(4 * q, n):  # the last quarters' nodes beyond q
+        c3 = _forward(r, lower, t, c3, True)
+        w3 = _forward(r, lower, n + t, w3, True)
+    c0 = c1 = c2 = c3 = w0 = w1 = w2 = w3 = 0.0
+    for i in range(K - 1, -1, -1):  # back: quarters 0-2 from K nodes after them (y, not x)
+        c0 = _back(r, inv_u, upper, s1 + i, c0, False)
+        c1 = _back(r, inv_u, upper, s2 + i, c1, False)
+        c2 = _back(r, inv_u, upper, s3 + i, c2, False)
+        w0 = _back(r, inv_u, upper, t1 + i, w0, False)
+        w1 = _back(r, inv_u, upper, t2 + i, w1, False)
+        w2 = _back(r, inv_u, upper, t3 + i, w2, False)
+    for t in range(n - 1, 4 * q - 1, -1):  # the last quarters' nodes beyond q
+        c3 = _back(r, inv_u, upper, t, c3, True)
+        w3 = _back(r, inv_u, upper, n + t, w3, True)
+    for t in range(1, q + 1):
+        c0 = _back(r, inv_u, upper, s1 - t, c0, True)
+        c1 = _back(r, inv_u, upper, s2 - t, c1, True)
+        c2 = _back(r, inv_u, upper, s3 - t, c2, True)
+        c3 = _back(r, inv_u, upper, 4 * q - t, c3, True)
+        w0 = _back(r, inv_u, upper, t1 - t, w0, True)
+        w1 = _back(r, inv_u, upper, t2 - t, w1, True)
+        w2 = _back(r, inv_u, upper, t3 - t, w2, True)
+        w3 = _back(r, inv_u, upper, n + 4 * q - t, w3, True)
+
+
+@njit(inline="always")
+def _forward(r, lower, i, y, store):
+    """One step of L y = r at node i from y at i - 1; stored into r where ``store``."""
+    y = r[i] - lower[i] * y
+    if store:
+        r[i] = y
+    return y
+
+
+@njit(inline="always")
+def _back(r, inv_u, upper, i, x, store):
+    """One step of U x = y at node i from x at i + 1; stored into r where ``store``."""
+    x = (r[i] - upper[i] * x) * inv_u[i]
+    if store:
+        r[i] = x
+    return x
+
+
 @njit
 def _tridiagonal_two_wires(lower, inv_u, upper, b, n):
     """Solve A x = b in place for A = blockdiag(A_c, A_w), two n x n tridiagonal blocks, with
@@ -258,7 +394,7 @@ def _tridiagonal_two_wires(lower, inv_u, upper, b, n):
     The two wires' recurrences are independent chains of dependent operations, interleaved so
     that the processor overlaps them; each keeps its last value in a register (a store and its
     re-load on the chain made it slower), and U's diagonal is applied as a product (a division
-    on the chain costs several times a product)."""
+    on the chain costs several times a product). The reference of :func:`_ss_solve`."""
     x, y = b[0], b[n]
     for i in range(1, n):  # L x = b
         k = n + i
@@ -365,6 +501,8 @@ SS_FLOATS = (
     "f",
     "r",
     "M_diagonals",
+    "stencil",
+    "c_diag",
     "tri_l",
     "tri_inv_u",
     "tri_upper",
@@ -415,6 +553,8 @@ SS_INTS = (
     _F,
     _R,
     _M_DIAGONALS,
+    _STENCIL,
+    _C_DIAG,
     _TRI_L,
     _TRI_INV_U,
     _TRI_UPPER,
@@ -494,6 +634,7 @@ SS_IPAR = (
     "slack",
     "mast_nearest_node",
     "mast_reach",
+    "solve_reach",
 )
 
 
@@ -778,13 +919,30 @@ def ss_step(fa, ia, j, force):
     for q in range(st_lo, st_hi):
         st_z[2 * ms + q] = 2.0 * st_z[q] - st_z[ms + q] + dt * dt * (st_f[q] / st_m[q])
     f[0] = f[N - 1] = f[N] = f[2 * N - 1] = 0.0  # boundary rows are the ABC (3.4)-(3.5)
-    _banded_matvec_add(_islot(ia, _SS_M_OFFSETS), _fslot(fa, ia, _M_DIAGONALS), U, f, r)
+    g0 = g1 = 1.0
     if springs:  # test case 3: T w' = Z w_t + k w on the carrier boundaries, k implicit
         k = _interp(sig, _fslot(fa, ia, _SPRING_X), _fslot(fa, ia, _SPRING_K))
-        r[0] /= 1.0 + par[10] * k
-        r[N - 1] /= 1.0 + par[11] * k
-    _tridiagonal_two_wires(
-        _fslot(fa, ia, _TRI_L), _fslot(fa, ia, _TRI_INV_U), _fslot(fa, ia, _TRI_UPPER), r, N
+        g0, g1 = 1.0 + par[10] * k, 1.0 + par[11] * k
+    # w = A^-1 (B u^j + C u^{j-1} + f), the springs dividing the carrier's boundary rows
+    _ss_rhs(
+        _islot(ia, _SS_M_OFFSETS),
+        _fslot(fa, ia, _M_DIAGONALS),
+        _fslot(fa, ia, _STENCIL),
+        _fslot(fa, ia, _C_DIAG),
+        U,
+        f,
+        r,
+        N,
+        g0,
+        g1,
+    )
+    _ss_solve(
+        _fslot(fa, ia, _TRI_L),
+        _fslot(fa, ia, _TRI_INV_U),
+        _fslot(fa, ia, _TRI_UPPER),
+        r,
+        N,
+        ipar[8],
     )
     w = r
     # masts at t_{j+1}: (1 - alpha) w_n + alpha w_{n+1} = 0 by Lagrange multipliers lambda,

@@ -210,6 +210,44 @@ def tridiagonal_factors(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray):
     return low, 1.0 / u, np.append(upper, 0.0)
 
 
+def solve_reach(lower: np.ndarray, inv_u: np.ndarray, upper: np.ndarray) -> int:
+    """The overlap K of the compiled solve's chains (kernels._ss_solve, which start them in
+    the middle of each wire): a chain started K nodes early from 0 carries rho^K of the wire's
+    largest value into its first node, rho the largest |l_i| and |u_{i,i+1} / u_{i,i}| of the
+    factors away from the wires' ends (below 1: A is diagonally dominant; l_1 of a wire, the
+    multiplier of its identity row 0, is large and is not on a chain's start); K is the least
+    with rho^K <= MAST_BAND_TOLERANCE."""
+    n = lower.size // 2
+    inner = np.ones(2 * n, dtype=bool)
+    inner[[0, 1, n - 1, n, n + 1, 2 * n - 1]] = False
+    rho = float(max(np.max(np.abs(lower[inner])), np.max(np.abs((upper * inv_u)[inner]))))
+    if rho == 0.0:
+        return 1
+    return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
+
+
+def wire_stencils(offsets: np.ndarray, diagonals: np.ndarray, nodes: int):
+    """The SS's [B C] (by diagonals, kernels.diagonals) as the compiled step reads it at the
+    wires' interior nodes (2 .. N - 3 of each): per wire the seven entries that are the same at
+    every interior node (B's five, C's outer two; 14 values), and C's diagonal at every node
+    (the damping layers make it vary). Checked: a matrix whose interior rows differ is not the
+    SS's."""
+    n2 = 2 * nodes
+    wanted = [-2, -1, 0, 1, 2, n2 - 1, n2, n2 + 1]
+    if not set(offsets.tolist()) <= set(wanted):
+        raise ValueError(f"[B C] has diagonals {offsets.tolist()}, not the SS's {wanted}")
+    rows = np.zeros((len(wanted), n2))
+    for o, values in zip(offsets, diagonals.reshape(offsets.size, n2), strict=True):
+        rows[wanted.index(int(o))] = values
+    stencil = []
+    for start in (0, nodes):
+        interior = rows[[0, 1, 2, 3, 4, 5, 7], start + 2 : start + nodes - 2]
+        if not np.all(interior == interior[:, :1]):
+            raise ValueError("the SS's [B C] differs between interior rows of a wire")
+        stencil.append(interior[:, 0])
+    return np.concatenate(stencil), rows[6].copy()
+
+
 def ss_domain_bytes(nodes: int, reach: int) -> int:
     """Memory of building an SS domain of ``nodes`` nodes per wire and mast reach K [bytes]:
     the mast band's 2K + 1 values per node and SS_BUILD_BYTES_PER_NODE."""
@@ -419,6 +457,7 @@ class SmallScaleCatenary(CatenaryModel):
         p, N = self.p, self.N
         offsets, diagonals = kernels.diagonals(self._M)
         tri_l, tri_inv_u, tri_upper = tridiagonal_factors(*self._tridiagonal)
+        stencil, c_diag = wire_stencils(offsets, diagonals, N)
         n_masts = self._mast_room
         springs = self._springs
         floats = {
@@ -426,6 +465,8 @@ class SmallScaleCatenary(CatenaryModel):
             "f": self._f,
             "r": np.zeros(2 * N),
             "M_diagonals": diagonals,
+            "stencil": stencil,
+            "c_diag": c_diag,
             "tri_l": tri_l,
             "tri_inv_u": tri_inv_u,
             "tri_upper": tri_upper,
@@ -493,6 +534,7 @@ class SmallScaleCatenary(CatenaryModel):
                 int(self._slack),
                 int(p.mast_constraint == "nearest-node"),
                 self._reach,
+                solve_reach(tri_l, tri_inv_u, tri_upper),
             ],
         }
         assert tuple(floats) == kernels.SS_FLOATS and tuple(ints) == kernels.SS_INTS
