@@ -1,8 +1,11 @@
 """Core step cost of the catenary: microseconds per step for SS (1 span, the thesis's set-up;
 and the project's default SS of 2 spans) and LS (1, 2, 4, 8, 16 spans) on the thesis's grid
 (dx 0.4 m, dt 0.7 ms), compiled kernel (numba) and numpy reference, the LS cost against spans
-(a straight line?), whether the SS step cost grows with simulated time, and the cost of the
-default SS on each speed's converged default grid, per step and per simulated second.
+(a straight line?), whether the SS step cost grows with simulated time, and thesis Fig. 5.1
+on each speed's converged default grid: the default SS against LS lines of 1-16 spans on the
+same grid, per step and per simulated second, the crossover (the fewest spans from which the
+LS costs more than the SS), with the old default (2 spans on the thesis's grid) in the same
+run.
 
     python benchmarks/step_cost.py [--steps N] [--repeat R]
 
@@ -107,19 +110,34 @@ def main(argv=None):
         f"SS us/step over simulated time: first 5 s {first:.1f}, last 5 s {last:.1f} "
         f"(ratio {last / first:.2f}; 1.00 = constant)"
     )
-    # the default SS on each speed's converged grid (no dx, dt given) against the thesis grid
-    print("default SS per speed (compiled): the converged default grid against the old default")
-    print(f"{'km/h':>5}{'spans':>6}{'dx [m]':>8}{'dt [ms]':>9}{'us/step':>9}"
-          f"{'s per sim. s':>14}{'x old default':>15}")  # fmt: skip
-    base = None
+    # thesis Fig. 5.1 on each speed's converged default grid: the default SS against LS lines
+    print()
+    print("Fig. 5.1 on the converged default grids (compiled; LS on the SS's grid, 1-16 spans):")
+    spans_ls = (1, 2, 4, 8, 16)
+    print(
+        "| km/h | dx [m], dt [us] | SS unknowns | SS us/step | s per simulated s | x real time | "
+        + " | ".join(f"LS {n} us/step" for n in spans_ls)
+        + " | SS / LS 16 | crossover [spans] |"
+    )
+    print("|---" * (8 + len(spans_ls)) + "|")
     old = {**THESIS_GRID, "spans": 2}  # the default before the grid followed the speed
     for kmh, grid in ((250.0, old), (250.0, {}), (300.0, {}), (350.0, {})):
         p = CatenaryParams(formulation="SS", speed_kmh=kmh, **grid)
         us = per_step(lambda p=p: make_catenary(p), args.steps, args.repeat)
-        per_s = us * 1e-6 / p.dt
-        base = base or per_s
-        print(f"{kmh:>5.0f}{p.spans:>6}{p.dx:>8g}{p.dt * 1e3:>9.4g}{us:>9.1f}{per_s:>14.3f}"
-              f"{per_s / base:>15.1f}" + ("  (old default)" if grid else ""))  # fmt: skip
+        ls = []
+        for n in spans_ls:
+            q = CatenaryParams(formulation="LS", speed_kmh=kmh, spans=n, pantograph_position=5.0,
+                               dx=p.dx, dt=p.dt)  # fmt: skip
+            steps = min(args.steps, int((q.length - 6.0) / (q.speed * q.dt)))
+            ls.append(per_step(lambda q=q: make_catenary(q), steps, args.repeat))
+        cross = next((str(n) for n, c in zip(spans_ls, ls, strict=True) if c > us), "> 16")
+        label = f"{kmh:.0f}" + (" (old default)" if grid else "")
+        print(
+            f"| {label} | {p.dx:g}, {p.dt * 1e6:g} | {2 * p.nodes} | {us:.1f} | "
+            f"{us * 1e-6 / p.dt:.3f} | {p.dt / (us * 1e-6):.1f} | "
+            + " | ".join(f"{c:.1f}" for c in ls)
+            + f" | {us / ls[-1]:.2f} | {cross} |"
+        )
 
 
 if __name__ == "__main__":

@@ -102,10 +102,10 @@ def _ss_rhss(offsets, diagonals, stencil, c_diag, U, f, r, nodes, n):
 
 
 @njit
-def _solve_two(low, inv_u, up, b, rhs, nodes, reach, n):
+def _solve_two(low, inv_u, up, middle, b, rhs, nodes, reach, n):
     for _ in range(n):
         b[:] = rhs
-        _ss_solve(low, inv_u, up, b, nodes, reach)
+        _ss_solve(low, inv_u, up, middle, b, nodes, reach)
 
 
 @njit
@@ -263,7 +263,10 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
         "outputs": lambda n: _outputs(outputs, fo, io, model.j, n),
     }
     if ss:
-        tri = [fslot(fa, ia, k) for k in (kernels._TRI_L, kernels._TRI_INV_U, kernels._TRI_UPPER)]
+        tri = [
+            fslot(fa, ia, k)
+            for k in (kernels._TRI_L, kernels._TRI_INV_U, kernels._TRI_UPPER, kernels._TRI_MIDDLE)
+        ]
         isolated["copy"] = lambda n: _copy(b, w, n)
         reach = int(islot(ia, kernels._SS_IPAR)[kernels.SS_IPAR.index("solve_reach")])
         isolated["solve"] = lambda n: _solve_two(*tri, b, w, model.N, reach, n)

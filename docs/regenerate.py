@@ -370,11 +370,10 @@ def _split(line: str) -> list[str]:
 def gen_step_cost(r: Runner) -> str:
     res = r.run(STEP_COST)
     lines = res["stdout"].splitlines()
-    rows, extra, speeds = [], [], []
+    rows, extra, fig = [], [], []
     for line in lines:
-        per_speed = re.match(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)", line)
-        if per_speed:
-            speeds.append([*per_speed.groups(), "old" if "old default" in line else "default"])
+        if line.startswith("|"):  # Fig. 5.1 on the converged grids: a table as printed
+            fig.append(line)
         elif line.startswith(("SS ", "LS ")) and not line.startswith(("SS us/step", "LS cost")):
             name, rest = line[:14].strip(), line[14:].split()
             us = rest[1:-1]
@@ -385,19 +384,16 @@ def gen_step_cost(r: Runner) -> str:
     head = ["model", "unknowns", "compiled [us]", "numpy [us]", "compiled / LS 1 span"][:ncol]
     if ncol == 4:
         head = ["model", "unknowns", "numpy [us]", "/ LS 1 span"]
-    by_speed = table(
-        ["km/h", "spans", "dx [m]", "dt [ms]", "us/step", "s per simulated s", "x old default",
-         "default"],
-        speeds,
-    )  # fmt: skip
     return (
         table(head, rows)
         + "\n\n"
         + "  \n".join(extra)
-        + "\n\nThe default SS per speed (compiled), on its converged default grid, against the "
-        + "old default (2 spans on the thesis's grid):\n\n"
-        + by_speed
-        + "\n"
+        + "\n\nThesis Fig. 5.1 on each speed's converged default grid (compiled): the default SS "
+        + "against LS lines of 1-16 spans on the same grid, with the old default (2 spans on the "
+        + "thesis's grid) in the same run; the crossover is the fewest spans from which the LS "
+        + "costs more than the SS:\n\n"
+        + "\n".join(fig)
+        + "\n\n"
         + note(res)
     )
 

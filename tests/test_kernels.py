@@ -115,7 +115,10 @@ def test_tridiagonal_factors_solve_as_the_dense_matrix(name):
     kernels._tridiagonal_two_wires(low, inv_u, up, x, N)
     np.testing.assert_allclose(x, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
     x = r.copy()
-    kernels._ss_solve(low, inv_u, up, x, N, moving.solve_reach(low, inv_u, up))  # the halves
+    K = moving.solve_reach(low, inv_u, up)
+    middle = moving.middle_factors(low, inv_u, up, K)
+    assert middle.size == (6 if name == "SS" else middle.size)  # the default's quarters
+    kernels._ss_solve(low, inv_u, up, middle, x, N, K)
     np.testing.assert_allclose(x, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
     rs = r.copy()
     rs[cat._abc_rows] *= cat._abc_scale
@@ -140,34 +143,37 @@ def test_compiled_state_restore_refreshes_outputs():
 
 
 @pytest.mark.parametrize("n", [200, 201, 402, 403])
-def test_ss_solve_in_halves_as_the_dense_solve(n):
+def test_ss_solve_in_quarters_as_the_dense_solve(n):
     """kernels._ss_solve splits each wire's recurrences into its quarters, each chain started
-    K nodes early from 0: on two random diagonally dominant tridiagonal blocks with identity
-    end rows (as the SS's A), of even and odd size, it solves as numpy.linalg.solve of the
-    equilibrated matrix to 1e-14, with K from moving.solve_reach; with K = 2 the error shows
-    (the overlap is what makes it exact)."""
+    K nodes early from 0, the middle quarters' factors from registers: on two random
+    diagonally dominant tridiagonal blocks with identity end rows, the same rows in the middle
+    and rows of their own near the ends (as the SS's A with its damping layers), of even and
+    odd size, it solves as numpy.linalg.solve of the equilibrated matrix to 1e-14, with K from
+    moving.solve_reach; with K = 2 the error shows (the overlap is what makes it exact), and
+    without the middle's factors it solves one chain a wire, as exactly."""
     rng = np.random.default_rng(n)
-    m = rng.uniform(0.02, 0.08, 2 * n - 1) * rng.choice([-1.0, 1.0], 2 * n - 1)
-    dl, du, d = m.copy(), -m * rng.uniform(0.5, 1.5, 2 * n - 1), 1.0 + rng.uniform(0, 0.2, 2 * n)
-    dl[n - 1] = du[n - 1] = 0.0  # the wires do not couple
-    for row in (0, n - 1, n, 2 * n - 1):  # identity rows
-        d[row] = 1.0
-        if row < 2 * n - 1:
-            du[row] = 0.0
-        if row > 0:
-            dl[row - 1] = 0.0
+    dl, du, d = np.zeros(2 * n - 1), np.zeros(2 * n - 1), np.ones(2 * n)
+    for o in (0, n):  # each wire: its constants, varied in its first and last eighth
+        m, kappa, diag = rng.uniform(0.02, 0.08), rng.uniform(0.5, 1.5), 1.0 + rng.uniform(0, 0.2)
+        rows = np.arange(o + 1, o + n - 1)
+        end = (rows - o < n // 8) | (rows - o >= n - n // 8)
+        d[rows] = diag + np.where(end, rng.uniform(0, 0.5, rows.size), 0.0)
+        dl[rows - 1] = m
+        du[rows] = -m * kappa
     A = np.diag(d) + np.diag(dl, -1) + np.diag(du, 1)
     r = rng.standard_normal(2 * n)
     SA, sc = _equilibrated(A)
     exact = np.linalg.solve(SA, sc * r)
     low, inv_u, up = moving.tridiagonal_factors(dl, d, du)
     K = moving.solve_reach(low, inv_u, up)
-    assert 2 * K <= n // 4  # the quarters are used
+    middle = moving.middle_factors(low, inv_u, up, K)
+    assert middle.size == 6 and 2 * K <= n // 4  # the quarters are used
+    for k, mid in ((K, middle), (K, middle[:0])):
+        x = r.copy()
+        kernels._ss_solve(low, inv_u, up, mid, x, n, k)
+        np.testing.assert_allclose(x, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
     x = r.copy()
-    kernels._ss_solve(low, inv_u, up, x, n, K)
-    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
-    x = r.copy()
-    kernels._ss_solve(low, inv_u, up, x, n, 2)
+    kernels._ss_solve(low, inv_u, up, middle, x, n, 2)
     assert np.abs(x - exact).max() > 1e-6 * np.abs(exact).max()
 
 

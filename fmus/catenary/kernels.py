@@ -309,7 +309,7 @@ def _ss_rhs(offsets, diagonals, stencil, c_diag, U, f, r, n, g0, g1):
 
 
 @njit
-def _ss_solve(lower, inv_u, upper, r, n, K):
+def _ss_solve(lower, inv_u, upper, middle, r, n, K):
     """r <- A^-1 r for the SS's two wires (n nodes each) with A = L U (moving.
     tridiagonal_factors): L y = r, then U x = y, as eight chains, each quarter of each wire
     its own recurrence, so that the processor overlaps them. A quarter's chain starts K nodes
@@ -318,71 +318,86 @@ def _ss_solve(lower, inv_u, upper, r, n, K):
     its own quarter, rho < 1 the largest |l_i| or |u_{i,i+1} / u_{i,i}| (K from
     moving.solve_reach: below 2^-60). The first quarter's forward chain and the last's
     backward chain start at the wire's ends, where l and u_{i,i+1} are 0: there it is the
-    sequential recurrence exactly. A domain too short for quarters: one chain a wire
+    sequential recurrence exactly. In the middle two quarters (and K beyond) the factors are
+    the same at every node, away from the damping layers and the ends: ``middle`` holds them,
+    (l, 1 / u_ii, u_i,i+1) of the carrier then of the contact wire, so that those chains read
+    no coefficients from memory (the loads, not the arithmetic, bound these loops). Where that
+    is not so (size 0: a short domain) or a quarter is shorter than 2K: one chain a wire
     (:func:`_tridiagonal_two_wires`)."""
     q = n // 4
-    if q < 2 * K:
+    if q < 2 * K or middle.size == 0:
         _tridiagonal_two_wires(lower, inv_u, upper, r, n)
         return
+    lc, ic, uc, lw, iw, uw = middle[0], middle[1], middle[2], middle[3], middle[4], middle[5]
     s1, s2, s3 = q, 2 * q, 3 * q  # the quarters' first nodes; the last takes the rest
     t1, t2, t3 = n + q, n + 2 * q, n + 3 * q  # the same on the contact wire
     c0 = c1 = c2 = c3 = w0 = w1 = w2 = w3 = 0.0  # the chains: carrier c, contact w
     for i in range(-K, 0):  # forward: quarters 1-3 from K nodes before them (r, not y yet)
-        c1 = _forward(r, lower, s1 + i, c1, False)
-        c2 = _forward(r, lower, s2 + i, c2, False)
-        c3 = _forward(r, lower, s3 + i, c3, False)
-        w1 = _forward(r, lower, t1 + i, w1, False)
-        w2 = _forward(r, lower, t2 + i, w2, False)
-        w3 = _forward(r, lower, t3 + i, w3, False)
+        c1 = r[s1 + i] - lc * c1
+        c2 = r[s2 + i] - lc * c2
+        c3 = r[s3 + i] - lc * c3
+        w1 = r[t1 + i] - lw * w1
+        w2 = r[t2 + i] - lw * w2
+        w3 = r[t3 + i] - lw * w3
     for t in range(q):
-        c0 = _forward(r, lower, t, c0, True)
-        c1 = _forward(r, lower, s1 + t, c1, True)
-        c2 = _forward(r, lower, s2 + t, c2, True)
-        c3 = _forward(r, lower, s3 + t, c3, True)
-        w0 = _forward(r, lower, n + t, w0, True)
-        w1 = _forward(r, lower, t1 + t, w1, True)
-        w2 = _forward(r, lower, t2 + t, w2, True)
-        w3 = _forward(r, lower, t3 + t, w3, True)
+        c0 = _forward(r, lower, t, c0)
+        c1 = _forward_at(r, lc, s1 + t, c1)
+        c2 = _forward_at(r, lc, s2 + t, c2)
+        c3 = _forward(r, lower, s3 + t, c3)
+        w0 = _forward(r, lower, n + t, w0)
+        w1 = _forward_at(r, lw, t1 + t, w1)
+        w2 = _forward_at(r, lw, t2 + t, w2)
+        w3 = _forward(r, lower, t3 + t, w3)
     for t in range(4 * q, n):  # the last quarters' nodes beyond q
-        c3 = _forward(r, lower, t, c3, True)
-        w3 = _forward(r, lower, n + t, w3, True)
+        c3 = _forward(r, lower, t, c3)
+        w3 = _forward(r, lower, n + t, w3)
     c0 = c1 = c2 = c3 = w0 = w1 = w2 = w3 = 0.0
     for i in range(K - 1, -1, -1):  # back: quarters 0-2 from K nodes after them (y, not x)
-        c0 = _back(r, inv_u, upper, s1 + i, c0, False)
-        c1 = _back(r, inv_u, upper, s2 + i, c1, False)
-        c2 = _back(r, inv_u, upper, s3 + i, c2, False)
-        w0 = _back(r, inv_u, upper, t1 + i, w0, False)
-        w1 = _back(r, inv_u, upper, t2 + i, w1, False)
-        w2 = _back(r, inv_u, upper, t3 + i, w2, False)
+        c0 = (r[s1 + i] - uc * c0) * ic
+        c1 = (r[s2 + i] - uc * c1) * ic
+        c2 = (r[s3 + i] - upper[s3 + i] * c2) * inv_u[s3 + i]
+        w0 = (r[t1 + i] - uw * w0) * iw
+        w1 = (r[t2 + i] - uw * w1) * iw
+        w2 = (r[t3 + i] - upper[t3 + i] * w2) * inv_u[t3 + i]
     for t in range(n - 1, 4 * q - 1, -1):  # the last quarters' nodes beyond q
-        c3 = _back(r, inv_u, upper, t, c3, True)
-        w3 = _back(r, inv_u, upper, n + t, w3, True)
+        c3 = _back(r, inv_u, upper, t, c3)
+        w3 = _back(r, inv_u, upper, n + t, w3)
     for t in range(1, q + 1):
-        c0 = _back(r, inv_u, upper, s1 - t, c0, True)
-        c1 = _back(r, inv_u, upper, s2 - t, c1, True)
-        c2 = _back(r, inv_u, upper, s3 - t, c2, True)
-        c3 = _back(r, inv_u, upper, 4 * q - t, c3, True)
-        w0 = _back(r, inv_u, upper, t1 - t, w0, True)
-        w1 = _back(r, inv_u, upper, t2 - t, w1, True)
-        w2 = _back(r, inv_u, upper, t3 - t, w2, True)
-        w3 = _back(r, inv_u, upper, n + 4 * q - t, w3, True)
+        c0 = _back(r, inv_u, upper, s1 - t, c0)
+        c1 = _back_at(r, ic, uc, s2 - t, c1)
+        c2 = _back_at(r, ic, uc, s3 - t, c2)
+        c3 = _back(r, inv_u, upper, 4 * q - t, c3)
+        w0 = _back(r, inv_u, upper, t1 - t, w0)
+        w1 = _back_at(r, iw, uw, t2 - t, w1)
+        w2 = _back_at(r, iw, uw, t3 - t, w2)
+        w3 = _back(r, inv_u, upper, n + 4 * q - t, w3)
 
 
 @njit(inline="always")
-def _forward(r, lower, i, y, store):
-    """One step of L y = r at node i from y at i - 1; stored into r where ``store``."""
-    y = r[i] - lower[i] * y
-    if store:
-        r[i] = y
+def _forward(r, lower, i, y):
+    """One step of L y = r at node i from y at i - 1, stored into r."""
+    return _forward_at(r, lower[i], i, y)
+
+
+@njit(inline="always")
+def _forward_at(r, l_i, i, y):
+    """:func:`_forward` with the node's factor given."""
+    y = r[i] - l_i * y
+    r[i] = y
     return y
 
 
 @njit(inline="always")
-def _back(r, inv_u, upper, i, x, store):
-    """One step of U x = y at node i from x at i + 1; stored into r where ``store``."""
-    x = (r[i] - upper[i] * x) * inv_u[i]
-    if store:
-        r[i] = x
+def _back(r, inv_u, upper, i, x):
+    """One step of U x = y at node i from x at i + 1, stored into r."""
+    return _back_at(r, inv_u[i], upper[i], i, x)
+
+
+@njit(inline="always")
+def _back_at(r, inv_u_i, upper_i, i, x):
+    """:func:`_back` with the node's factors given."""
+    x = (r[i] - upper_i * x) * inv_u_i
+    r[i] = x
     return x
 
 
@@ -506,6 +521,7 @@ SS_FLOATS = (
     "tri_l",
     "tri_inv_u",
     "tri_upper",
+    "tri_middle",
     "band",
     "S",
     "xm",
@@ -558,6 +574,7 @@ SS_INTS = (
     _TRI_L,
     _TRI_INV_U,
     _TRI_UPPER,
+    _TRI_MIDDLE,
     _BAND,
     _S,
     _XM,
@@ -940,6 +957,7 @@ def ss_step(fa, ia, j, force):
         _fslot(fa, ia, _TRI_L),
         _fslot(fa, ia, _TRI_INV_U),
         _fslot(fa, ia, _TRI_UPPER),
+        _fslot(fa, ia, _TRI_MIDDLE),
         r,
         N,
         ipar[8],

@@ -226,6 +226,25 @@ def solve_reach(lower: np.ndarray, inv_u: np.ndarray, upper: np.ndarray) -> int:
     return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
 
 
+def middle_factors(lower: np.ndarray, inv_u: np.ndarray, upper: np.ndarray, reach: int):
+    """The factors (l, 1 / u_ii, u_i,i+1) of each wire's middle two quarters and ``reach``
+    nodes beyond, where they are the same at every node (kernels._ss_solve reads them from
+    registers there): 6 values, carrier then contact wire; none (size 0) where they differ
+    (damping layers or ends reaching into the middle: a short domain)."""
+    n = lower.size // 2
+    q = n // 4
+    out = []
+    for o in (0, n):
+        seg = slice(o + q - reach, o + 3 * q + reach)
+        if q < 2 * reach:
+            return np.zeros(0)
+        for a in (lower, inv_u, upper):
+            if not np.all(a[seg] == a[seg][0]):
+                return np.zeros(0)
+            out.append(a[seg][0])
+    return np.array(out)
+
+
 def wire_stencils(offsets: np.ndarray, diagonals: np.ndarray, nodes: int):
     """The SS's [B C] (by diagonals, kernels.diagonals) as the compiled step reads it at the
     wires' interior nodes (2 .. N - 3 of each): per wire the seven entries that are the same at
@@ -458,6 +477,7 @@ class SmallScaleCatenary(CatenaryModel):
         offsets, diagonals = kernels.diagonals(self._M)
         tri_l, tri_inv_u, tri_upper = tridiagonal_factors(*self._tridiagonal)
         stencil, c_diag = wire_stencils(offsets, diagonals, N)
+        solve_k = solve_reach(tri_l, tri_inv_u, tri_upper)
         n_masts = self._mast_room
         springs = self._springs
         floats = {
@@ -470,6 +490,7 @@ class SmallScaleCatenary(CatenaryModel):
             "tri_l": tri_l,
             "tri_inv_u": tri_inv_u,
             "tri_upper": tri_upper,
+            "tri_middle": middle_factors(tri_l, tri_inv_u, tri_upper, solve_k),
             "band": self._band,
             "S": np.zeros((n_masts, n_masts)),
             "xm": np.zeros(n_masts),
@@ -534,7 +555,7 @@ class SmallScaleCatenary(CatenaryModel):
                 int(self._slack),
                 int(p.mast_constraint == "nearest-node"),
                 self._reach,
-                solve_reach(tri_l, tri_inv_u, tri_upper),
+                solve_k,
             ],
         }
         assert tuple(floats) == kernels.SS_FLOATS and tuple(ints) == kernels.SS_INTS
