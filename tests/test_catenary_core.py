@@ -321,6 +321,39 @@ def test_mast_holds_carrier_between_nodes():
             assert abs((1 - a) * wc[n] + a * wc[n + 1]) < 1e-12
 
 
+def _wire_under_a_constant_load(mast_constraint: str, dt: float, t_end: float = 2.0):
+    """(pantograph_x, contact wire there) of the SS default under 120 N for ``t_end`` s."""
+    cat = make_catenary(CatenaryParams(mast_constraint=mast_constraint, dt=dt))
+    rows = np.empty((int(round(t_end / dt)), 2))
+    for row in rows:
+        cat.advance(120.0)
+        row[:] = cat.pantograph_x, cat.contact_wire_at_pantograph()
+    return rows
+
+
+@pytest.mark.parametrize(
+    "mast_constraint",
+    ["four-node", pytest.param("interpolated", marks=pytest.mark.slow)],
+)
+def test_ss_masts_leave_the_wire_independent_of_dt(mast_constraint):
+    """The SS default under a constant load, on its grid and with dt halved alone: the contact
+    wire under the load, compared at the same places over the last 1.4 s of 2 s, moves by
+    less than 0.2 % of its standard deviation with the four-node masts. The thesis's masts,
+    interpolated between two nodes, pump the node-scale waves as they sweep through the grid
+    (as linearly interpolated droppers do), and the wire moves three times that (docs/model.md,
+    "Masts in SS")."""
+    dt = CatenaryParams().dt
+    coarse = _wire_under_a_constant_load(mast_constraint, dt)
+    fine = _wire_under_a_constant_load(mast_constraint, dt / 2)
+    x = np.linspace(coarse[len(coarse) * 3 // 10, 0], coarse[-1, 0], 5000)
+    w, w_half = np.interp(x, *coarse.T), np.interp(x, *fine.T)
+    move = np.sqrt(np.mean((w - w_half) ** 2)) / w_half.std()
+    if mast_constraint == "four-node":
+        assert move < 0.002
+    else:
+        assert move > 0.006
+
+
 def test_tc3_boundary_springs_run():
     """Test case 3 (boundary springs, eq. 4.2): the stiffness is finite, largest near the masts,
     and a run with it stays bounded."""

@@ -66,14 +66,21 @@ def weighted(values: np.ndarray, wt: np.ndarray) -> np.ndarray:
     return acc
 
 
+def four_weight_compliance(a: np.ndarray, c):
+    """The point compliance [m/N] of points at membership ratios a read and loaded with the
+    four weights of :func:`dropper_nodes`: c1 r1 + c2 r2 + c3 r3 with c = (c1, c2, c3) the
+    wires' c_m = psi_m / T (:func:`fmus.catenary.moving.dropper_compliances`) and r_m the
+    weights' autocorrelation at lag m (kernel ``_four_weight_compliance``, same operations)."""
+    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
+    return c[0] * (w0 * w1 + w1 * w2 + w2 * w3) + c[1] * (w0 * w2 + w1 * w3) + c[2] * (w0 * w3)
+
+
 def dropper_stiffness(kb: np.ndarray, a: np.ndarray, c):
     """The stiffness kb of droppers at membership ratios a in series with the wires' point
-    compliance (:func:`fmus.catenary.moving.dropper_compliances`; kernel
-    ``_dropper_stiffness``, same operations), so a dropper's force is that of the wires'
-    displacements at it, not of their interpolations."""
-    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
-    cc = c[0] * (w0 * w1 + w1 * w2 + w2 * w3) + c[1] * (w0 * w2 + w1 * w3) + c[2] * (w0 * w3)
-    return kb / (1.0 + kb * cc)
+    compliance (:func:`four_weight_compliance`; kernel ``_dropper_stiffness``, same
+    operations), so a dropper's force is that of the wires' displacements at it, not of their
+    interpolations."""
+    return kb / (1.0 + kb * four_weight_compliance(a, c))
 
 
 def blend(x_bd: np.ndarray, width: float) -> np.ndarray:

@@ -205,13 +205,20 @@ def _wire_at(U, n, a, N, off):
 
 
 @njit
+def _four_weight_compliance(a, c1, c2, c3):
+    """The point compliance of a point at membership ratio a for its four weights
+    (geometry.four_weight_compliance, same operations): c1 r1 + c2 r2 + c3 r3, r_m the
+    weights' autocorrelation at lag m."""
+    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
+    return c1 * (w0 * w1 + w1 * w2 + w2 * w3) + c2 * (w0 * w2 + w1 * w3) + c3 * (w0 * w3)
+
+
+@njit
 def _dropper_stiffness(kb, a, c1, c2, c3):
     """The stiffness kb of a dropper at membership ratio a in series with the wires' point
-    compliance for its four weights (moving.dropper_stiffness, same operations): c = c1 r1 +
-    c2 r2 + c3 r3, r_m the weights' autocorrelation at lag m, and kb / (1 + kb c)."""
-    w0, w1, w2, w3 = (1.0 - a) * 0.25, (2.0 - a) * 0.25, (1.0 + a) * 0.25, a * 0.25
-    c = c1 * (w0 * w1 + w1 * w2 + w2 * w3) + c2 * (w0 * w2 + w1 * w3) + c3 * (w0 * w3)
-    return kb / (1.0 + kb * c)
+    compliance for its four weights (moving.dropper_stiffness, same operations):
+    kb / (1 + kb c), c = :func:`_four_weight_compliance`."""
+    return kb / (1.0 + kb * _four_weight_compliance(a, c1, c2, c3))
 
 
 @njit
@@ -531,6 +538,9 @@ SS_PAR = (
     "dropper_cw1",
     "dropper_cw2",
     "dropper_cw3",
+    "mast_c1",
+    "mast_c2",
+    "mast_c3",
 )
 #: span > 0: the periodic line (offsets taken modulo the span, E one period repeated); span = 0:
 #: a line described support by support (fmus/catenary/line.py): E is the static solution of
@@ -545,9 +555,14 @@ SS_IPAR = (
     "springs",
     "two_blocks",
     "slack",
-    "mast_nearest_node",
+    "mast_mode",
     "whole_inverse",
 )
+#: ipar "mast_mode": how the masts are held (params.MAST_CONSTRAINTS); with MAST_FOUR_NODE the
+#: cached "column n" of A_c^-1 is A_c^-1 p_n, p_n the unit vector of node n averaged with
+#: (1/4, 1/2, 1/4) (the droppers' second average), so that the two columns n, n + 1 of a mast
+#: give its four weights
+MAST_INTERPOLATED, MAST_NEAREST_NODE, MAST_FOUR_NODE = 0, 1, 2
 
 
 @njit
@@ -615,6 +630,19 @@ def _ss_masts(fa, ia, par, j, xm):
 
 
 @njit
+def _column_rhs(col, node, N, four):
+    """The right-hand side of the cached column ``node`` into the zeroed ``col``: the unit
+    vector, or with ``four`` its (1/4, 1/2, 1/4) average, a node outside the domain replaced by
+    the end node (moving._column_rhs)."""
+    if four:
+        col[max(node - 1, 0)] += 0.25
+        col[node] += 0.5
+        col[min(node + 1, N - 1)] += 0.25
+    else:
+        col[node] = 1.0
+
+
+@njit
 def _carrier_columns(fa, ia, nm, m, N):
     """The columns n_b and n_b + 1 of G = A_c^-1 that the m masts need (moving.py's
     ``_carrier_columns``): their slots in ``cols`` into mast_cols[2 b], mast_cols[2 b + 1]
@@ -651,7 +679,7 @@ def _carrier_columns(fa, ia, nm, m, N):
         col = cols[free * N : (free + 1) * N]
         for i in range(N):
             col[i] = 0.0
-        col[node] = 1.0
+        _column_rhs(col, node, N, _islot(ia, _SS_IPAR)[7] == MAST_FOUR_NODE)
         _gttrs(
             _fslot(fa, ia, _LU_C_DL),
             _fslot(fa, ia, _LU_C_D),
@@ -897,8 +925,9 @@ def ss_step(fa, ia, j, force):
             r,
         )
     w = r
-    # masts at t_{j+1}: (1 - alpha) w_n + alpha w_{n+1} = 0 by Lagrange multipliers lambda,
-    # w_c += sum_b g_b lambda_b with g_b = A_c^-1 (constraint b), S lambda = -residual
+    # masts at t_{j+1}: (1 - alpha) w_n + alpha w_{n+1} = 0 (four-node: the four weights) by
+    # Lagrange multipliers lambda, w_c += sum_b g_b lambda_b with g_b = A_c^-1 (constraint b),
+    # S lambda = -residual
     xm, am, lam = _fslot(fa, ia, _XM), _fslot(fa, ia, _AM), _fslot(fa, ia, _LAM)
     cm = _fslot(fa, ia, _CM)
     nm = _islot(ia, _NM)
@@ -907,9 +936,10 @@ def ss_step(fa, ia, j, force):
         # cols: columns of G = A_c^-1 as rows (slots mast_cols); S row-major
         cols, S = _fslot(fa, ia, _COLS), _fslot(fa, ia, _S)
         ld = xm.size
+        mode = ipar[7]
         for b in range(m):
             nm[b], am[b] = _node_weights(xm[b], dx, N)
-            if ipar[7]:  # held at the nearest node instead of its exact position
+            if mode == MAST_NEAREST_NODE:  # held at the nearest node instead of its position
                 if am[b] >= 0.5:
                     nm[b] += 1
                 am[b] = 0.0
@@ -923,14 +953,29 @@ def ss_step(fa, ia, j, force):
             _carrier_columns(fa, ia, nm, m, N)
         # g_b = (1 - alpha_b) G[:, n_b] + alpha_b G[:, n_b + 1], evaluated where it is needed
         # (at the constraint nodes for S, then in the correction) instead of stored whole
+        # (four-node: read with the four weights, the carrier's point compliance there on S's
+        # diagonal, so that the wire itself, not its reading, is held at the mast)
         for a in range(m):
             for b in range(m):
                 c0, c1 = mast_cols[2 * b] * N, mast_cols[2 * b + 1] * N
                 i = nm[a]
-                g0 = cols[c0 + i] * (1 - am[b]) + cols[c1 + i] * am[b]
-                g1 = cols[c0 + i + 1] * (1 - am[b]) + cols[c1 + i + 1] * am[b]
-                S[a * ld + b] = (1 - am[a]) * g0 + am[a] * g1
-            lam[a] = -((1 - am[a]) * w[nm[a]] + am[a] * w[nm[a] + 1])
+                if mode == MAST_FOUR_NODE:
+                    acc = 0.0
+                    for k in range(4):
+                        q = _dropper_node(i, k, N)
+                        g = cols[c0 + q] * (1 - am[b]) + cols[c1 + q] * am[b]
+                        term = g * _dropper_weight(am[a], k)
+                        acc = term if k == 0 else acc + term
+                    S[a * ld + b] = acc
+                else:
+                    g0 = cols[c0 + i] * (1 - am[b]) + cols[c1 + i] * am[b]
+                    g1 = cols[c0 + i + 1] * (1 - am[b]) + cols[c1 + i + 1] * am[b]
+                    S[a * ld + b] = (1 - am[a]) * g0 + am[a] * g1
+            if mode == MAST_FOUR_NODE:
+                lam[a] = -_wire_at(w, nm[a], am[a], N, 0)
+                S[a * ld + a] += dx * _four_weight_compliance(am[a], par[20], par[21], par[22])
+            else:
+                lam[a] = -((1 - am[a]) * w[nm[a]] + am[a] * w[nm[a] + 1])
             S[a * ld + a] += _mast_compliance(xm[a], L, par[12], dx)
             S[a * ld + a] += cm[a]  # an elastic support (a described line's stiffness)
         if m > 1:

@@ -31,13 +31,19 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   bound"). The stiffness is k_d in series with the wires' point compliance for those four
   weights at the dropper's alpha (:func:`dropper_stiffness`; docs/model.md "Point loads
   between nodes");
-- masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
-  mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
-  with a Lagrange multiplier (the mast reaction) through the columns n and n + 1 of A_c^-1
-  (A_c the carrier's block of A), cached: in a long domain two per mast (and two spare), one
-  solved with the carrier's LU factors when a mast first needs it and kept while a mast does
-  (a mast moves ~0.1 node per step), so memory is N values per mast, not N x N; where A_c^-1
-  is small (FULL_INVERSE_BYTES) every column, solved up front. As the mast moves, alpha moves
+- masts: the dynamic carrier displacement at each mast is held at zero at the mast's exact
+  position between nodes, enforced exactly with a Lagrange multiplier (the mast reaction).
+  ``mast_constraint = 'four-node'`` (the default) reads the carrier with the droppers' four
+  weights and holds it through the carrier's point compliance there (S's diagonal), so the
+  wire itself, not its reading, is at zero; the thesis's ``'interpolated'`` holds
+  (1 - alpha) u_n + alpha u_{n+1} = 0, and like a linearly interpolated dropper a mast read
+  so, sweeping through the grid, couples to the node-scale waves (the contact force then
+  depends on dt; docs/model.md "Masts in SS"). The constraint acts through the columns n and
+  n + 1 of A_c^-1 (A_c the carrier's block of A; four-node: of A_c^-1 P, P the droppers'
+  (1/4, 1/2, 1/4) average), cached: in a long domain two per mast (and two spare), one solved
+  with the carrier's LU factors when a mast first needs it and kept while a mast does (a mast
+  moves ~0.1 node per step), so memory is N values per mast, not N x N; where A_c^-1 is small
+  (FULL_INVERSE_BYTES) every column, solved up front. As the mast moves, alpha moves
   continuously, so its passage across the nodes is smooth; it enters abruptly at x^ = L as in
   the thesis.
 A is constant and tridiagonal: factored once (LAPACK dgttrf), each step costs O(N).
@@ -64,12 +70,20 @@ from .geometry import (
     blend,
     dropper_nodes,
     dropper_stiffness,
+    four_weight_compliance,
     node_weights,
     weighted,
 )
 from .line import body_arrays
 from .params import CatenaryParams
 from .static import carrier_equivalent_stiffness, pair_lengths, span_static
+
+#: params.MAST_CONSTRAINTS -> the kernel's ipar "mast_mode"
+MAST_MODES = {
+    "interpolated": kernels.MAST_INTERPOLATED,
+    "nearest-node": kernels.MAST_NEAREST_NODE,
+    "four-node": kernels.MAST_FOUR_NODE,
+}
 
 
 def _most_supports_within(line, nodes: int, dx: float) -> int:
@@ -317,6 +331,11 @@ class SmallScaleCatenary(CatenaryModel):
         cwire = p.contact_wire
         cw = pair_lengths(cwire, p.dx, 3) / cwire.tension
         self._dropper_cw = (float(cw[1]), float(cw[2]), float(cw[3]))
+        # the carrier wire's c_m alone: a four-node mast's point compliance
+        carrier = p.carrier_wire
+        cc = pair_lengths(carrier, p.dx, 3) / carrier.tension
+        self._mast_cc = (float(cc[1]), float(cc[2]), float(cc[3]))
+        self._four_node_masts = p.mast_constraint == "four-node"
         self._U = np.zeros(4 * N)  # [u^j | u^{j-1}], dynamic parts
         # the bodies' dynamic coordinates [z^j | z^{j-1} | z^{j+1}] (the last: the kernel's)
         self._sa_z = np.zeros(3 * self._sa_m.size)
@@ -408,6 +427,7 @@ class SmallScaleCatenary(CatenaryModel):
                 *self._dropper_c,
                 1e-9 * p.span,
                 *self._dropper_cw,
+                *self._mast_cc,
             ],
         }
         ints = {
@@ -429,7 +449,7 @@ class SmallScaleCatenary(CatenaryModel):
                 int(springs),
                 int(two_blocks),
                 int(self._slack),
-                int(p.mast_constraint == "nearest-node"),
+                MAST_MODES[p.mast_constraint],
                 int(self._col_node.size == N),  # every column cached (filled after packing)
             ],
         }
@@ -618,12 +638,25 @@ class SmallScaleCatenary(CatenaryModel):
         slot_of[gone[gone >= 0]] = -1
         for k in range(0, missing.size, 32):  # 32 at a time: the scratch stays 32 x N
             todo, into = missing[k : k + 32], free[k : k + 32]
-            block = np.zeros((todo.size, self.N))  # unit vectors as rows, solved in place
-            block[np.arange(todo.size), todo] = 1.0
+            block = self._column_rhs(todo)  # as rows, solved in place
             self._cols[into] = lapack.dgttrs(*self._lu_c, block.T, overwrite_b=1)[0].T
         col_node[free] = missing
         slot_of[missing] = free
         return slot_of[nodes]
+
+    def _column_rhs(self, nodes: np.ndarray) -> np.ndarray:
+        """The right-hand sides of the cached columns ``nodes`` as rows: unit vectors, or for
+        four-node masts their (1/4, 1/2, 1/4) average, a node outside the domain replaced by
+        the end node (so the columns n, n + 1 of a mast combine to its four weights; the
+        numpy reference of kernels._column_rhs)."""
+        N, rows = self.N, np.arange(nodes.size)
+        block = np.zeros((nodes.size, N))
+        if self._four_node_masts:
+            for k, share in ((-1, 0.25), (0, 0.5), (1, 0.25)):
+                np.add.at(block, (rows, np.clip(nodes + k, 0, N - 1)), share)
+        else:
+            block[rows, nodes] = 1.0
+        return block
 
     def _advance_numpy(self, force: float) -> None:
         """One step (the numpy reference of kernels.ss_step); ``force`` checked by advance."""
@@ -710,8 +743,15 @@ class SmallScaleCatenary(CatenaryModel):
                 for b in range(m):
                     g[b] = cols[slots[b]] * (1 - am[b]) + cols[slots[m + b]] * am[b]
                 g = g.T
-            S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
-            resid = (1 - am) * w[nm] + am * w[nm + 1]
+            if self._four_node_masts:  # read with the four weights, through the carrier's
+                # point compliance there: the wire itself is held at the mast, not its reading
+                idx, wt, _ = dropper_nodes(xm, dx, N)
+                S = np.stack([weighted(g[idx, b], wt) for b in range(m)], axis=1)
+                resid = weighted(w[idx], wt)
+                S[np.diag_indices(m)] += dx * four_weight_compliance(am, self._mast_cc)
+            else:
+                S = (1 - am)[:, None] * g[nm, :] + am[:, None] * g[nm + 1, :]  # m x m
+                resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(xm.size)] += [
                 kernels._mast_compliance(x, self.L, p.mast_blend_width, dx) for x in xm
             ]

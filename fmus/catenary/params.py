@@ -69,6 +69,13 @@ THESIS_GRID: dict[str, Any] = {"dx": 0.4, "dt": 7e-4}
 #: absorbed before they reach the boundary, while the catenary in the layer (droppers, masts)
 #: still carries the static stiffness of what lies outside the pantograph's neighbourhood.
 BOUNDARIES = ("thesis-abc", "thesis-abc-springs", "damping-layer")
+
+#: How the SS holds a mast (docs/model.md, "Masts in SS"). ``four-node``: the carrier wire at
+#: the mast read with the droppers' four weights and held at zero through the carrier's point
+#: compliance there; ``interpolated``: the thesis's linear interpolation between the two nodes
+#: around the mast, which pumps the grid-scale waves as a linearly interpolated dropper does
+#: (the contact force then depends on dt); ``nearest-node``: the node nearest to the mast.
+MAST_CONSTRAINTS = ("four-node", "interpolated", "nearest-node")
 #: The most droppers per span of the FMU's dropper table (an FMU's variable set is fixed when
 #: it is built).
 MAX_DROPPERS = 16
@@ -321,11 +328,12 @@ class CatenaryParams:
         ss_only=True,
     )
     mast_constraint: str = parameter(
-        "interpolated",
+        "four-node",
         "mast_constraint",
         "",
-        "SS: interpolated (the mast's exact position) or nearest-node (a Dirichlet condition "
-        "on the node nearest to the mast)",
+        "SS: four-node (the mast's exact position read with the droppers' four weights, "
+        "through the carrier's point compliance), interpolated (the thesis's two nodes) or "
+        "nearest-node (a Dirichlet condition on the node nearest to the mast)",
         ss_only=True,
     )
     #: a Winkler (elastic) foundation under the contact wire, a force density -k w on its
@@ -426,9 +434,9 @@ class CatenaryParams:
         object.__setattr__(
             self, "mast_blend_width", _non_negative("mast_blend_width", self.mast_blend_width, "m")
         )
-        if self.mast_constraint not in ("interpolated", "nearest-node"):
+        if self.mast_constraint not in MAST_CONSTRAINTS:
             raise ValueError(
-                f"mast_constraint = {self.mast_constraint!r}; use 'interpolated' or 'nearest-node'"
+                f"mast_constraint = {self.mast_constraint!r}; use one of {MAST_CONSTRAINTS}"
             )
         if self.boundary == "damping-layer" and not (
             0 < self.layer_length < self.spans * self.span / 2 - self.dx
@@ -497,14 +505,16 @@ class CatenaryParams:
     @classmethod
     def thesis_ss(cls, **changes: Any) -> CatenaryParams:
         """The thesis's small-scale system (chapter 4): one span, first-order absorbing
-        boundaries, no slackening, the pantograph on the middle node at the middle of a span,
-        on the thesis's grid (:data:`THESIS_GRID`)."""
+        boundaries, no slackening, the masts held by the linear interpolation between two
+        nodes, the pantograph on the middle node at the middle of a span, on the thesis's grid
+        (:data:`THESIS_GRID`)."""
         base: dict[str, Any] = {
             **THESIS_GRID,
             "formulation": "SS",
             "spans": 1,
             "boundary": "thesis-abc",
             "slack_droppers": False,
+            "mast_constraint": "interpolated",
         }
         base.update(changes)
         spans = base["spans"]

@@ -316,7 +316,8 @@ def _envelope_pair(name: str, speed: float, t_end: float, grid: str = "converged
     else:
         base = {"TC1": "thesis-tc1", "TC2": "thesis-tc2"}[name]
         ss = load_case(base, [f"catenary.speed_kmh={speed}", f"simulation.t_end={t_end}"])
-        for key in ("spans", "boundary", "slack_droppers", "pantograph_position", "dx", "dt"):
+        for key in ("spans", "boundary", "slack_droppers", "mast_constraint",
+                    "pantograph_position", "dx", "dt"):  # fmt: skip
             ss.catenary.pop(key, None)  # the SS default, not the thesis's set-up
         ls, window = ls_case(ss), (2.0, t_end)
     for case in (ss, ls):

@@ -77,6 +77,7 @@ def ls_case(eff: Case) -> Case:
         "layer_length",
         "layer_damping",
         "mast_blend_width",
+        "mast_constraint",
     ):
         cat.pop(key, None)
     ss_params = _params(eff)
