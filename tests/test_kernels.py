@@ -28,6 +28,7 @@ def catenary_fmu(all_fmus):
 
 CASES = {
     "SS": CatenaryParams(),
+    "SS-thesis-grid": CatenaryParams(**THESIS_GRID),  # four-node masts, every column cached
     "SS-thesis": CatenaryParams.thesis_ss(),
     "SS-nearest-node-masts": CatenaryParams.thesis_ss(
         mast_constraint="nearest-node", start_offset=0.13
