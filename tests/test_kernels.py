@@ -27,6 +27,7 @@ def catenary_fmu(all_fmus):
 
 CASES = {
     "SS": CatenaryParams(),
+    "SS-thesis-grid": CatenaryParams(**THESIS_GRID),  # four-node masts, every column cached
     "SS-thesis": CatenaryParams.thesis_ss(),
     "SS-nearest-node-masts": CatenaryParams.thesis_ss(
         mast_constraint="nearest-node", start_offset=0.13
@@ -202,13 +203,22 @@ def _carrier_inverse(cat):
 
 @pytest.mark.parametrize("name", MAST_CASES + ["SS"])
 def test_mast_band_holds_the_columns_of_the_carrier_inverse(name):
-    """The masts use the columns of A_carrier^-1 as a band of 2K + 1 values around their node:
-    each equals the dense inverse's column there to round-off of its peak; beyond the band the
-    dense column is round-off (below 1e-15 of its peak); and K is the least reach at which the
-    column's fall-off, measured on the dense inverse, is below MAST_BAND_TOLERANCE."""
+    """The masts use the columns of A_carrier^-1 (four-node masts, the default: of
+    A_carrier^-1 P, P the (1/4, 1/2, 1/4) average, a node beyond an end on the end node) as a
+    band of 2K + 1 values around their node: each equals the dense column there to round-off
+    of its peak; beyond the band the dense column is round-off (below 1e-15 of its peak); and
+    K is the least reach at which the column's fall-off, measured on the dense inverse, is
+    below MAST_BAND_TOLERANCE (one more for four-node masts, whose P e_n spans three nodes)."""
     cat = make_catenary(CASES[name], compiled=False)
     N, K = cat.N, cat._reach
     inv = _carrier_inverse(cat)
+    four = cat.p.mast_constraint == "four-node"
+    assert four == (name == "SS")
+    if four:
+        P = np.zeros((N, N))
+        for k, share in ((-1, 0.25), (0, 0.5), (1, 0.25)):
+            P[np.clip(np.arange(N) + k, 0, N - 1), np.arange(N)] += share
+        inv = inv @ P
     band = cat._band
     assert band.shape == (N, 2 * K + 1)
     for n in range(N):
@@ -220,8 +230,9 @@ def test_mast_band_holds_the_columns_of_the_carrier_inverse(name):
         outside = np.r_[col[:lo], col[hi:]]
         assert np.all(np.abs(outside) <= 1e-15 * peak)
     mid = N // 2  # the measured fall-off per node in the interior
-    rho = abs(inv[mid + 3, mid] / inv[mid + 2, mid])
-    assert rho**K <= moving.MAST_BAND_TOLERANCE * 1.0001 < rho ** (K - 1)
+    rho = abs(inv[mid + 5, mid] / inv[mid + 4, mid])
+    reach = K - int(four)
+    assert rho**reach <= moving.MAST_BAND_TOLERANCE * 1.0001 < rho ** (reach - 1)
 
 
 @pytest.mark.parametrize("compiled", PATHS)

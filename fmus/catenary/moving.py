@@ -31,17 +31,24 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   bound"). The stiffness is k_d in series with the wires' point compliance for those four
   weights at the dropper's alpha (:func:`dropper_stiffness`; docs/model.md "Point loads
   between nodes");
-- masts: the dynamic carrier displacement at each mast is held at zero, interpolated at the
-  mast's exact position between nodes, (1 - alpha) u_n + alpha u_{n+1} = 0, enforced exactly
-  with a Lagrange multiplier (the mast reaction) through the columns n and n + 1 of A_c^-1
-  (A_c the carrier's block of A). A_c is strongly diagonally dominant (off-diagonal / diagonal
-  = v dt / (2 dx), under 0.1 on the default grids), so a column of A_c^-1 falls off
-  geometrically away from its node: it is held as a band of 2 K + 1 values around its node
+- masts: the dynamic carrier displacement at each mast is held at zero at the mast's exact
+  position between nodes, enforced exactly with a Lagrange multiplier (the mast reaction).
+  ``mast_constraint = 'four-node'`` (the default) reads the carrier with the droppers' four
+  weights and holds it through the carrier's point compliance there (S's diagonal), so the
+  wire itself, not its reading, is at zero; the thesis's ``'interpolated'`` holds
+  (1 - alpha) u_n + alpha u_{n+1} = 0, and like a linearly interpolated dropper a mast read
+  so, sweeping through the grid, couples to the node-scale waves (the contact force then
+  depends on dt; docs/model.md "Masts in SS"). The constraint acts through the columns n and
+  n + 1 of A_c^-1 (A_c the carrier's block of A; four-node: of A_c^-1 P, P the droppers'
+  (1/4, 1/2, 1/4) average). A_c is strongly diagonally dominant (off-diagonal / diagonal =
+  v dt / (2 dx), under 0.1 on the default grids), so a column falls off geometrically away
+  from its node: it is held as a band of 2 K + 1 values around its node
   (:func:`carrier_inverse_band`), K the reach beyond which every entry is below
-  MAST_BAND_TOLERANCE of the column's peak (:func:`mast_reach`), and a mast's correction
-  touches 2 K + 2 nodes, not the domain: O(masts K) per step, memory O(N K). As the mast moves,
-  alpha moves continuously, so its passage across the nodes is smooth; it enters abruptly at
-  x^ = L as in the thesis (or blended in over ``mast_blend_width``).
+  MAST_BAND_TOLERANCE of the column's peak (:func:`mast_reach`; one more for four-node
+  masts, whose right-hand side spans three nodes), and a mast's correction touches 2 K + 2
+  nodes, not the domain: O(masts K) per step, memory O(N K). As the mast moves, alpha moves
+  continuously, so its passage across the nodes is smooth; it enters abruptly at x^ = L as in
+  the thesis (or blended in over ``mast_blend_width``).
 A is constant and tridiagonal: factored once (LAPACK dgttrf), each step costs O(N).
 
 Two implementations of the step: :meth:`SmallScaleCatenary._advance_numpy` (numpy/scipy, the
@@ -66,12 +73,20 @@ from .geometry import (
     blend,
     dropper_nodes,
     dropper_stiffness,
+    four_weight_compliance,
     node_weights,
     weighted,
 )
 from .line import body_arrays
 from .params import CatenaryParams
 from .static import carrier_equivalent_stiffness, pair_lengths, span_static
+
+#: params.MAST_CONSTRAINTS -> the kernel's ipar "mast_mode"
+MAST_MODES = {
+    "interpolated": kernels.MAST_INTERPOLATED,
+    "nearest-node": kernels.MAST_NEAREST_NODE,
+    "four-node": kernels.MAST_FOUR_NODE,
+}
 
 
 def _most_supports_within(line, nodes: int, dx: float) -> int:
@@ -145,11 +160,15 @@ def mast_reach(lower: float, diag: float, upper: float) -> int:
     return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
 
 
-def carrier_inverse_band(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, reach: int):
+def carrier_inverse_band(
+    lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, reach: int, averaged: bool = False
+):
     """Columns of A_c^-1 (tridiagonal: ``lower``, ``diag``, ``upper``) as a band, N x (2K + 1),
-    K = ``reach``: row n holds column n at the nodes n - K .. n + K (0 outside the domain).
-    Each is the solution of A_c g = e_n on those nodes with g = 0 beyond them, which differs
-    from the column by about rho^K of its peak (:func:`mast_reach`). The windows are solved
+    K = ``reach``: row n holds column n at the nodes n - K .. n + K (0 outside the domain);
+    ``averaged`` (four-node masts): of A_c^-1 P instead, P e_n = (1/4, 1/2, 1/4) on n - 1, n,
+    n + 1, a node outside the domain replaced by the end node. Each is the solution of
+    A_c g = p_n on those nodes with g = 0 beyond them, which differs from the column by about
+    rho^K of its peak (:func:`mast_reach`; averaged, rho^(K - 1)). The windows are solved
     BAND_WINDOWS at a time as one tridiagonal system in which they do not couple (LAPACK
     dgtsv), so the scratch stays a few times BAND_WINDOWS (2K + 1) values."""
     N, K = diag.size, reach
@@ -166,7 +185,12 @@ def carrier_inverse_band(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray,
         lo[:, 1:] = np.where(both, lower[np.clip(rows[:, 1:] - 1, 0, N - 2)], 0.0)
         up[:, :-1] = np.where(both, upper[np.clip(rows[:, :-1], 0, N - 2)], 0.0)
         e = np.zeros(rows.shape)
-        e[:, K] = 1.0
+        if averaged:  # the share of a node outside the domain on the end node
+            for k, share in ((K - 1, 0.25), (K, 0.5), (K + 1, 0.25)):
+                node = np.clip(rows[:, k], 0, N - 1)
+                np.add.at(e, (np.arange(nodes.size), node - nodes + K), share)
+        else:
+            e[:, K] = 1.0
         # each row scaled to its largest entry: the identity (ABC) rows are 1 beside interior
         # rows of ~1e7, and dgtsv would pivot at them and lose digits there
         s = 1.0 / np.maximum(np.maximum(np.abs(lo), np.abs(up)), np.abs(d))
@@ -314,7 +338,8 @@ class SmallScaleCatenary(CatenaryModel):
         # any stretch of the domain's length, plus one
         self._mast_room = p.spans + 2 if line is None else _most_supports_within(line, N, p.dx)
         a_c = interior_stencil(p.carrier_wire, v, p.dx, p.dt)[0]
-        self._reach = mast_reach(*a_c)
+        four = p.mast_constraint == "four-node"  # a right-hand side over three nodes: K + 1
+        self._reach = mast_reach(*a_c) + int(four)
         need = ss_domain_bytes(N, self._reach)
         if need > MAX_SS_DOMAIN_BYTES:
             most = p.spans
@@ -371,7 +396,7 @@ class SmallScaleCatenary(CatenaryModel):
         self._prepare_matvec(sp.hstack([B, C]))
         # the mast constraints: the columns of A_carrier^-1 as a band (carrier_inverse_band)
         self._band = carrier_inverse_band(
-            ops[0].a_lower, ops[0].a_diag, ops[0].a_upper, self._reach
+            ops[0].a_lower, ops[0].a_diag, ops[0].a_upper, self._reach, averaged=four
         )
         self._kd = p.dropper_stiffness
         self._dropper_c = dropper_compliances(p)
@@ -460,6 +485,11 @@ class SmallScaleCatenary(CatenaryModel):
         cwire = p.contact_wire
         cw = pair_lengths(cwire, p.dx, 3) / cwire.tension
         self._dropper_cw = (float(cw[1]), float(cw[2]), float(cw[3]))
+        # the carrier wire's c_m alone: a four-node mast's point compliance
+        carrier = p.carrier_wire
+        cc = pair_lengths(carrier, p.dx, 3) / carrier.tension
+        self._mast_cc = (float(cc[1]), float(cc[2]), float(cc[3]))
+        self._four_node_masts = p.mast_constraint == "four-node"
         self._U = np.zeros(4 * N)  # [u^j | u^{j-1}], dynamic parts
         # the bodies' dynamic coordinates [z^j | z^{j-1} | z^{j+1}] (the last: the kernel's)
         self._sa_z = np.zeros(3 * self._sa_m.size)
@@ -539,6 +569,7 @@ class SmallScaleCatenary(CatenaryModel):
                 *self._dropper_c,
                 1e-9 * p.span,
                 *self._dropper_cw,
+                *self._mast_cc,
             ],
         }
         ints = {
@@ -553,7 +584,7 @@ class SmallScaleCatenary(CatenaryModel):
                 self._np,
                 int(springs),
                 int(self._slack),
-                int(p.mast_constraint == "nearest-node"),
+                MAST_MODES[p.mast_constraint],
                 self._reach,
                 solve_k,
             ],
@@ -805,14 +836,23 @@ class SmallScaleCatenary(CatenaryModel):
                 k = i - int(nm[b]) + K
                 return float(g[b][k]) if 0 <= k <= 2 * K + 1 else 0.0
 
-            S = np.array(
-                [
-                    [(1 - am[a]) * shape_at(b, nm[a]) + am[a] * shape_at(b, nm[a] + 1)
-                     for b in range(m)]
-                    for a in range(m)
-                ]
-            )  # fmt: skip
-            resid = (1 - am) * w[nm] + am * w[nm + 1]
+            if self._four_node_masts:  # read with the four weights, through the carrier's
+                # point compliance there: the wire itself is held at the mast, not its reading
+                idx, wt, _ = dropper_nodes(xm, dx, N)
+                S = np.array(
+                    [[weighted(np.array([[shape_at(b, int(i)) for i in idx[a]]]), wt[a : a + 1])[0]
+                      for b in range(m)]
+                     for a in range(m)]
+                )  # fmt: skip
+                resid = weighted(w[idx], wt)
+                S[np.diag_indices(m)] += dx * four_weight_compliance(am, self._mast_cc)
+            else:
+                S = np.array(
+                    [[(1 - am[a]) * shape_at(b, nm[a]) + am[a] * shape_at(b, nm[a] + 1)
+                      for b in range(m)]
+                     for a in range(m)]
+                )  # fmt: skip
+                resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(m)] += [
                 kernels._mast_compliance(x, self.L, p.mast_blend_width, dx) for x in xm
             ]
