@@ -51,7 +51,7 @@ def test_default_ss_is_the_documented_setup():
     available by name."""
     p = CatenaryParams()
     assert (p.spans, p.boundary, p.slack_droppers) == (4, "damping-layer", True)
-    assert (p.dx, p.dt) == (0.1, pytest.approx(1.75e-4))  # 250 km/h: docs/model.md
+    assert (p.dx, p.dt) == (0.1, pytest.approx(3.5e-4))  # 250 km/h: docs/model.md
     assert p.layer_length == 30.0
     assert p.pantograph_position == pytest.approx(120.05)
     fast = CatenaryParams(speed_kmh=300.0)  # the finer grid

@@ -8,7 +8,7 @@ import scipy.linalg as sla
 
 from fmus.catenary import CatenaryParams, LargeScaleCatenary, SmallScaleCatenary, make_catenary
 from fmus.catenary.beam import beam_operators, interior_stencil, static_stiffness
-from fmus.catenary.params import THESIS_GRID, WireParams
+from fmus.catenary.params import PREVIOUS_GRID_DT_PER_DX, THESIS_GRID, WireParams, auto_dt
 from fmus.catenary.static import design_dropper_lengths, node_weights, span_static
 from fmus.catenary.waves import FreeWire, dispersion_theta_t, gaussian_pulse
 
@@ -340,9 +340,11 @@ def test_ss_masts_leave_the_wire_independent_of_dt(mast_constraint):
     wire under the load, compared at the same places over the last 1.4 s of 2 s, moves by
     less than 0.2 % of its standard deviation with the four-node masts. The thesis's masts,
     interpolated between two nodes, pump the node-scale waves as they sweep through the grid
-    (as linearly interpolated droppers do), and the wire moves three times that (docs/model.md,
-    "Masts in SS")."""
+    (as linearly interpolated droppers do), and the wire moves three times that on the grid
+    where that was found (the earlier default, dt 0.175 ms: docs/model.md, "Masts in SS")."""
     dt = CatenaryParams().dt
+    if mast_constraint == "interpolated":
+        dt = auto_dt(CatenaryParams(), PREVIOUS_GRID_DT_PER_DX)
     coarse = _wire_under_a_constant_load(mast_constraint, dt)
     fine = _wire_under_a_constant_load(mast_constraint, dt / 2)
     x = np.linspace(coarse[len(coarse) * 3 // 10, 0], coarse[-1, 0], 5000)

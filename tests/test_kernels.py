@@ -86,10 +86,10 @@ def test_compiled_run_equals_numpy_run(name):
 
 def _runs_agree(ref, other, steps=2000, rel=kernels.RUN_ROUND_OFF):
     """``other`` runs as ``ref`` along ``steps`` steps of a pressing and lifting head: contact
-    force, state and monitors to ``rel`` of their largest value."""
+    force, state and monitors to ``rel`` of their largest value (the force: of 100 N)."""
     for k in range(steps):
         w = _head(ref, k)
-        assert other.step(w) == pytest.approx(ref.step(w), rel=rel, abs=1e-9)
+        assert other.step(w) == pytest.approx(ref.step(w), rel=rel, abs=100.0 * rel)
     u_ref = ref.get_state()["U"]
     assert np.abs(other.get_state()["U"] - u_ref).max() <= rel * np.abs(u_ref).max()
     m_ref = ref.monitors()

@@ -1002,7 +1002,9 @@ def ss_step(fa, ia, j, force):
         # diagonal, so that the wire itself, not its reading, is held at the mast)
         for a in range(m):
             for b in range(m):
-                if mode == MAST_FOUR_NODE:
+                if abs(nm[a] - nm[b]) > K + 3:  # mast b's band does not reach mast a's nodes
+                    S[a * ld + b] = 0.0
+                elif mode == MAST_FOUR_NODE:
                     acc = 0.0
                     for k in range(4):
                         q = _dropper_node(nm[a], k, N)

@@ -43,8 +43,8 @@ FORMULATIONS = ("SS", "LS")
 #: the wave speed c. The grid puts ``GRID_POINTS_PER_WAVELENGTH`` nodes on it at
 #: ``FORCE_BAND_HZ``: dx is the largest of 0.4 m / 2^k (nested with the thesis's grid) that
 #: divides the span and is at most (c - v) / (FORCE_BAND_HZ * GRID_POINTS_PER_WAVELENGTH);
-#: dt keeps the thesis's Courant numbers (dt / dx = 0.7 ms / 0.4 m), halved until it is within
-#: ``GRID_DT_MARGIN`` of the stability bound. See :func:`auto_dx` and :func:`auto_dt`.
+#: dt is GRID_DT_PER_DX times dx, halved until it is within ``GRID_DT_MARGIN`` of the stability
+#: bound. See :func:`auto_dx` and :func:`auto_dt`.
 FORCE_BAND_HZ = 20.0
 #: The most pantographs one catenary carries, and the least distance between two [m]
 MAX_PANTOGRAPHS = 4
@@ -57,6 +57,16 @@ MIN_PANTOGRAPH_SPACING = 10.0
 SS_DEFAULT_SPANS = 4
 GRID_POINTS_PER_WAVELENGTH = 24
 GRID_DT_MARGIN = 0.9
+#: The default grid's dt / dx [s/m]: twice the thesis's Courant numbers (0.7 ms / 0.4 m). With
+#: the SS's masts held on four nodes its time error is far below its space error, as the LS's
+#: is: on the EN 50318 model at 250 km/h, dx = 0.1 m, halving dt from 0.35 ms moves no contact-
+#: force statistic of either formulation by more than 1 % or 1 N (docs/validation.md,
+#: "Discretisation error", the "dt alone" column). Where the bound is tighter (dx = 0.05 m from
+#: 266 km/h) the halving gives the same dt as the thesis's ratio did.
+GRID_DT_PER_DX = 2 * 7e-4 / 0.4
+#: The earlier default's dt / dx (the thesis's Courant numbers), for comparisons
+#: (benchmarks/step_cost.py): ``auto_dt(p, PREVIOUS_GRID_DT_PER_DX)``.
+PREVIOUS_GRID_DT_PER_DX = 7e-4 / 0.4
 #: the thesis's grid (section 4.1): the coarsest automatic grid, and the one the thesis's
 #: cases name, so that they reproduce it
 THESIS_GRID: dict[str, Any] = {"dx": 0.4, "dt": 7e-4}
@@ -246,7 +256,7 @@ class CatenaryParams:
     gravity: float = parameter(9.81, "gravity", "m/s2", "gravitational acceleration g", line=True)
     speed_kmh: float = parameter(250.0, "speed_kmh", "km/h", "train (pantograph) speed v")
     # None, automatic (the FMU's 0), is resolved in __post_init__: auto_dx, the speed's
-    # converged grid, and auto_dt, the thesis's Courant numbers within the bound; after it
+    # converged grid, and auto_dt, GRID_DT_PER_DX within the bound; after it
     # both are floats. So are the other automatic fields (None before, a value after).
     dx: float = parameter(
         None,
@@ -263,7 +273,8 @@ class CatenaryParams:
         "dt",
         "s",
         "time step of the catenary scheme (a communication step must be a whole multiple of it)",
-        auto=f"dx * 0.7 ms / 0.4 m, halved until within {GRID_DT_MARGIN:g} of the stability bound",
+        auto=f"dx * {GRID_DT_PER_DX * 1e3:g} ms/m (twice the thesis's 0.7 ms / 0.4 m), halved "
+        f"until within {GRID_DT_MARGIN:g} of the stability bound",
         start=0.0,
     )
     spans: int | None = parameter(
@@ -803,13 +814,14 @@ def auto_dx(p: CatenaryParams) -> float:
     return p.span / max(4, math.ceil(p.span / target - 1e-9))
 
 
-def auto_dt(p: CatenaryParams) -> float:
-    """The time step [s] of ``p`` when none is given: dx times the thesis's 0.7 ms / 0.4 m,
-    halved until it is at most GRID_DT_MARGIN times the scheme's stability bound."""
+def auto_dt(p: CatenaryParams, dt_per_dx: float = GRID_DT_PER_DX) -> float:
+    """The time step [s] of ``p`` when none is given: dx times ``dt_per_dx``
+    (:data:`GRID_DT_PER_DX`), halved until it is at most GRID_DT_MARGIN times the scheme's
+    stability bound."""
     from .bounds import dt_limits
 
     assert p.dx is not None
-    dt = THESIS_GRID["dt"] * p.dx / THESIS_GRID["dx"]
+    dt = dt_per_dx * p.dx
     bound = min(dt_limits(p).values())
     while dt > GRID_DT_MARGIN * bound and bound > 0.0:
         dt /= 2
