@@ -4,8 +4,8 @@ and the project's default SS of 2 spans) and LS (1, 2, 4, 8, 16 spans) on the th
 (a straight line?), whether the SS step cost grows with simulated time, and thesis Fig. 5.1
 on each speed's converged default grid: the default SS against LS lines of 1-16 spans on the
 same grid, per step and per simulated second, the crossover (the fewest spans from which the
-LS costs more than the SS), with the old default (2 spans on the thesis's grid) in the same
-run.
+LS costs more than the SS), with the old default (2 spans on the thesis's grid) and the
+previous one (dt at the thesis's Courant numbers) in the same run.
 
     python benchmarks/step_cost.py [--steps N] [--repeat R]
 
@@ -25,7 +25,7 @@ import numpy as np
 import scipy
 
 from fmus.catenary import CatenaryParams, kernels, make_catenary
-from fmus.catenary.params import THESIS_GRID
+from fmus.catenary.params import PREVIOUS_GRID_DT_PER_DX, THESIS_GRID, auto_dt
 
 
 def per_step(make, steps: int, repeat: int) -> float:
@@ -121,7 +121,11 @@ def main(argv=None):
     )
     print("|---" * (8 + len(spans_ls)) + "|")
     old = {**THESIS_GRID, "spans": 2}  # the default before the grid followed the speed
-    for kmh, grid in ((250.0, old), (250.0, {}), (300.0, {}), (350.0, {})):
+    # the default before dt doubled (the thesis's Courant numbers on the converged dx)
+    previous = {"dt": auto_dt(CatenaryParams(speed_kmh=250.0), PREVIOUS_GRID_DT_PER_DX)}
+    rows = ((250.0, old, "old default"), (250.0, previous, "previous default"), (250.0, {}, ""),
+            (300.0, {}, ""), (350.0, {}, ""))  # fmt: skip
+    for kmh, grid, name in rows:
         p = CatenaryParams(formulation="SS", speed_kmh=kmh, **grid)
         us = per_step(lambda p=p: make_catenary(p), args.steps, args.repeat)
         ls = []
@@ -131,7 +135,7 @@ def main(argv=None):
             steps = min(args.steps, int((q.length - 6.0) / (q.speed * q.dt)))
             ls.append(per_step(lambda q=q: make_catenary(q), steps, args.repeat))
         cross = next((str(n) for n, c in zip(spans_ls, ls, strict=True) if c > us), "> 16")
-        label = f"{kmh:.0f}" + (" (old default)" if grid else "")
+        label = f"{kmh:.0f}" + (f" ({name})" if name else "")
         print(
             f"| {label} | {p.dx:g}, {p.dt * 1e6:g} | {2 * p.nodes} | {us:.1f} | "
             f"{us * 1e-6 / p.dt:.3f} | {p.dt / (us * 1e-6):.1f} | "

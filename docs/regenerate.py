@@ -390,8 +390,8 @@ def gen_step_cost(r: Runner) -> str:
         + "  \n".join(extra)
         + "\n\nThesis Fig. 5.1 on each speed's converged default grid (compiled): the default SS "
         + "against LS lines of 1-16 spans on the same grid, with the old default (2 spans on the "
-        + "thesis's grid) in the same run; the crossover is the fewest spans from which the LS "
-        + "costs more than the SS:\n\n"
+        + "thesis's grid) and the previous one (dt at the thesis's Courant numbers) in the same "
+        + "run; the crossover is the fewest spans from which the LS costs more than the SS:\n\n"
         + "\n".join(fig)
         + "\n\n"
         + note(res)

@@ -132,12 +132,13 @@ MAST_BAND_TOLERANCE = 2.0**-60
 #: domain needs 2-4 spans; a domain that would take more is refused up front with one line.
 MAX_SS_DOMAIN_BYTES = 2**30
 
-#: Bytes per node (of each wire) that building and stepping an SS domain takes at its peak
-#: besides the mast band, an upper bound: its operators, factors, state and scratch, the sparse
-#: matrices they are assembled from, and what does not grow with the domain (the static
-#: solution of a span), which a short domain spreads over fewer nodes (``python
-#: benchmarks/ss_memory.py`` prints the traced peak per node of 2 to 1000 spans).
-SS_BUILD_BYTES_PER_NODE = 4096
+#: What building and stepping an SS domain takes at its peak besides the mast band, bounded
+#: above as a fixed part (what does not grow with the domain: the static solution of a span,
+#: the code's own arrays) and a part per node of each wire (operators, factors, state and
+#: scratch, and the sparse matrices they are assembled from) [bytes]; ``python
+#: benchmarks/ss_memory.py`` prints the traced peak and its share per node, 2 to 1000 spans.
+SS_BUILD_BYTES_FIXED = 4 * 2**20
+SS_BUILD_BYTES_PER_NODE = 2560
 
 #: Windows of :func:`carrier_inverse_band` solved at once.
 BAND_WINDOWS = 4096
@@ -293,8 +294,9 @@ def wire_stencils(offsets: np.ndarray, diagonals: np.ndarray, nodes: int):
 
 def ss_domain_bytes(nodes: int, reach: int) -> int:
     """Memory of building an SS domain of ``nodes`` nodes per wire and mast reach K [bytes]:
-    the mast band's 2K + 1 values per node and SS_BUILD_BYTES_PER_NODE."""
-    return nodes * (8 * (2 * reach + 1) + SS_BUILD_BYTES_PER_NODE)
+    SS_BUILD_BYTES_FIXED, and per node the mast band's 2K + 1 values and
+    SS_BUILD_BYTES_PER_NODE."""
+    return SS_BUILD_BYTES_FIXED + nodes * (8 * (2 * reach + 1) + SS_BUILD_BYTES_PER_NODE)
 
 
 class SmallScaleCatenary(CatenaryModel):
@@ -836,22 +838,20 @@ class SmallScaleCatenary(CatenaryModel):
                 k = i - int(nm[b]) + K
                 return float(g[b][k]) if 0 <= k <= 2 * K + 1 else 0.0
 
+            # S[a, b]: mast b's g read at mast a, 0 where its band does not reach mast a
+            S = np.zeros((m, m))
+            pairs = zip(*np.nonzero(np.abs(nm[:, None] - nm[None, :]) <= K + 3), strict=True)
             if self._four_node_masts:  # read with the four weights, through the carrier's
                 # point compliance there: the wire itself is held at the mast, not its reading
                 idx, wt, _ = dropper_nodes(xm, dx, N)
-                S = np.array(
-                    [[weighted(np.array([[shape_at(b, int(i)) for i in idx[a]]]), wt[a : a + 1])[0]
-                      for b in range(m)]
-                     for a in range(m)]
-                )  # fmt: skip
+                for a, b in pairs:
+                    read = np.array([[shape_at(b, int(i)) for i in idx[a]]])
+                    S[a, b] = weighted(read, wt[a : a + 1])[0]
                 resid = weighted(w[idx], wt)
                 S[np.diag_indices(m)] += dx * four_weight_compliance(am, self._mast_cc)
             else:
-                S = np.array(
-                    [[(1 - am[a]) * shape_at(b, nm[a]) + am[a] * shape_at(b, nm[a] + 1)
-                      for b in range(m)]
-                     for a in range(m)]
-                )  # fmt: skip
+                for a, b in pairs:
+                    S[a, b] = (1 - am[a]) * shape_at(b, nm[a]) + am[a] * shape_at(b, nm[a] + 1)
                 resid = (1 - am) * w[nm] + am * w[nm + 1]
             S[np.diag_indices(m)] += [
                 kernels._mast_compliance(x, self.L, p.mast_blend_width, dx) for x in xm
