@@ -1,7 +1,7 @@
 """Several pantographs on one catenary: the catenary step's cost against their number and
 their spacing (docs/pantographs.md).
 
-    python benchmarks/pantographs.py [--speed 300] [--spacing 100] [--steps 2000] [--blocks 5]
+    python benchmarks/pantographs.py [--speed 300] [--spacing 200] [--steps 2000] [--blocks 5]
 
 Part 1: N = 1 to 4 pantographs, ``--spacing`` m apart, in the SS default (its domain grown by
 the train's length in whole spans) and in the LS of 16 spans (the same line for every N),
@@ -42,7 +42,7 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speed", type=float, default=300.0, help="km/h")
-    ap.add_argument("--spacing", type=float, default=100.0, help="m, part 1")
+    ap.add_argument("--spacing", type=float, default=200.0, help="m, part 1")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--blocks", type=int, default=5)
     args = ap.parse_args(argv)

@@ -356,6 +356,27 @@ def test_ss_masts_leave_the_wire_independent_of_dt(mast_constraint):
         assert move > 0.006
 
 
+def test_four_node_masts_need_the_damping_layers_or_a_blend():
+    """Held on four nodes, a mast leaving through the thesis's explicit absorbing boundary grows
+    a mode there (the thesis's set-up on its grid: the carrier at the rear boundary beyond 2 m
+    within 6 s, numpy and compiled alike), so that combination is refused with its fixes, and
+    each boundary gets its masts by default: four-node with the damping layers, the thesis's
+    interpolated masts with the thesis's boundaries; with the masts blended in over 2 m the
+    thesis's set-up runs 20 s."""
+    assert CatenaryParams().mast_constraint == "four-node"
+    assert CatenaryParams(boundary="thesis-abc").mast_constraint == "interpolated"
+    assert CatenaryParams.thesis_ss().mast_constraint == "interpolated"
+    with pytest.raises(
+        ValueError, match=r"'four-node' with boundary = 'thesis-abc' .*interpolated"
+    ):
+        CatenaryParams(boundary="thesis-abc", mast_constraint="four-node")
+    p = CatenaryParams.thesis_ss(mast_constraint="four-node", mast_blend_width=2.0)
+    cat = SmallScaleCatenary(p)
+    for _ in range(int(20.0 / p.dt)):
+        cat.advance(120.0)
+    assert np.abs(cat._U).max() < 0.5
+
+
 def test_tc3_boundary_springs_run():
     """Test case 3 (boundary springs, eq. 4.2): the stiffness is finite, largest near the masts,
     and a run with it stays bounded."""

@@ -96,7 +96,10 @@ def _runs_agree(ref, other, steps=2000, rel=kernels.RUN_ROUND_OFF):
     assert np.abs(other.monitors() - m_ref).max() <= rel * np.abs(m_ref).max()
 
 
-@pytest.mark.parametrize("name", ["SS", "SS-thesis", "SS-TC3-springs"])
+# the default's dense 4802 x 4802 solve leaves the fast tier (the README's command runs it)
+@pytest.mark.parametrize(
+    "name", [pytest.param("SS", marks=pytest.mark.slow), "SS-thesis", "SS-TC3-springs"]
+)
 def test_tridiagonal_factors_solve_as_the_dense_matrix(name):
     """The kernel's factors of A (moving.tridiagonal_factors, no pivoting) and the numpy
     step's LAPACK factors (ABC rows scaled) both solve A w = r of the assembled matrix to
@@ -201,7 +204,7 @@ def _carrier_inverse(cat):
     return np.linalg.inv(SA) * s[None, :]
 
 
-@pytest.mark.parametrize("name", MAST_CASES + ["SS"])
+@pytest.mark.parametrize("name", [*MAST_CASES, pytest.param("SS", marks=pytest.mark.slow)])
 def test_mast_band_holds_the_columns_of_the_carrier_inverse(name):
     """The masts use the columns of A_carrier^-1 (four-node masts, the default: of
     A_carrier^-1 P, P the (1/4, 1/2, 1/4) average, a node beyond an end on the end node) as a
@@ -236,7 +239,10 @@ def test_mast_band_holds_the_columns_of_the_carrier_inverse(name):
 
 
 @pytest.mark.parametrize("compiled", PATHS)
-@pytest.mark.parametrize("name", MAST_CASES + ["SS-TC3-springs"])
+@pytest.mark.parametrize(
+    "name", ["SS-thesis", *(pytest.param(n, marks=pytest.mark.slow) for n in MAST_CASES[1:]),
+             pytest.param("SS-TC3-springs", marks=pytest.mark.slow)]
+)  # fmt: skip
 def test_mast_band_runs_as_the_whole_columns(name, compiled, monkeypatch):
     """The steps with the band run as with the whole columns of A_carrier^-1 (the reach set to
     the domain, so the band holds every column whole): 2000 steps of a pressing and lifting

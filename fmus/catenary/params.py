@@ -338,13 +338,16 @@ class CatenaryParams:
         "SS: distance over which a mast takes hold (0 = abrupt)",
         ss_only=True,
     )
-    mast_constraint: str = parameter(
-        "four-node",
+    mast_constraint: str | None = parameter(
+        None,
         "mast_constraint",
         "",
         "SS: four-node (the mast's exact position read with the droppers' four weights, "
         "through the carrier's point compliance), interpolated (the thesis's two nodes) or "
         "nearest-node (a Dirichlet condition on the node nearest to the mast)",
+        auto="four-node with the damping-layer boundary; interpolated (the thesis's) with the "
+        "thesis's absorbing boundaries",
+        start="",
         ss_only=True,
     )
     #: a Winkler (elastic) foundation under the contact wire, a force density -k w on its
@@ -445,9 +448,29 @@ class CatenaryParams:
         object.__setattr__(
             self, "mast_blend_width", _non_negative("mast_blend_width", self.mast_blend_width, "m")
         )
+        if self.mast_constraint is None:
+            object.__setattr__(
+                self,
+                "mast_constraint",
+                "four-node" if self.boundary == "damping-layer" else "interpolated",
+            )
         if self.mast_constraint not in MAST_CONSTRAINTS:
             raise ValueError(
                 f"mast_constraint = {self.mast_constraint!r}; use one of {MAST_CONSTRAINTS}"
+            )
+        if (
+            self.formulation == "SS"
+            and self.mast_constraint == "four-node"
+            and self.boundary != "damping-layer"
+            and self.mast_blend_width == 0.0
+        ):
+            raise ValueError(
+                f"mast_constraint = 'four-node' with boundary = {self.boundary!r} and "
+                "mast_blend_width = 0: a mast held on four nodes as it leaves through the "
+                "thesis's explicit absorbing boundary grows a mode there (the thesis's set-up "
+                "on its grid blows up within 6 s); use mast_constraint = 'interpolated' (the "
+                "thesis's), boundary = 'damping-layer', or blend the masts in with "
+                "mast_blend_width > 0 (2 m held on the thesis's grid)"
             )
         if self.boundary == "damping-layer" and not (
             0 < self.layer_length < self.spans * self.span / 2 - self.dx
