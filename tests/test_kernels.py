@@ -98,7 +98,8 @@ def _runs_agree(ref, other, steps=2000, rel=kernels.RUN_ROUND_OFF):
 
 # the default's dense 4802 x 4802 solve leaves the fast tier (the README's command runs it)
 @pytest.mark.parametrize(
-    "name", [pytest.param("SS", marks=pytest.mark.slow), "SS-thesis", "SS-TC3-springs"]
+    "name",
+    ["SS-thesis", *(pytest.param(n, marks=pytest.mark.slow) for n in ("SS", "SS-TC3-springs"))],
 )
 def test_tridiagonal_factors_solve_as_the_dense_matrix(name):
     """The kernel's factors of A (moving.tridiagonal_factors, no pivoting) and the numpy

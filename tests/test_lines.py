@@ -573,6 +573,7 @@ def _arm_line(tmp_path: Path) -> str:
     return str(_write(tmp_path, text + "[[span]]\n" * 16, "arms.toml"))
 
 
+@pytest.mark.slow  # whole runs of both paths in both formulations
 def test_steady_arms_rest_and_agree_numpy_and_compiled(tmp_path):
     """Steady arms (1 kg, 200 N/m at every inner support): at rest the LS stays at its static
     equilibrium (the arms' weight in the statics, carried by their links in the dynamics);

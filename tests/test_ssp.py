@@ -232,7 +232,7 @@ def test_a_train_package_runs_in_the_master_and_in_libcosim(all_fmus, tmp_path):
     two pantograph components wired to head_displacement / contact_force and their [2]
     variables; the master runs it as the case (every column equal); libcosim runs it, each
     pantograph's force and head within the one-step delay's tolerance of the master's (as for
-    one pantograph, test_libcosim_runs_the_package)."""
+    one pantograph, test_libcosim_runs_the_package; in proportion to the step)."""
     short = ["--set", "simulation.t_end=0.3", "--set", "simulation.fields_interval=0",
              "--set", "simulation.analysis_window=[0.1, 0.3]"]  # fmt: skip
     ssp = tmp_path / "double.ssp"
@@ -260,8 +260,11 @@ def test_a_train_package_runs_in_the_master_and_in_libcosim(all_fmus, tmp_path):
           repr(h)], tmp_path)  # fmt: skip
     r = np.array(json.loads(lc.read_text()))
     assert r.shape == (len(a), 5)
+    # the delay's effect grows with the step: 5 N and 1 mm at a step of 0.175 ms (the default
+    # dt at 250 km/h before it doubled), scaled to this package's step
+    scale = h / 1.75e-4
     for col, (force, head) in ((1, ("contact_force", "head_displacement")),
                                (3, ("contact_force_2", "head_displacement_2"))):  # fmt: skip
-        assert np.max(np.abs(r[1:, col] - a[force][1:])) < 5.0, force
-        assert np.max(np.abs(r[1:, col + 1] - a[head][1:])) < 1e-3, head
+        assert np.max(np.abs(r[1:, col] - a[force][1:])) < 5.0 * scale, force
+        assert np.max(np.abs(r[1:, col + 1] - a[head][1:])) < 1e-3 * scale, head
         assert a[force].max() > 100.0
