@@ -41,7 +41,7 @@ error accumulates. The dynamic part obeys (2.15)/(3.22) with all static loads re
   depends on dt; docs/model.md "Masts in SS"). The constraint acts through the columns n and
   n + 1 of A_c^-1 (A_c the carrier's block of A; four-node: of A_c^-1 P, P the droppers'
   (1/4, 1/2, 1/4) average). A_c is strongly diagonally dominant (off-diagonal / diagonal =
-  v dt / (2 dx), under 0.1 on the default grids), so a column falls off geometrically away
+  v dt / (2 dx), 0.07-0.13 on the default grids), so a column falls off geometrically away
   from its node: it is held as a band of 2 K + 1 values around its node
   (:func:`carrier_inverse_band`), K the reach beyond which every entry is below
   MAST_BAND_TOLERANCE of the column's peak (:func:`mast_reach`; one more for four-node
