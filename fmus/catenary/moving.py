@@ -158,6 +158,13 @@ def mast_reach(lower: float, diag: float, upper: float) -> int:
     rho = math.sqrt(b) / (0.5 * abs(diag) + math.sqrt(0.25 * diag * diag + b))
     if not rho < 1.0:  # pragma: no cover - A is diagonally dominant for every valid grid
         raise ValueError("the carrier's matrix A_c is not diagonally dominant")
+    return _least_reach(rho)
+
+
+def _least_reach(rho: float) -> int:
+    """The least K >= 1 with rho^K <= MAST_BAND_TOLERANCE, for a fall-off rho in [0, 1)."""
+    if rho == 0.0:
+        return 1
     return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
 
 
@@ -216,7 +223,7 @@ def mast_shape(band: np.ndarray, n: int, a: float) -> np.ndarray:
 
 def tridiagonal_factors(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray):
     """A = L U of the tridiagonal A (``lower``, ``diag``, ``upper``) without pivoting, for the
-    compiled step (kernels._tridiagonal_two_wires): (L's sub-diagonal l, n values with l_0 =
+    compiled step (kernels._ss_solve): (L's sub-diagonal l, n values with l_0 =
     0; 1 / U's diagonal; U's super-diagonal, which is A's). u_0 = a_0, l_i = b_{i-1} / u_{i-1},
     u_i = a_i - l_i c_{i-1}. Without pivoting the factors are stable where A is diagonally
     dominant, as its interior rows are (off-diagonal / diagonal = v dt / (2 dx)); its identity
@@ -245,10 +252,9 @@ def solve_reach(lower: np.ndarray, inv_u: np.ndarray, upper: np.ndarray) -> int:
     n = lower.size // 2
     inner = np.ones(2 * n, dtype=bool)
     inner[[0, 1, n - 1, n, n + 1, 2 * n - 1]] = False
-    rho = float(max(np.max(np.abs(lower[inner])), np.max(np.abs((upper * inv_u)[inner]))))
-    if rho == 0.0:
-        return 1
-    return max(1, math.ceil(math.log(MAST_BAND_TOLERANCE) / math.log(rho)))
+    return _least_reach(
+        float(max(np.max(np.abs(lower[inner])), np.max(np.abs((upper * inv_u)[inner]))))
+    )
 
 
 def middle_factors(lower: np.ndarray, inv_u: np.ndarray, upper: np.ndarray, reach: int):
