@@ -45,9 +45,11 @@ def run_case(
     ``catenary_fmu``: that catenary FMU instead of the built one (an SSP package's).
     ``post_workers``: post-process in two worker processes that overlap the run
     (master/post/pipeline.py); False does the same in this process (same files): for callers
-    that fill the cores already, such as a sweep's runs. ``realtime``: each communication
-    step paced to the wall clock (:mod:`master.realtime.pace`), summary.json's ``realtime`` and
-    ``realtime.csv`` say how late each step started and how long it took."""
+    that fill the cores already, such as a sweep's runs, and for the studies, whose runs come
+    one after another (workers started for each would import scipy and matplotlib again).
+    ``realtime``: each communication step paced to the wall clock
+    (:mod:`master.realtime.pace`), summary.json's ``realtime`` and ``realtime.csv`` say how
+    late each step started and how long it took."""
     from master.post import pipeline
 
     plan = prepare(

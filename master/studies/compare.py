@@ -122,10 +122,12 @@ def compare(eff: Case, out: Path, reference: Path | None = None, quiet: bool = F
     if not sim.fields_interval:
         sim.fields_interval = 0.05
     make_folder(out)
-    ss_sum = run_case(eff.copy(), out / "SS", quiet=quiet)
+    # post-processed in this process: a study's runs come one after another, and workers
+    # started for each would import scipy and matplotlib again each time
+    ss_sum = run_case(eff.copy(), out / "SS", quiet=quiet, post_workers=False)
     if reference is None:
         reference = out / "LS"
-        ls_sum = run_case(ls_case(eff), reference, quiet=quiet)
+        ls_sum = run_case(ls_case(eff), reference, quiet=quiet, post_workers=False)
     else:
         ls_sum = json.loads((reference / "summary.json").read_text())
     ss = read_timeseries_csv(out / "SS" / "timeseries.csv")

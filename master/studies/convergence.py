@@ -89,7 +89,10 @@ def estimate(values: list[float], ratio: float = 2.0, at: int = 0) -> dict:
 
 
 def _level_case(eff: Case, dx: float, dt: float, step_factor: float, name: str) -> Case:
+    """``eff`` on the grid (dx, dt), its communication step scaled with dt; without the run's
+    figures (the study draws its own, and a level's figures cost more than its run)."""
     case = eff.copy(name=name)
+    case.simulation.plots = False
     case.catenary["dx"] = dx
     case.catenary["dt"] = dt
     if case.simulation.step:
@@ -150,7 +153,11 @@ def convergence(
     for label, dx, dt, f in runs:
         case = _level_case(eff, dx, dt, f, f"{eff.name}-{label}")
         try:
-            summaries[label] = run_case(case, out / label, quiet=quiet, force=True)
+            # in this process: short runs one after another, whose post-processing workers
+            # would each import scipy and matplotlib again
+            summaries[label] = run_case(
+                case, out / label, quiet=quiet, force=True, post_workers=False
+            )
         except CoSimError as err:  # a level that fails is a result too: no estimate from it
             summaries[label], failed[label] = None, str(err)
     labels = [r[0] for r in runs]

@@ -107,7 +107,8 @@ def validate_en50318(
             eff = reference_case(
                 speed, form, spans=spans, analysis_spans=central, overrides=overrides
             )
-            summary = run_case(eff, out / f"{form}-{key}", quiet=quiet)
+            # post-processed in this process, as the study's other runs (compare.py)
+            summary = run_case(eff, out / f"{form}-{key}", quiet=quiet, post_workers=False)
             stats = summary["contact_force"]
             assessment = post.en50318_assess(stats, summary["uplift_at_support_max_mm"], speed)
             result[key][form] = {
@@ -230,7 +231,7 @@ def sensitivity_study(out: Path, speeds=SPEEDS, spans: int = 10, quiet: bool = T
                 overrides=ov + ["simulation.fields_interval=0"],
             )
             folder = out / "sensitivity" / f"{key}-{len(result[key])}"
-            s = run_case(eff, folder, quiet=quiet)
+            s = run_case(eff, folder, quiet=quiet, post_workers=False)  # as compare.py
             a = post.en50318_assess(s["contact_force"], s["uplift_at_support_max_mm"], speed)
             result[key][name] = {q: {"value": v["value"], "pass": v["pass"]} for q, v in a.items()}
     make_folder(out)
