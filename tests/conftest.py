@@ -164,12 +164,19 @@ def _fmu_tests_use_the_session_fmus(request):
 
 def pytest_collection_modifyitems(config, items):
     """A test that uses the built FMUs is marked ``fmu``, so that the fast tier (``-m "not fmu
-    and not slow"``) never builds them; those tests run after the others (a stable sort: each
-    file's tests keep their order). Tests that share a module- or class-scoped fixture (a run,
-    a sweep) are one ``xdist_group``, so that pytest-xdist (``--dist loadgroup``) runs them on
-    one worker and the fixture is set up once."""
-    # the tests that need no FMU first: they run while the FMUs build (_FmuBuild)
-    items.sort(key=lambda item: item.get_closest_marker("fmu") is not None)
+    and not slow"``) never builds them; those tests run after the others, and in each part the
+    ``slow`` ones first (a stable sort: each file's tests keep their order). Tests that share
+    a module- or class-scoped fixture (a run, a sweep) are one ``xdist_group``, so that
+    pytest-xdist (``--dist loadgroup``) runs them on one worker and the fixture is set up
+    once."""
+    # the tests that need no FMU first: they run while the FMUs build (_FmuBuild); in each
+    # part the slow ones first, so that the workers do not end waiting on one long test
+    items.sort(
+        key=lambda item: (
+            item.get_closest_marker("fmu") is not None,
+            item.get_closest_marker("slow") is None,
+        )
+    )
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         shared = info is not None and any(

@@ -8,10 +8,7 @@ from __future__ import annotations
 import datetime
 import json
 import math
-import os
 import random
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -20,31 +17,12 @@ import tomli_w
 
 from master.case import SIMULATION_KEYS, load_case
 from master.errors import CaseError
+from tests.cli_helpers import cli as _cli
+from tests.cli_helpers import cli_in_process
+from tests.cli_helpers import refused as _refused
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "simulation.t_end=0.3"]
-
-
-def _cli(args, cwd, fmu_dir, env=None):
-    full = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir), **(env or {}))
-    return subprocess.run(
-        [sys.executable, "-m", "master", *args],
-        cwd=cwd,
-        env=full,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-
-
-def _refused(r, *words):
-    """Exit 2, one line ``error: ...`` naming ``words``, no traceback."""
-    assert r.returncode == 2, (r.returncode, r.stderr[-3000:])
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1, r.stderr
-    assert lines[0].startswith("error: "), r.stderr
-    for w in words:
-        assert w in lines[0], (w, lines[0])
 
 
 def _tree(folder: Path) -> dict:
@@ -84,7 +62,7 @@ def test_unreadable_case_or_sweep_file(tmp_path, no_fmus, command, kind):
     elif kind == "unreadable":
         path = _unreadable(tmp_path, "bad.toml")
     before = _tree(tmp_path)
-    r = _cli([command, str(path), "--out", str(tmp_path / "out")], tmp_path, no_fmus)
+    r = cli_in_process([command, str(path), "--out", str(tmp_path / "out")], tmp_path, no_fmus)
     _refused(r, "bad.toml")
     assert _tree(tmp_path) == before
 
@@ -112,7 +90,7 @@ def test_bad_table_or_value_in_a_case_file(tmp_path, no_fmus, text, words):
     """A table given as a string or a list, a value of the wrong kind, negative times."""
     case = tmp_path / "c.toml"
     case.write_text(text + "\n")
-    r = _cli(["run", str(case), "--out", str(tmp_path / "out")], tmp_path, no_fmus)
+    r = cli_in_process(["run", str(case), "--out", str(tmp_path / "out")], tmp_path, no_fmus)
     _refused(r, *words)
     assert not (tmp_path / "out").exists()
 
@@ -130,7 +108,7 @@ def test_bad_table_or_value_in_a_case_file(tmp_path, no_fmus, text, words):
     ],
 )
 def test_bad_set(tmp_path, no_fmus, item, words):
-    r = _cli(["run", "--set", item, "--out", str(tmp_path / "out")], tmp_path, no_fmus)
+    r = cli_in_process(["run", "--set", item, "--out", str(tmp_path / "out")], tmp_path, no_fmus)
     _refused(r, *words)
     assert not (tmp_path / "out").exists()
 
@@ -161,7 +139,7 @@ def test_unsafe_case_name_is_refused(tmp_path, no_fmus, name):
     work.mkdir()
     (work / "c.toml").write_text(tomli_w.dumps({"name": name}))
     before = _tree(tmp_path)
-    r = _cli(["run", "c.toml"], work, no_fmus)
+    r = cli_in_process(["run", "c.toml"], work, no_fmus)
     _refused(r, "name")
     assert _tree(tmp_path) == before
     assert not Path("/tmp/pantocat-evil").exists()
@@ -173,7 +151,7 @@ def test_unsafe_sweep_name_is_refused(tmp_path, no_fmus, name):
     sweep = f'name = {json.dumps(name)}\nbase = "thesis-tc1"\n[parameters]\n'
     (tmp_path / "s.toml").write_text(sweep + "catenary.speed_kmh = [250.0]\n")
     before = _tree(tmp_path)
-    r = _cli(["sweep", "s.toml"], tmp_path, no_fmus)
+    r = cli_in_process(["sweep", "s.toml"], tmp_path, no_fmus)
     _refused(r, "the name of the sweep")
     assert _tree(tmp_path) == before
 
@@ -200,7 +178,7 @@ def test_out_is_a_file_or_unwritable(tmp_path, no_fmus):
         (file / "sub", ["is a file"]),
         (Path("/proc/self/pantocat-out"), ["not writable"]),
     ):
-        r = _cli(["run", "--out", str(out), *SHORT], tmp_path, no_fmus)
+        r = cli_in_process(["run", "--out", str(out), *SHORT], tmp_path, no_fmus)
         _refused(r, "output folder", *words)
     assert file.read_text() == "keep me"
 
@@ -628,7 +606,7 @@ def test_a_study_refuses_a_file_as_its_output_folder(tmp_path, no_fmus, command)
     anything runs (it was an OSError traceback, exit 1), and the file is left as it was."""
     blocker = tmp_path / "a-file"
     blocker.write_text("keep me")
-    r = _cli([*command, "--out", str(blocker / "below")], tmp_path, no_fmus)
+    r = cli_in_process([*command, "--out", str(blocker / "below")], tmp_path, no_fmus)
     _refused(r, "is a file, not a folder")
     assert blocker.read_text() == "keep me"
 

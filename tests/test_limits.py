@@ -5,8 +5,6 @@ command line (one line, exit 2, nothing written)."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +12,7 @@ import pytest
 
 from master import limits
 from master.errors import CaseError
+from tests.cli_helpers import cli_in_process, refused
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -83,21 +82,6 @@ def test_check_coupling_refuses_notes_and_names_the_fix():
     assert "declares no head.mass" in (limits.check_coupling(k, None, h) or "")
 
 
-def _cli(args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "master", *args], capture_output=True, text=True, cwd=cwd
-    )
-
-
-def _refused(r, *words):
-    assert r.returncode == 2, r.stderr
-    assert "Traceback" not in r.stderr
-    line = r.stderr.strip()
-    assert "\n" not in line and line.startswith("error: "), r.stderr
-    for w in words:
-        assert w in line, line
-
-
 @pytest.mark.parametrize(
     "sets, words",
     [
@@ -116,8 +100,8 @@ def test_run_too_large_or_unstable_is_refused_before_anything(tmp_path, sets, wo
     fmu_dir.mkdir()
     out = tmp_path / "out"
     args = ["--fmu-dir", str(fmu_dir), "run", "--out", str(out)]
-    r = _cli([*args, *[x for s in sets for x in ("--set", s)]], tmp_path)
-    _refused(r, *words)
+    r = cli_in_process([*args, *[x for s in sets for x in ("--set", s)]], tmp_path)
+    refused(r, *words)
     assert not out.exists() and list(fmu_dir.iterdir()) == []
 
 
@@ -137,6 +121,8 @@ def test_sweep_of_a_million_runs_is_refused_at_once(tmp_path):
         "catenary.speed_kmh = {start = 100.0, stop = 300.0, num = 1000}\n"
         "pantograph.static_uplift = {start = 200.0, stop = 300.0, num = 1000}\n"
     )
-    r = _cli(["sweep", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")], tmp_path)
-    _refused(r, "1,000,000 runs (limit 10,000)", "--allow-large")
+    r = cli_in_process(
+        ["sweep", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")], tmp_path
+    )
+    refused(r, "1,000,000 runs (limit 10,000)", "--allow-large")
     assert not (tmp_path / "o").exists()

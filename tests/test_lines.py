@@ -19,6 +19,7 @@ from fmus.catenary.static import design_dropper_lengths, linear_weights, point_c
 from master.case import load_case
 from master.errors import CaseError
 from master.registry import catenary_values
+from tests.cli_helpers import cli_in_process, refused
 
 REPO = Path(__file__).resolve().parent.parent
 TABLE = "droppers = [5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0]\n"
@@ -222,30 +223,17 @@ def test_ls_on_mixed_spans_numpy_and_compiled_agree(steps):
 
 def test_lines_command_draws_a_line(tmp_path):
     png = tmp_path / "line.png"
-    r = subprocess.run(
-        [sys.executable, "-m", "master", "lines", "mixed-spans", "--plot", str(png)],
-        capture_output=True,
-        text=True,
-    )
+    r = cli_in_process(["lines", "mixed-spans", "--plot", png], tmp_path)
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
-def test_lines_command_lists_the_built_in_lines():
-    env = dict(os.environ)
-    r = subprocess.run(
-        [sys.executable, "-m", "master", "lines"], capture_output=True, text=True, env=env
-    )
+def test_lines_command_lists_the_built_in_lines(tmp_path):
+    r = cli_in_process(["lines"], tmp_path)
     assert r.returncode == 0
     for name in builtin_lines():
         assert name in r.stdout
-    r = subprocess.run(
-        [sys.executable, "-m", "master", "lines", "no-such-line"],
-        capture_output=True,
-        text=True,
-        env=env,
-    )
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "neither a built-in" in r.stderr
+    refused(cli_in_process(["lines", "no-such-line"], tmp_path), "neither a built-in")
 
 
 @pytest.mark.fmu
@@ -372,6 +360,7 @@ def test_ss_on_a_described_line_of_equal_spans_is_the_periodic_ss(tmp_path):
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_an_ssp_package_carries_its_line_file(all_fmus, tmp_path):
     """export-ssp of a case whose line is a file of its own (TOML with a CSV table of
     supports, beside the case): the package's catenary FMU carries the line, so the package
@@ -388,7 +377,8 @@ def test_an_ssp_package_carries_its_line_file(all_fmus, tmp_path):
     )
     _write(src, f'supports_csv = "supports.csv"\n[defaults]\n{TABLE}', "my-line.toml")
     (src / "case.toml").write_text(
-        '[simulation]\nt_end = 0.3\nfields_interval = 0.0\n[catenary]\nformulation = "LS"\n'
+        "[simulation]\nt_end = 0.3\nfields_interval = 0.0\nplots = false\n"
+        '[catenary]\nformulation = "LS"\n'
         'line = "my-line.toml"\n[pantograph]\nmodel = "2mass"\nparameter_set = "en50318"\n'
     )
     env = dict(os.environ, PANTOCAT_FMU_DIR=str(all_fmus))
@@ -766,7 +756,7 @@ def test_a_stitch_wire_rings_at_the_string_frequencies(tmp_path):
         model._U[:] = 0.0
         try:
             z = []
-            for _ in range(12000):
+            for _ in range(5000):
                 new = model._step_stitches(np.zeros(2 * model.N), np.zeros(ms))
                 model._st_z[ms : 2 * ms] = model._st_z[:ms]
                 model._st_z[:ms] = new

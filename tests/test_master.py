@@ -11,14 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.cli_helpers import cli, cli_in_process, refused
+
 REPO = Path(__file__).resolve().parent.parent
 
 
 def _cli(args, fmu_dir, cwd):
-    env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
-    return subprocess.run(
-        [sys.executable, "-m", "master", *args], cwd=cwd, env=env, capture_output=True, text=True
-    )
+    return cli(args, cwd, fmu_dir)
 
 
 @pytest.mark.fmu
@@ -376,12 +375,29 @@ def test_cases_listed(tmp_path):
 def test_bad_input_is_one_line(tmp_path, args, words):
     """Bad input gives one line naming the problem and what is valid, exit code 2, no
     traceback (checked before any FMU is built or run)."""
-    r = _cli(args, tmp_path / "no_fmus_needed", tmp_path)
-    assert r.returncode == 2, r.stderr
-    assert "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
-    for w in words:
-        assert w in r.stderr
+    refused(cli_in_process(args, tmp_path, tmp_path / "no_fmus_needed"), *words)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "--set", "catenary.speed_kmh=500"],  # the model's check: CaseError
+        ["run", "--no-such-option"],  # argparse's usage error
+        ["cases"],  # an answer on stdout, exit 0
+    ],
+    ids=["refused", "usage", "answer"],
+)
+def test_the_command_in_process_is_the_command(tmp_path, args):
+    """The tests that run refusals in their own process (tests/cli_helpers.py) see what
+    ``python -m master`` gives: the same exit code, stdout and stderr."""
+    fmu_dir = tmp_path / "no_fmus_needed"
+    real, here = cli(args, tmp_path, fmu_dir), cli_in_process(args, tmp_path, fmu_dir)
+    assert (here.returncode, here.stdout, here.stderr) == (
+        real.returncode,
+        real.stdout,
+        real.stderr,
+    )
+    assert not fmu_dir.exists()
 
 
 @pytest.mark.fmu
@@ -506,6 +522,7 @@ print("done")
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_many_instances_in_one_process_exit_cleanly(all_fmus, tmp_path):
     """A plain Python host (fmpy) that instantiates, steps and frees three instances of each
     FMU one after the other and then ends normally, with the interpreter's finalisation and

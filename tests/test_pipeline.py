@@ -278,6 +278,7 @@ def test_ctrl_c_is_an_interruption(all_fmus, tmp_path, loop):
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_killed_run_keeps_its_csv(all_fmus, tmp_path):
     """SIGKILL to the master process mid-run: the writer worker sees the master gone, converts
     the rest of the raw file and exits; the CSV has whole rows only, every row recorded."""

@@ -26,6 +26,7 @@ from urllib.parse import unquote, urlparse
 import pytest
 
 from master import report
+from tests.cli_helpers import cli
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -35,10 +36,7 @@ RUN_FIGURES = 6
 
 
 def _cli(args, fmu_dir, cwd):
-    env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
-    return subprocess.run(
-        [sys.executable, "-m", "master", *args], cwd=cwd, env=env, capture_output=True, text=True
-    )
+    return cli(args, cwd, fmu_dir)
 
 
 class _Page(HTMLParser):

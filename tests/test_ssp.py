@@ -227,6 +227,7 @@ def test_a_component_without_source_is_a_case_error(tmp_path):
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_a_train_package_runs_in_the_master_and_in_libcosim(all_fmus, tmp_path):
     """en50318-double-250 (two pantographs, SS) shortened: the package holds the catenary and
     two pantograph components wired to head_displacement / contact_force and their [2]

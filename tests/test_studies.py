@@ -2,26 +2,21 @@
 through the FMUs and write JSON files of the documented schema."""
 
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from master.post import EN50318_RANGES
+from tests.cli_helpers import cli
 
 REPO = Path(__file__).resolve().parent.parent
 QUANTITIES = ("mean", "std", "stat_max", "stat_min", "max", "min", "uplift_mm", "loss_percent")
 
 
 def _cli(args, fmu_dir, cwd):
-    env = dict(os.environ, PANTOCAT_FMU_DIR=str(fmu_dir))
-    return subprocess.run(
-        [sys.executable, "-m", "master", *args], cwd=cwd, env=env, capture_output=True, text=True
-    )
+    return cli(args, cwd, fmu_dir)
 
 
 @pytest.fixture(scope="session")

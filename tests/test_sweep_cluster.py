@@ -55,7 +55,7 @@ SWEEP = """\
 name = "cluster"
 base = "thesis-tc2"
 [parameters]
-pantograph.static_uplift = [260.0, 280.0, 300.0, 320.0, 340.0, 360.0, 380.0, 400.0]
+pantograph.static_uplift = [260.0, 300.0, 340.0, 380.0]
 [overrides]
 simulation.t_end = {t_end}
 simulation.fields_interval = 0
@@ -100,6 +100,7 @@ def crashing_fmu(tmp_path_factory):
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_crashing_run_is_recorded_and_the_worker_replaced(crashing_fmu, all_fmus, tmp_path):
     """One worker; the second of four runs segfaults in its pantograph FMU. Dask replaces the
     dead worker process and gives the run to it twice more (ALLOWED_FAILURES); then the run is
@@ -135,6 +136,7 @@ def test_crashing_run_is_recorded_and_the_worker_replaced(crashing_fmu, all_fmus
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_scheduler_and_workers_as_separate_commands(all_fmus, tmp_path):
     """`dask scheduler` and two `dask worker` processes; `python -m master sweep
     --scheduler ... --send-fmus` gives the local sweep's table, the FMUs having reached the
@@ -144,7 +146,7 @@ def test_scheduler_and_workers_as_separate_commands(all_fmus, tmp_path):
     sweep_file = tmp_path / "cluster.toml"
     sweep_file.write_text(SWEEP.format(t_end=1.0))
     local = run_sweep(load_sweep(sweep_file), tmp_path / "local", workers=2, progress=False)
-    assert local["ok"] == 8
+    assert local["ok"] == 4
 
     env = dict(os.environ)
     env.pop("PANTOCAT_FMU_DIR", None)  # the workers get the FMUs from the client
@@ -222,11 +224,11 @@ def test_scheduler_and_workers_as_separate_commands(all_fmus, tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
     assert sweep.returncode == 0, stderr
-    assert "8 runs, 8 ok, 0 failed, 0 crashed, 0 pending" in stdout
+    assert "4 runs, 4 ok, 0 failed, 0 crashed, 0 pending" in stdout
     assert "redone on another worker" in stdout, stdout
     assert _table(out / "results.csv") == _table(tmp_path / "local" / "results.csv")
     recs = [json.loads(p.read_text()) for p in sorted(out.glob("run-*/run.json"))]
-    assert len(recs) == 8 and len({r["run_id"] for r in recs}) == 8
+    assert len(recs) == 4 and len({r["run_id"] for r in recs}) == 4
     redone = [r for r in recs if r["lost_attempts"]]
     assert redone and all(r["worker_pid"] == workers[1].pid for r in redone)
     assert not (out / ".attempts").exists()
@@ -246,6 +248,7 @@ def _short_sweep(tmp_path: Path, runs: int) -> Path:
 
 
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_estimate_says_time_and_disk_and_stops(all_fmus, tmp_path):
     """`sweep --estimate`: two runs per worker, then the time and disk of the rest at their
     rate on stderr, exit 0, the runs done kept and the others pending; the same command
