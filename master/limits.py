@@ -32,6 +32,10 @@ COUPLING_NOTE = 0.12
 MAX_STEPS = 10**8
 #: ... the most bytes a run may write (timeseries.csv, fields.csv; 5 GiB) ...
 MAX_OUTPUT_BYTES = 5 * 2**30
+#: ... the most memory the static solution of a run's line may take to build (4 GiB: at
+#: dx = 0.1 m about 100 km of line, 1,700 spans of 60 m; projected before it is built,
+#: fmus.catenary.fixed.static_line_bytes) ...
+MAX_LINE_BYTES = 4 * 2**30
 #: ... and the most runs of a sweep
 MAX_RUNS = 10_000
 
@@ -105,6 +109,26 @@ def check_size(n_steps: int, size: int, allow_large: bool) -> None:
             "simulation.output_interval or fields_interval (0: no fields.csv), or give "
             "--allow-large if you mean it"
         )
+
+
+def check_line(params, allow_large: bool) -> None:
+    """CaseError where building the static solution of the catenary ``params``' line would
+    take more than :data:`MAX_LINE_BYTES` (unless ``allow_large``) or more memory than this
+    process can still allocate (always: the model refuses that too, in the FMU)."""
+    from fmus.catenary.fixed import check_static_memory, static_line_bytes, static_line_nodes
+
+    need = static_line_bytes(params)
+    if need > MAX_LINE_BYTES and not allow_large:
+        raise CaseError(
+            f"catenary: the line's static solution ({static_line_nodes(params):,} nodes per "
+            f"wire at dx = {params.dx:g} m) would take about {size_text(need)} to build (limit "
+            f"{size_text(MAX_LINE_BYTES)}); give a shorter line or a coarser catenary.dx, or "
+            "--allow-large if you mean it"
+        )
+    try:
+        check_static_memory(params)
+    except ValueError as err:
+        raise CaseError(f"catenary: {err}") from None
 
 
 def check_runs(name: str, n_runs: int, allow_large: bool) -> None:

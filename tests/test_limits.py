@@ -126,3 +126,111 @@ def test_sweep_of_a_million_runs_is_refused_at_once(tmp_path):
     )
     refused(r, "1,000,000 runs (limit 10,000)", "--allow-large")
     assert not (tmp_path / "o").exists()
+
+
+def _long_line(folder: Path, spans: int) -> Path:
+    """A line file of ``spans`` equal spans of 60 m (9 designed droppers each)."""
+    (folder / "supports.csv").write_text(
+        "position\n" + "".join(f"{60 * i}\n" for i in range(spans + 1))
+    )
+    path = folder / "long.toml"
+    path.write_text('supports_csv = "supports.csv"\n[defaults]\ndropper_count = 9\n')
+    return path
+
+
+def _case(folder: Path, line: Path, formulation: str) -> Path:
+    """A case on ``line`` at dx = 0.1 m, 250 km/h."""
+    path = folder / "case.toml"
+    path.write_text(
+        f'[simulation]\nt_end = 0.1\n[catenary]\nformulation = "{formulation}"\n'
+        f'line_file = "{line.name}"\ndx = 0.1\ndt = 0.00035\n'
+        '[pantograph]\nmodel = "2mass"\nparameter_set = "en50318"\n'
+    )
+    return path
+
+
+def _capped(limit_bytes: int):
+    """A preexec_fn: the child's address space capped (ulimit -v), as on a small machine."""
+    import resource
+
+    return lambda: resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+
+
+@pytest.mark.parametrize("formulation", ["LS", "SS"])
+def test_a_huge_line_is_refused_before_it_is_built(tmp_path, formulation):
+    """A line of 20,000 spans (a static solution of 12 million nodes per wire at dx = 0.1 m,
+    about 49 GB) in a process capped at 3 GiB: one line naming the size and the limit, exit 2,
+    no FMU built, nothing written; before, the LS took the machine's memory until the kernel
+    killed it and the SS segfaulted in SuperLU."""
+    import subprocess
+    import sys
+
+    line = _long_line(tmp_path, 20_000)
+    fmu_dir, out = tmp_path / "fmus", tmp_path / "out"
+    case = _case(tmp_path, line, formulation)
+    r = subprocess.run(
+        [sys.executable, "-m", "master", "--fmu-dir", str(fmu_dir), "run", str(case),
+         "--out", str(out)],
+        capture_output=True, text=True, cwd=tmp_path, preexec_fn=_capped(3 * 2**30),
+    )  # fmt: skip
+    refused(r, "static solution", "12,000,001 nodes per wire", "limit 4.29 GB", "--allow-large")
+    assert not out.exists() and not fmu_dir.exists()
+
+
+def test_allow_large_does_not_build_what_cannot_fit(tmp_path):
+    """--allow-large lifts the project's limit, not the memory there is: a line of 2,000
+    spans at dx = 0.1 m (about 4.9 GB to build) in a process capped at 3 GiB is refused in one
+    line naming what the process can still allocate, by the master and by the model itself
+    (the catenary FMU's check, a ValueError, before anything is allocated)."""
+    import subprocess
+    import sys
+
+    line = _long_line(tmp_path, 2_000)
+    case = _case(tmp_path, line, "LS")
+    r = subprocess.run(
+        [sys.executable, "-m", "master", "--fmu-dir", str(tmp_path / "fmus"), "run", str(case),
+         "--allow-large", "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, cwd=tmp_path, preexec_fn=_capped(3 * 2**30),
+    )  # fmt: skip
+    refused(r, "1,200,001 nodes per wire", "can still allocate")
+    assert not (tmp_path / "out").exists()
+    code = (
+        "from fmus.catenary.params import CatenaryParams\n"
+        "from fmus.catenary.fixed import LargeScaleCatenary\n"
+        f"p = CatenaryParams(formulation='LS', line_file={str(line)!r}, dx=0.1, dt=3.5e-4)\n"
+        "try:\n    LargeScaleCatenary(p)\nexcept ValueError as err:\n    print(err)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=REPO, preexec_fn=_capped(3 * 2**30))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "can still allocate" in r.stdout and "1,200,001 nodes per wire" in r.stdout
+
+
+@pytest.mark.slow
+def test_the_static_memory_projection_bounds_what_building_takes(tmp_path):
+    """fmus.catenary.fixed.STATIC_BYTES_PER_NODE is an upper bound of the peak RSS that
+    building a line's static solution adds (LS and the SS on the line: its static solution
+    of the whole line), and not a loose one: within a factor 2 of it, on 100 spans."""
+    import subprocess
+    import sys
+
+    line = _long_line(tmp_path, 100)
+    code = (
+        "import resource, sys\n"
+        "from fmus.catenary.params import CatenaryParams\n"
+        "from fmus.catenary.moving import make_catenary\n"
+        "from fmus.catenary.fixed import static_line_bytes\n"
+        "form = sys.argv[1]\n"
+        "make_catenary(CatenaryParams(formulation=form, line_file='mixed-spans'))  # warm\n"
+        "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        f"p = CatenaryParams(formulation=form, line_file={str(line)!r})\n"
+        "make_catenary(p)\n"
+        "r1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "print((r1 - r0) * 1024, static_line_bytes(p))\n"
+    )
+    for form in ("LS", "SS"):
+        r = subprocess.run([sys.executable, "-c", code, form], capture_output=True, text=True,
+                           cwd=REPO)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        grown, projected = map(int, r.stdout.split())
+        assert projected / 2 < grown <= projected, (form, grown, projected)

@@ -42,6 +42,73 @@ from .static import (
     span_static,
 )
 
+#: The memory that building a line's static solution takes per node of the line (both wires:
+#: the sparse system and its LU factors, the static shapes, the geometry), an upper bound of
+#: the peak RSS growth that tests/test_limits.py measures on lines of 50 to 200 spans
+STATIC_BYTES_PER_NODE = 4096
+
+
+def static_line_nodes(p: CatenaryParams) -> int:
+    """Nodes per wire of the static solution that the model of ``p`` builds: the LS's line,
+    or the whole described line under an SS domain (:func:`line_static`); 0 for the SS on the
+    periodic line, whose static state is one span's."""
+    if p.formulation == "LS":
+        return p.nodes
+    line = p.described_line
+    return 0 if line is None else round(line.length / p.dx) + 1
+
+
+def static_line_bytes(p: CatenaryParams) -> int:
+    """The memory that building the static solution of ``p``'s line takes, projected."""
+    return STATIC_BYTES_PER_NODE * static_line_nodes(p)
+
+
+def available_memory() -> int | None:
+    """What this process can still allocate [bytes], where the system says: the least of the
+    kernel's MemAvailable, the cgroup's memory.max less its usage and the address-space limit
+    (``ulimit -v``) less this process's size; None where none of them is known."""
+    import resource
+
+    def number(path: str, key: str | None = None) -> int | None:
+        try:
+            with open(path) as fh:
+                for line in fh:
+                    parts = line.split()
+                    if key is None:
+                        return int(parts[0]) if parts and parts[0].isdigit() else None
+                    if parts and parts[0] == key:
+                        return int(parts[1]) * 1024  # kB
+        except (OSError, ValueError, IndexError):
+            return None
+        return None
+
+    room = []
+    mem = number("/proc/meminfo", "MemAvailable:")
+    if mem is not None:
+        room.append(mem)
+    cap, used = number("/sys/fs/cgroup/memory.max"), number("/sys/fs/cgroup/memory.current")
+    if cap is not None and used is not None:
+        room.append(cap - used)
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    size = number("/proc/self/status", "VmSize:")
+    if limit != resource.RLIM_INFINITY and size is not None:
+        room.append(limit - size)
+    return min(room) if room else None
+
+
+def check_static_memory(p: CatenaryParams) -> None:
+    """ValueError where building the static solution of ``p``'s line would take more memory
+    than this process can still allocate (:func:`available_memory`): refused in one line
+    instead of a process killed by the kernel or a crash in the sparse solver."""
+    need, room = static_line_bytes(p), available_memory()
+    if room is not None and need > room:
+        raise ValueError(
+            f"the line's static solution ({static_line_nodes(p):,} nodes per wire at "
+            f"dx = {p.dx:g} m) needs about {need / 2**30:.3g} GiB to build, more than the "
+            f"{max(room, 0) / 2**30:.3g} GiB this process can still allocate: give a shorter "
+            "line or a coarser dx, or run where there is more memory"
+        )
+
 
 class LargeScaleCatenary(CatenaryModel):
     """The fixed-frame large-scale system (LS)."""
@@ -61,6 +128,7 @@ class LargeScaleCatenary(CatenaryModel):
         super().__init__(params, False if static_only else compiled)
         p = self.p
         N = self.N
+        check_static_memory(p)
         # resolved by CatenaryParams.__post_init__
         assert p.spans is not None and p.pantograph_position is not None
         assert p.slack_droppers is not None

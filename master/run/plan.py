@@ -23,6 +23,7 @@ from master.errors import CaseError
 from master.registry import (
     BUILTIN_PANTOGRAPHS,
     catenary_model,
+    catenary_params,
     drop_ss_keys,
     ensure_fmus,
     fmus_ready,
@@ -261,6 +262,7 @@ def check_values_and_times(eff: Case, allow_large: bool = False) -> CheckedValue
 
     sim = eff.simulation
     notes = drop_ss_keys(eff)
+    limits.check_line(catenary_params(eff)[1], allow_large)  # before the model is built
     cat_values, cat_params, cat_model = catenary_model(eff)
     from fmus.catenary.params import envelope_warning
 
