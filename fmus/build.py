@@ -296,12 +296,25 @@ def _replace_in_zip(
 def build_fmu(name: str, out: Path | str) -> Path:
     """Build, post-process and validate the FMU ``name`` of :data:`FMUS` into the folder
     ``out``."""
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    # built and checked in a private folder beside it, then renamed into place (atomic): a
+    # host, or another build into the same folder, sees the old FMU or the new one, whole
+    work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=out))
+    try:
+        built = _build_checked(name, work)
+        built.replace(out / name)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return out / name
+
+
+def _build_checked(name: str, out: Path) -> Path:
+    """:func:`build_fmu` into the folder ``out``, in place."""
     from fmpy.validation import validate_fmu
     from pythonfmu.builder import FmuBuilder
 
     spec = FMUS[name]
-    out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
     dest = out / name
     script = REPO_ROOT / spec.script
     if str(REPO_ROOT) not in sys.path:  # the adapter imports fmus.<pkg> at build time

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import subprocess
 import sys
+from contextlib import contextmanager
 from dataclasses import fields as dc_fields
 from pathlib import Path
 from typing import Any
@@ -63,7 +64,38 @@ def fmus_ready(names: list[str]) -> bool:
 
 def ensure_fmus(names: list[str]) -> dict[str, Path]:
     """Paths of the built-in FMUs, building the missing ones and those older than the sources
-    (``python -m fmus.build``)."""
+    (``python -m fmus.build``). Processes that need them at once build them once: the first
+    holds the folder's build lock (``flock`` of :data:`BUILD_LOCK` in it) while it builds,
+    the others wait for it and then find them current (each FMU is renamed into place
+    whole: fmus.build)."""
+    folder, missing = _stale(names)
+    if not missing:
+        return {n: folder / n for n in names}
+    folder.mkdir(parents=True, exist_ok=True)
+    with _build_lock(folder):
+        return _build_stale(names)
+
+
+#: The lock file in the FMU folder that a build holds (ensure_fmus).
+BUILD_LOCK = ".build.lock"
+
+
+@contextmanager
+def _build_lock(folder: Path):
+    """An exclusive ``flock`` of ``folder / BUILD_LOCK``, waited for (none where flock is
+    missing: not POSIX)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(folder / BUILD_LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        yield
+
+
+def _build_stale(names: list[str]) -> dict[str, Path]:
+    """Build those of ``names`` that are missing or stale now (under the build lock)."""
     folder, missing = _stale(names)
     if missing:
         # in a subprocess: the builder imports and instantiates the adapters, which must not

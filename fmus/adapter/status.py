@@ -4,20 +4,29 @@ pythonfmu 0.7.0's binary answers fmi2OK when the adapter's method returns and fm
 it raises, whatever the exception (``PySlaveInstance::handle_py_exception`` throws its
 ``fatal_error``); only ``do_step`` can fail otherwise (False: fmi2Discard). FMI 2.0 reserves
 fmi2Fatal for "the model computations are irreparably corrupted for all FMU instances", which
-bad parameters or a bad saved state are not. So an adapter refuses a call with
-:meth:`FmiStatus._fail`: it logs the reason (status fmi2Error, category ``logStatusError``),
-calls ``pantocat_fail()`` of the FMU's C loader (``fmus/native/loader.c``) and returns
-normally; the loader then answers the call with fmi2Error. Where the FMU has no loader (the
-build could not add one), ``_fail`` raises instead and the call fails with fmi2Fatal, as
-pythonfmu does.
+bad parameters, an unknown value reference or a bad saved state are not. Worse, before it
+throws, pythonfmu releases its references to the adapter object, its class and its log queue
+but keeps the pointers: the next call on the instance, its fmi2FreeInstance or the exit of the
+process then reads freed memory (a host with two instances segfaulted at exit). So an adapter
+refuses a call with :meth:`FmiStatus._fail`: it logs the reason (status fmi2Error, category
+``logStatusError``), calls ``pantocat_fail()`` of the FMU's C loader
+(``fmus/native/loader.c``) and returns normally; the loader then answers the call with
+fmi2Error and the instance stays usable. Where the FMU has no loader (the build could not add
+one), ``_fail`` raises instead and the call fails with fmi2Fatal, as pythonfmu does, after
+giving pythonfmu's three objects the reference it is about to release (so that the instance's
+later calls, its fmi2FreeInstance and the exit find them alive).
 
 The calls refused this way: ``fmi2ExitInitializationMode`` with invalid parameters (the
 adapter's own check), ``fmi2Set{Real,Integer,Boolean,String}`` of a fixed parameter after
-exitInitializationMode (none is tunable: the change would be silently ignored), of an unknown
-value reference or of one of another type, ``fmi2DeSerializeFMUstate`` of bytes that are no
-saved state of the FMU, ``fmi2SetFMUstate`` of a state that does not fit it, and the catenary's
-``fmi2DoStep`` whose state became non-finite or blew up (the adapter's ``do_step`` then returns
-False, which alone would be fmi2Discard).
+exitInitializationMode (none is tunable: the change would be silently ignored),
+``fmi2DeSerializeFMUstate`` of bytes that are no saved state of the FMU, ``fmi2SetFMUstate`` of
+a state that does not fit it, and the catenary's ``fmi2DoStep`` whose state became non-finite
+or blew up (the adapter's ``do_step`` then returns False, which alone would be fmi2Discard).
+Every other exception raised in a method that pythonfmu's binary calls (:data:`ENTRIES`: an
+unknown value reference or one of another type in ``fmi2Get*`` / ``fmi2Set*``, a parameter
+value the core's checks did not foresee, a defect) is refused the same way by the guard that
+:meth:`FmiStatus.__init_subclass__` puts around each of them: fmi2Error, the FMI function and
+the reason logged, and a getter's values NaN (Real), 0, false or "".
 
 :class:`FmiStatus` goes first in an adapter's bases (before ``SteppedSlave``); the adapter
 names ``_state_key`` (its core's entry in the saved state), implements ``_restore_state``
@@ -27,6 +36,8 @@ in ``__init__`` and ``_initialised()`` at the end of a successful exitInitializa
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import json
 import weakref
 from collections.abc import Callable
@@ -42,6 +53,50 @@ _SETTERS = {
     "set_boolean": "fmi2SetBoolean",
     "set_string": "fmi2SetString",
 }
+_GETTERS = {
+    "get_real": ("fmi2GetReal", float("nan")),
+    "get_integer": ("fmi2GetInteger", 0),
+    "get_boolean": ("fmi2GetBoolean", False),
+    "get_string": ("fmi2GetString", ""),
+}
+#: The adapter methods pythonfmu's binary calls: method -> (FMI function, the answer of a
+#: refused call from its arguments). The C loader answers each of these FMI functions with
+#: fmi2Error where the adapter called pantocat_fail (fmus/native/loader.py: OWN).
+ENTRIES: dict[str, tuple[str, Callable[..., Any]]] = {
+    "setup_experiment": ("fmi2SetupExperiment", lambda *a: None),
+    "enter_initialization_mode": ("fmi2EnterInitializationMode", lambda: None),
+    "exit_initialization_mode": ("fmi2ExitInitializationMode", lambda: None),
+    "do_step": ("fmi2DoStep", lambda *a: False),
+    "terminate": ("fmi2Terminate", lambda: None),
+    **{m: (f, lambda vrs, _v=v: [_v] * len(vrs)) for m, (f, v) in _GETTERS.items()},
+    **{m: (f, lambda vrs, values: None) for m, f in _SETTERS.items()},
+    # refused again by _set_fmu_state, which names this reason
+    "_get_fmu_state": ("fmi2GetFMUstate", lambda: {"_pantocat_invalid": "fmi2GetFMUstate failed"}),
+    "_set_fmu_state": ("fmi2SetFMUstate", lambda state: None),
+}
+
+
+class _Refused(RuntimeError):
+    """A call refused in an FMU without the C loader (pythonfmu answers fmi2Fatal)."""
+
+
+def _guard(method: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` (the adapter's ``method``) answering every exception with :meth:`FmiStatus.
+    _fail` (see the module docstring)."""
+    fmi, refused = ENTRIES[method]
+
+    @functools.wraps(fn)
+    def guarded(self, *args):
+        try:
+            return fn(self, *args)
+        except _Refused:
+            raise
+        except Exception as err:  # noqa: BLE001 - every exception: pythonfmu would be fatal
+            self._fail(f"{fmi}: {self._why(method, args, err)}")
+            return refused(*args)
+
+    guarded._fmi_guarded = True  # type: ignore[attr-defined]
+    return guarded
 
 
 class FmiStatus:
@@ -58,6 +113,37 @@ class FmiStatus:
     # pythonfmu's
     vars: Any
     log: Callable[..., None]
+
+    def __init_subclass__(cls, **kwargs):
+        """Guard each method of :data:`ENTRIES` of the class (pythonfmu makes a new class at
+        each fmi2Instantiate: each is guarded once)."""
+        super().__init_subclass__(**kwargs)
+        for method in ENTRIES:
+            fn = getattr(cls, method)
+            if not getattr(fn, "_fmi_guarded", False):
+                setattr(cls, method, _guard(method, fn))
+
+    def _why(self, method: str, args: tuple, err: Exception) -> str:
+        """The reason of an exception in ``method`` for the log: for a getter or a setter the
+        value reference that is unknown or of another type, else the exception."""
+        if method in _GETTERS or method in _SETTERS:
+            fmi = _GETTERS[method][0] if method in _GETTERS else _SETTERS[method]
+            kind = fmi[len("fmi2Get") :]
+            for vr in args[0]:
+                var = self.vars.get(vr)
+                if var is None:
+                    return (
+                        f"value reference {vr} is no variable of the {self.model} FMU (its "
+                        "modelDescription.xml lists the variables and their references)"
+                    )
+                if type(var).__name__ != kind:
+                    return (
+                        f"value reference {vr} is the {type(var).__name__} variable "
+                        f"{var.name!r}, not {'an' if kind[0] in 'AEIOU' else 'a'} {kind}; use "
+                        f"{fmi[:7]}{type(var).__name__}"
+                    )
+        text = f"{type(err).__name__}: {err}"
+        return text if len(text) <= 300 else text[:300] + " ..."
 
     def _status_init(self, resources: str) -> None:
         lib = loader_library(resources, fast_path=False)
@@ -76,8 +162,17 @@ class FmiStatus:
         fmi2Error; without a loader raise (pythonfmu: fmi2Fatal)."""
         self.log(message, Fmi2Status.error)
         if self._fail_hook is None:
-            raise RuntimeError(message)
+            self._keep_for_pythonfmu()
+            raise _Refused(message)
         self._fail_hook()
+
+    def _keep_for_pythonfmu(self) -> None:
+        """pythonfmu 0.7.0, when a call raises, releases one reference each to this object,
+        its class and its log queue and keeps using them (later calls, fmi2FreeInstance,
+        which releases them again): give each one reference first, owner-less (the objects
+        then live until the process ends)."""
+        for obj in (self, type(self), self._get_log_queue()):
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
 
     def _initialised(self) -> None:
         """From now on a fixed parameter may not change (FMI 2.0: only tunable parameters and
@@ -102,10 +197,7 @@ class FmiStatus:
                 "it before exitInitializationMode, or fmi2Reset and initialise again"
             )
             return
-        try:
-            getattr(super(), which)(vrs, values)
-        except (KeyError, TypeError) as err:  # pythonfmu: unknown vr or one of another type
-            self._fail(f"{_SETTERS[which]}: {err}")
+        getattr(super(), which)(vrs, values)  # unknown or mistyped vrs: the guard's (_why)
 
     def set_real(self, vrs, values):
         self._set("set_real", vrs, values)
@@ -139,6 +231,8 @@ class FmiStatus:
         if owner is not None:
             owner.log(message, Fmi2Status.error)
         if cls._class_fail is None:
+            if owner is not None:
+                owner._keep_for_pythonfmu()
             raise ValueError(message)
         cls._class_fail()
         return {"_pantocat_invalid": message}  # refused again by fmi2SetFMUstate

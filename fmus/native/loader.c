@@ -497,7 +497,7 @@ __attribute__((visibility("default"))) int fmi2GetReal(void *c, const unsigned i
         if (i == nvr) return 0;
     }
     if (!thread_ready) python_thread();
-    return ((get_t)pantocat_fwd[I_fmi2GetReal])(c, vr, nvr, value);
+    PANTOCAT_STATUS(((get_t)pantocat_fwd[I_fmi2GetReal])(c, vr, nvr, value));
 }
 
 __attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned int *vr,
@@ -519,48 +519,38 @@ __attribute__((visibility("default"))) int fmi2SetReal(void *c, const unsigned i
 }
 
 /* fmi2Error, not fmi2Fatal. pythonfmu turns every Python exception into fmi2Fatal (which
-   says that all instances are corrupted) and has no way to fail a call otherwise. An adapter
-   that refuses a call (bad parameters at exitInitializationMode, a fixed parameter set after
-   it, bytes that are no saved state, a doStep whose catenary state blew up) logs the reason,
-   calls pantocat_fail() and returns normally (fmus/adapter/status.py); these functions (and
-   fmi2DoStep above) then answer fmi2Error. The flag is per
-   thread: pythonfmu runs the adapter on the calling thread. */
-typedef int (*c_t)(void *);
-typedef int (*seti_t)(void *, const unsigned int *, size_t, const int *);
-typedef int (*sets_t)(void *, const unsigned int *, size_t, const char *const *);
-typedef int (*state_t)(void *, void *);
-typedef int (*deser_t)(void *, const char *, size_t, void **);
+   says that all instances are corrupted; it also leaves the instance with pointers to freed
+   objects) and has no way to fail a call otherwise. An adapter that refuses a call (bad
+   parameters at exitInitializationMode, a fixed parameter set after it, an unknown value
+   reference, bytes that are no saved state, a doStep whose catenary state blew up, any
+   exception of the methods that fmus/adapter/status.py guards) logs the reason, calls
+   pantocat_fail() and returns normally; these functions (and fmi2DoStep and fmi2GetReal
+   above) then answer fmi2Error. The flag is per thread: pythonfmu runs the adapter on the
+   calling thread. */
+#define CHECKED(name, params, args)                                                        \
+    __attribute__((visibility("default"))) int name params {                               \
+        if (!thread_ready) python_thread();                                                \
+        PANTOCAT_STATUS(((int(*) params)pantocat_fwd[I_##name]) args);                     \
+    }
 
-__attribute__((visibility("default"))) int fmi2ExitInitializationMode(void *c) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((c_t)pantocat_fwd[I_fmi2ExitInitializationMode])(c));
-}
-
-__attribute__((visibility("default"))) int fmi2SetInteger(void *c, const unsigned int *vr,
-                                                          size_t nvr, const int *value) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((seti_t)pantocat_fwd[I_fmi2SetInteger])(c, vr, nvr, value));
-}
-
-__attribute__((visibility("default"))) int fmi2SetBoolean(void *c, const unsigned int *vr,
-                                                          size_t nvr, const int *value) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((seti_t)pantocat_fwd[I_fmi2SetBoolean])(c, vr, nvr, value));
-}
-
-__attribute__((visibility("default"))) int fmi2SetString(void *c, const unsigned int *vr,
-                                                         size_t nvr, const char *const *value) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((sets_t)pantocat_fwd[I_fmi2SetString])(c, vr, nvr, value));
-}
-
-__attribute__((visibility("default"))) int fmi2SetFMUstate(void *c, void *state) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((state_t)pantocat_fwd[I_fmi2SetFMUstate])(c, state));
-}
-
-__attribute__((visibility("default"))) int fmi2DeSerializeFMUstate(void *c, const char *bytes,
-                                                                   size_t size, void **state) {
-    if (!thread_ready) python_thread();
-    PANTOCAT_STATUS(((deser_t)pantocat_fwd[I_fmi2DeSerializeFMUstate])(c, bytes, size, state));
-}
+CHECKED(fmi2SetupExperiment, (void *c, int tol_defined, double tol, double t0,
+        int stop_defined, double stop), (c, tol_defined, tol, t0, stop_defined, stop))
+CHECKED(fmi2EnterInitializationMode, (void *c), (c))
+CHECKED(fmi2ExitInitializationMode, (void *c), (c))
+CHECKED(fmi2Terminate, (void *c), (c))
+CHECKED(fmi2GetInteger, (void *c, const unsigned int *vr, size_t nvr, int *value),
+        (c, vr, nvr, value))
+CHECKED(fmi2GetBoolean, (void *c, const unsigned int *vr, size_t nvr, int *value),
+        (c, vr, nvr, value))
+CHECKED(fmi2GetString, (void *c, const unsigned int *vr, size_t nvr, const char **value),
+        (c, vr, nvr, value))
+CHECKED(fmi2SetInteger, (void *c, const unsigned int *vr, size_t nvr, const int *value),
+        (c, vr, nvr, value))
+CHECKED(fmi2SetBoolean, (void *c, const unsigned int *vr, size_t nvr, const int *value),
+        (c, vr, nvr, value))
+CHECKED(fmi2SetString, (void *c, const unsigned int *vr, size_t nvr, const char *const *value),
+        (c, vr, nvr, value))
+CHECKED(fmi2GetFMUstate, (void *c, void **state), (c, state))
+CHECKED(fmi2SetFMUstate, (void *c, void *state), (c, state))
+CHECKED(fmi2DeSerializeFMUstate, (void *c, const char *bytes, size_t size, void **state),
+        (c, bytes, size, state))

@@ -31,10 +31,12 @@ system C compiler), that
   of :mod:`fmus.adapter.values`; ``fmi2Reset`` takes the new adapter object's block,
   ``fmi2FreeInstance`` forgets it). Everything else, and every call while the block is
   inactive, is forwarded;
-- and that ``fmi2ExitInitializationMode``, ``fmi2Set{Real,Integer,Boolean,String}``,
-  ``fmi2SetFMUstate`` and ``fmi2DeSerializeFMUstate`` answer fmi2Error where the adapter
-  refused the call with ``pantocat_fail`` (:mod:`fmus.adapter.status`; pythonfmu itself can
-  only fail a call with fmi2Fatal).
+- and that the functions that enter the adapter's Python (``fmi2SetupExperiment``, the
+  initialisation modes, ``fmi2DoStep``, ``fmi2Terminate``,
+  ``fmi2{Get,Set}{Real,Integer,Boolean,String}``, ``fmi2{Get,Set}FMUstate``,
+  ``fmi2DeSerializeFMUstate``) answer fmi2Error where the adapter refused the call with
+  ``pantocat_fail`` (:mod:`fmus.adapter.status`; pythonfmu itself can only fail a call with
+  fmi2Fatal).
 - at process exit, calls pythonfmu's ``finalizePythonInterpreter`` before pythonfmu's own exit
   handlers do (pythonfmu 0.7.0's binary otherwise writes into a block it has freed at every
   exit, which aborted processes now and then; see ``order_exit`` in loader.c).
@@ -142,11 +144,18 @@ OWN = (
     "fmi2DoStep",
     "fmi2GetTypesPlatform",
     "fmi2GetVersion",
-    # fmi2Error where the adapter calls pantocat_fail (fmus/adapter/status.py)
+    # fmi2Error where the adapter calls pantocat_fail (fmus/adapter/status.py: ENTRIES)
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
     "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
     "fmi2SetInteger",
     "fmi2SetBoolean",
     "fmi2SetString",
+    "fmi2GetFMUstate",
     "fmi2SetFMUstate",
     "fmi2DeSerializeFMUstate",
 )
