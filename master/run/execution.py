@@ -18,7 +18,7 @@ from master.files import RawRecorder
 from master.pictures import scene
 from master.registry import BUILTIN_PANTOGRAPHS
 from master.run import results
-from master.run.folder import FolderLock, check_owner, clear
+from master.run.folder import taken
 from master.run.plan import Plan, prepare
 
 #: one log for the whole run (its records named master.run, as `-vv` shows them)
@@ -86,15 +86,7 @@ def execute(plan: Plan, quiet: bool = False, post=None) -> dict:
     from master.post import pipeline
 
     out = plan.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        lock = FolderLock(out)
-    except OSError as err:
-        raise CaseError(f"output folder {str(out)!r} cannot be made: {err.strerror}") from None
-    try:
-        # again under the lock: another run may have taken the folder since prepare
-        check_owner(out, plan.case.name, plan.force)
-        clear(out)
+    with taken(out, plan.case.name, plan.force):
         for note in plan.notes:
             log.info("%s", note)
             if not quiet:
@@ -117,8 +109,6 @@ def execute(plan: Plan, quiet: bool = False, post=None) -> dict:
             else "in this process",
         )
         return _run_case(plan, quiet, post)
-    finally:
-        lock.release()
 
 
 def _move_ssp(plan: Plan) -> None:
@@ -200,10 +190,8 @@ def _cosimulate(plan: Plan, quiet: bool, post) -> tuple[str, str | None, dict | 
     try:
         log.info("run starts")
         timing = run_fmus(plan.setup, recorder.record, progress, record_block=recorder.record_block)
-    except CoSimError as err:
-        return "failed", str(err), None
-    except KeyboardInterrupt:
-        return "interrupted", "interrupted by the user (Ctrl-C)", None
+    except (CoSimError, KeyboardInterrupt) as err:
+        return (*results.stopped(err), None)
     finally:
         recorder.close()
         if bar is not None:

@@ -8,6 +8,7 @@ long as it writes, and removes what an earlier run wrote (only :data:`RUN_FILES`
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tomllib
@@ -110,3 +111,22 @@ def clear(out: Path) -> None:
     for name in RUN_DIRS:
         if (out / name).is_dir():
             shutil.rmtree(out / name)
+
+
+@contextlib.contextmanager
+def taken(out: Path, name: str, force: bool):
+    """The output folder made and held (:class:`FolderLock`) for the duration, checked again
+    under the lock (another run may have taken it since the checks) and cleared of an
+    earlier run's files: how ``run``, ``serve`` and ``rig`` take their folder, after every
+    check of their input."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        lock = FolderLock(out)
+    except OSError as err:
+        raise CaseError(f"output folder {str(out)!r} cannot be made: {err.strerror}") from None
+    try:
+        check_owner(out, name, force)
+        clear(out)
+        yield
+    finally:
+        lock.release()

@@ -9,7 +9,7 @@ import logging
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from master import __version__
 from master.cosim.engine import TRAIN_COLUMNS
@@ -67,20 +67,36 @@ def what_ran(plan: Plan, status: str) -> dict:
     }
 
 
+def stopped(err: CoSimError | KeyboardInterrupt) -> tuple[str, str]:
+    """(status, error) of a co-simulation that ``err`` stopped: "failed" and the FMU's
+    reason, or "interrupted" by Ctrl-C (SIGINT); for ``run``, ``serve`` and ``rig``."""
+    if isinstance(err, KeyboardInterrupt):
+        return "interrupted", "interrupted by the user (Ctrl-C)"
+    return "failed", str(err)
+
+
+def raise_stop(status: str, error: str | None, kept: str) -> NoReturn:
+    """After the rows and the summary of a stopped co-simulation are written: the
+    KeyboardInterrupt of an interrupted one (the command exits 130), else the CoSimError
+    that says why and ``kept``, where the rows are (exit 1)."""
+    if status == "interrupted":
+        raise KeyboardInterrupt
+    raise CoSimError(f"{error} ({kept})")
+
+
 def record_stop(plan: Plan, post, stream, summary: dict, error: str | None) -> None:
     """A run that failed or was interrupted: ``summary.json`` with the error and the time
-    reached (``timeseries.csv`` holds every row recorded), then KeyboardInterrupt or
-    CoSimError."""
+    reached (``timeseries.csv`` holds every row recorded), then :func:`raise_stop`."""
     streamed = post.result(stream)
     summary["error"] = error
     summary["t_reached"] = streamed["t_last"] or 0.0
     write_summary(plan.out, summary, post)
     (plan.out / "timeseries.raw").unlink(missing_ok=True)
-    if summary["status"] == "interrupted":
-        raise KeyboardInterrupt
-    raise CoSimError(
-        f"{error} (the time series up to t = {summary['t_reached']:.4g} s is in "
-        f"{plan.out / 'timeseries.csv'})"
+    raise_stop(
+        summary["status"],
+        error,
+        f"the time series up to t = {summary['t_reached']:.4g} s is in "
+        f"{plan.out / 'timeseries.csv'}",
     )
 
 
