@@ -202,3 +202,148 @@ def test_server_holds_then_stops_when_the_rig_goes_silent(all_fmus, tmp_path):
     assert 10 < len(rows["time"]) < 7143
     held = rows["head_displacement"][3 : again[3]]
     assert np.all(held == ready[5] + 1e-3)  # held until the restart put the head on the wire
+
+
+# --------------------------------------------------------------------------------------------
+# Ctrl-C on serve and rig: the rows computed so far kept, as a run keeps them
+# --------------------------------------------------------------------------------------------
+import signal  # noqa: E402
+
+from tests.cli_helpers import cli_in_process, refused  # noqa: E402
+
+HELLO_DATAGRAM = struct.pack("<4sHHqd", b"PCAT", 1, 1, 0, 0.0)
+
+
+def _interrupted(process, out: Path) -> dict:
+    """SIGINT to ``process`` (which has computed rows): it ends as a run on Ctrl-C does, exit
+    130 with timeseries.csv and summary.json (status interrupted) of the rows so far."""
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted", summary
+    assert "Ctrl-C" in summary["error"]
+    rows = _columns(out / "timeseries.csv")
+    assert 20 <= len(rows["time"]) < summary["steps"] + 1
+    assert summary["t_reached"] == rows["time"][-1]
+    return rows
+
+
+@pytest.mark.fmu
+def test_ctrl_c_on_serve_keeps_its_rows(all_fmus, tmp_path):
+    """A server interrupted once it has served 20 steps (the test is its rig) writes the
+    rows it computed and exits 130 (before: exit 130, no file)."""
+    server = _cli(["serve", "thesis-tc1", "--port", "0", "--t-end", "5.0", "--rig-timeout",
+                   "120", "--out", str(tmp_path / "serve")], tmp_path)  # fmt: skip
+    try:
+        address = _serving(server)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
+            rig.settimeout(60)
+            rig.sendto(HELLO_DATAGRAM, address)
+            ready = struct.unpack("<4sHHqdd", rig.recvfrom(64)[0])
+            rig.sendto(struct.pack("<4sHHqd", b"PCAT", 1, 3, 0, ready[5]), address)
+            step = 0
+            while step < 20:
+                step = struct.unpack("<4sHHqdd", rig.recvfrom(64)[0])[3]
+        rows = _interrupted(server, tmp_path / "serve")
+    finally:
+        server.kill()
+    assert np.isfinite(rows["contact_force"]).all()
+
+
+@pytest.mark.fmu
+def test_ctrl_c_on_rig_keeps_its_rows(all_fmus, tmp_path):
+    """A rig interrupted once it has stepped 20 times against a server (the test: READY,
+    then a FORCE for each head displacement, which the rig waits for) writes its rows and
+    exits 130 (before: exit 130, no file)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as server:
+        server.bind(("127.0.0.1", 0))
+        server.settimeout(60)
+        port = server.getsockname()[1]
+        rig = _cli(["rig", "thesis-tc1", "--server", f"127.0.0.1:{port}", "--t-end", "5.0",
+                    "--wait-us", "5e6", "--out", str(tmp_path / "rig")], tmp_path)  # fmt: skip
+        try:
+            data, address = server.recvfrom(64)
+            assert data == HELLO_DATAGRAM
+            server.sendto(struct.pack("<4sHHqdd", b"PCAT", 1, 2, 0, 0.0, 0.0), address)
+            step = -1
+            while step < 20:
+                data, address = server.recvfrom(64)
+                kind, step = struct.unpack("<4sHHqd", data)[2:4]
+                if kind == 3:  # HEAD k: the force of step k
+                    server.sendto(struct.pack("<4sHHqdd", b"PCAT", 1, 4, step, 100.0, 0.0),
+                                  address)  # fmt: skip
+            rows = _interrupted(rig, tmp_path / "rig")
+        finally:
+            rig.kill()
+    assert rows["contact_force"][0] == 0.0 and np.all(rows["contact_force"][1:] == 100.0)
+
+
+# --------------------------------------------------------------------------------------------
+# serve and rig check their input before they write: refused, the folder untouched
+# --------------------------------------------------------------------------------------------
+def _usage_refused(r, option: str, *words: str) -> None:
+    """argparse's refusal of an option's value: exit 2, its usage and one line
+    ``pantocat CMD: error: argument OPTION: ...`` naming each of ``words``, no traceback."""
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert f": error: argument {option}: " in last, r.stderr
+    for w in words:
+        assert w in last, (w, last)
+
+
+@pytest.mark.parametrize(
+    ("args", "option", "words"),
+    [
+        (["serve", "--port", "0", "--rig-timeout", "nan"], "--rig-timeout", ["> 0", "86400"]),
+        (["serve", "--port", "0", "--rig-timeout", "inf"], "--rig-timeout", ["86400"]),
+        (["serve", "--port", "0", "--rig-timeout", "-1"], "--rig-timeout", ["> 0"]),
+        (["serve", "--port", "0", "--rig-timeout", "0"], "--rig-timeout", ["> 0"]),
+        (["serve", "--port", "0", "--wait-us", "-5"], "--wait-us", ["> 0", "60 s"]),
+        (["serve", "--port", "0", "--wait-us", "nan"], "--wait-us", ["> 0"]),
+        (["serve", "--port", "70000"], "--port", ["0-65535"]),
+        (["serve", "--port", "-1"], "--port", ["0-65535"]),
+        (["rig", "--server", "127.0.0.1"], "--server", ["HOST:PORT"]),
+        (["rig", "--server", "127.0.0.1:0"], "--server", ["1-65535"]),
+        (["rig", "--server", "127.0.0.1:99999"], "--server", ["1-65535"]),
+        (["rig", "--server", ":47000"], "--server", ["HOST:PORT"]),
+        (["rig", "--server", "127.0.0.1:47000", "--wait-us", "inf"], "--wait-us", ["60 s"]),
+    ],
+)
+def test_serve_and_rig_options_refused_before_anything(tmp_path, args, option, words):
+    """A value out of an option's range is argparse's refusal naming the limit (before: a
+    traceback from select, a server that stopped at once, or a refusal after case.toml was
+    written); nothing is written, no FMU built."""
+    fmu_dir = tmp_path / "no_fmus_needed"
+    out = tmp_path / "out"
+    r = cli_in_process([args[0], "thesis-tc1", *args[1:], "--out", out], tmp_path, fmu_dir)
+    _usage_refused(r, option, *words)
+    assert not out.exists() and not fmu_dir.exists()
+
+
+@pytest.mark.fmu
+def test_serve_and_rig_network_refused_before_the_folder(all_fmus, tmp_path):
+    """serve on a port in use, into the folder of an earlier server of the case, and a rig
+    whose server's host does not resolve: one line each, exit 2, the folder as it was
+    (before: case.toml replaced, and a traceback for the rig)."""
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "case.toml").write_text('name = "thesis-tc1"\n# the earlier server\'s\n')
+    (earlier / "timeseries.csv").write_text("time\n0\n")
+    before = {p.name: p.read_bytes() for p in earlier.iterdir()}
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        r = cli_in_process(
+            ["serve", "thesis-tc1", "--port", port, "--out", earlier], tmp_path, all_fmus
+        )
+    refused(r, f"--port {port}", "Address already in use")
+    assert {p.name: p.read_bytes() for p in earlier.iterdir()} == before
+    out = tmp_path / "rig"
+    r = cli_in_process(
+        ["rig", "thesis-tc1", "--server", "nosuch.invalid:47000", "--out", out], tmp_path, all_fmus
+    )
+    refused(r, "nosuch.invalid")
+    assert not out.exists()

@@ -27,6 +27,7 @@ says so.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import select
 import socket
@@ -37,6 +38,8 @@ from typing import Any
 import numpy as np
 
 from master.errors import CaseError, CoSimError
+from master.run.folder import taken
+from master.run.results import raise_stop, stopped
 
 log = logging.getLogger(__name__)
 
@@ -133,31 +136,73 @@ class _Peer:
         return True
 
 
-def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
-          rig_timeout: float = 10.0, ready=None) -> dict:  # fmt: skip
-    """Run the planned case's catenary paced on the wall clock, serving a rig over UDP on
-    ``host:port``; ``plan`` from :func:`master.run.prepare` (the pantograph part unused).
-    ``ready(address)`` is called once the socket is bound. Writes ``timeseries.csv`` (time,
-    contact force, the head displacement used, contact-wire displacement) and
-    ``summary.json`` into the plan's folder and returns the summary."""
-    from master.cosim.unit import Unit
-    from master.realtime.pace import Pacer, no_gc, pinned
-
-    setup, out = plan.setup, plan.out
-    h, n = setup.step, plan.n_steps
-    wait = 0.5 * h if wait is None else wait
+def listen(host: str, port: int) -> socket.socket:
+    """The server's UDP socket bound to ``host:port`` (port 0: any free one); CaseError where
+    it cannot be (a port in use, a host that is not this machine's)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((host, port))
     except OSError as err:
+        sock.close()
         raise CaseError(
-            f"serve --port {port}: cannot listen on {host}:{port} ({err.strerror}); give "
-            "another port"
+            f"serve --host {host} --port {port}: cannot listen there ({err.strerror}); give "
+            "another --port (0: any free one) or an address of this machine as --host"
         ) from None
+    return sock
+
+
+def connect(server: tuple[str, int]) -> socket.socket:
+    """The rig's UDP socket connected to ``server`` (host, port), the host resolved;
+    CaseError where it cannot be (a host name that does not resolve)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.connect(server)
+    except OSError as err:
+        sock.close()
+        raise CaseError(
+            f"rig --server {server[0]}:{server[1]}: cannot reach {server[0]} ({err.strerror});"
+            " give the server's host name or IPv4 address"
+        ) from None
+    return sock
+
+
+def _in_folder(plan, sock: socket.socket, side, *options) -> dict:
+    """``side(plan, sock, *options)`` (:func:`_serve`, :func:`_rig`) with the plan's folder
+    taken as ``run`` takes it (:func:`master.run.folder.taken`: made, locked, an earlier
+    run's files removed) and its ``case.toml`` written: after the socket, the last check;
+    the socket closed after."""
+    from master.case import write_case
+
+    try:
+        with taken(plan.out, plan.case.name, plan.force):
+            write_case(plan.case, plan.out / "case.toml")
+            return side(plan, sock, *options)
+    finally:
+        sock.close()
+
+
+def serve(plan, sock: socket.socket, wait: float | None = None, rig_timeout: float = 10.0,
+          ready=None) -> dict:  # fmt: skip
+    """Run the planned case's catenary paced on the wall clock, serving a rig over UDP on
+    the bound socket ``sock`` (:func:`listen`); ``plan`` from :func:`master.run.prepare` (the
+    pantograph part unused). ``ready(address)`` is called once the folder is taken. Writes
+    ``timeseries.csv`` (time, contact force, the head displacement used, contact-wire
+    displacement) and ``summary.json`` into the plan's folder and returns the summary; a
+    server that fails or is interrupted (Ctrl-C) writes the rows it computed, then raises
+    (:func:`master.run.results.raise_stop`)."""
+    return _in_folder(plan, sock, _serve, wait, rig_timeout, ready)
+
+
+def _serve(plan, sock, wait, rig_timeout, ready) -> dict:
+    from master.cosim.unit import Unit
+    from master.realtime.pace import Pacer, no_gc, pinned
+
+    setup = plan.setup
+    h, n = setup.step, plan.n_steps
+    wait = 0.5 * h if wait is None else wait
     peer = _Peer(sock, TO_SERVER, (HELLO, HEAD))
     if ready is not None:
         ready(sock.getsockname())
-    out.mkdir(parents=True, exist_ok=True)
     cat = Unit.load("catenary", setup.catenary_fmu)
     rows = np.full((n + 1, 4), np.nan)
     status, error, k = "ok", None, 0
@@ -168,7 +213,7 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
         vr_head, vr_force = cat.vr("head_displacement"), cat.vr("contact_force")
         vr_cwd = cat.vr("contact_wire_displacement")
         w0 = cat.slave.getReal([vr_cwd])[0]
-        log.info("waiting for the rig's HELLO on %s:%d", host, sock.getsockname()[1])
+        log.info("waiting for the rig's HELLO on %s:%d", *sock.getsockname()[:2])
         if not peer.wait_hello(rig_timeout):
             raise CoSimError(f"no rig said HELLO within {rig_timeout:g} s; stopping")
         head = w0
@@ -210,33 +255,35 @@ def serve(plan, port: int, host: str = "127.0.0.1", wait: float | None = None,
                 cat.call("fmi2DoStep", lambda t=t: cat.slave.doStep(t, h), t)
                 pacer.done(k)
         sock.sendto(TO_RIG.pack(MAGIC, VERSION, BYE, n, 0.0, 0.0), peer.address)
-    except CoSimError as err:
-        status, error = "failed", str(err)
+    except (CoSimError, KeyboardInterrupt) as err:
+        status, error = stopped(err)
     finally:
         cat.close(status == "ok")
-        sock.close()
     return _finish(
         plan, "server", status, error, rows, "contact_wire_displacement", pacer,
         {"rejected": peer.rejected, "late_inputs": peer.late},
     )  # fmt: skip
 
 
-def rig(plan, server: tuple[str, int], wait: float | None = None,
+def rig(plan, sock: socket.socket, wait: float | None = None,
         connect_timeout: float = 10.0) -> dict:  # fmt: skip
-    """The planned case's pantograph, paced on the wall clock, coupled to a ``serve`` at
-    ``server``: writes ``timeseries.csv`` (time, the force used, head displacement and
-    velocity) and ``summary.json`` (round trips, late and lost answers) into the plan's folder
-    and returns the summary."""
+    """The planned case's pantograph, paced on the wall clock, coupled to a ``serve`` at the
+    other end of the connected socket ``sock`` (:func:`connect`): writes ``timeseries.csv``
+    (time, the force used, head displacement and velocity) and ``summary.json`` (round trips,
+    late and lost answers) into the plan's folder and returns the summary; a rig that fails
+    or is interrupted (Ctrl-C) writes the rows it computed, then raises."""
+    return _in_folder(plan, sock, _rig, wait, connect_timeout)
+
+
+def _rig(plan, sock, wait, connect_timeout) -> dict:
     from master.cosim.unit import Unit
     from master.realtime.pace import Pacer, no_gc, percentiles, pinned
 
-    setup, out = plan.setup, plan.out
+    setup = plan.setup
     h, n = setup.step, plan.n_steps
     wait = 0.5 * h if wait is None else wait
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.connect(server)
+    server = sock.getpeername()
     peer = _Peer(sock, TO_RIG, (READY, FORCE, BYE))
-    out.mkdir(parents=True, exist_ok=True)
     pan = Unit.load("pantograph", setup.pantograph_fmu)
     rows = np.full((n + 1, 4), np.nan)
     sent = np.zeros(n + 1, np.int64)
@@ -286,11 +333,10 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
                 pan.slave.setReal([vr_force], [force])
                 pan.call("fmi2DoStep", lambda t=t: pan.slave.doStep(t, h), t)
                 pacer.done(k - k0)
-    except CoSimError as err:
-        status, error = "failed", str(err)
+    except (CoSimError, KeyboardInterrupt) as err:
+        status, error = stopped(err)
     finally:
         pan.close(status == "ok")
-        sock.close()
     return _finish(
         plan, "rig", status, error, rows, "head_velocity", pacer,
         {
@@ -305,7 +351,8 @@ def rig(plan, server: tuple[str, int], wait: float | None = None,
 def _finish(plan, role, status, error, rows, last_column, pacer, network) -> dict:
     """``timeseries.csv`` (the rows reached: time, contact force, head displacement and the
     side's ``last_column``) and ``summary.json`` of a server or rig, written whole; the summary,
-    or CoSimError after writing them where the side failed."""
+    or after writing them, where the side failed or was interrupted, what
+    :func:`master.run.results.raise_stop` raises."""
     from master.files import write_json
 
     out = plan.out
@@ -329,22 +376,68 @@ def _finish(plan, role, status, error, rows, last_column, pacer, network) -> dic
         summary["error"] = error
     write_json(out / "summary.json", summary)
     if status != "ok":
-        raise CoSimError(f"{error} (what was computed is in {out / 'timeseries.csv'})")
+        raise_stop(status, error, f"what was computed is in {out / 'timeseries.csv'}")
     return summary
 
 
 # --------------------------------------------------------------------------------------------
 # The commands: python -m master serve / rig (master.cli's table names this module)
 # --------------------------------------------------------------------------------------------
+#: the longest --rig-timeout [s]
+MAX_RIG_TIMEOUT_S = 86400.0
+#: the longest --wait-us [us]
+MAX_WAIT_US = 6e7
+
+
+def _option(convert, ok, must: str):
+    """An argparse ``type``: ``convert(text)`` where that is ``ok``, else the usage error
+    (exit 2, nothing run) "TEXT must be MUST"."""
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not ok(value):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {must}")
+        return value
+
+    return parse
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host:
+        raise ValueError(text)
+    return host, int(port)
+
+
+#: serve --port, rig --server, --rig-timeout, --wait-us
+PORT = _option(int, lambda p: 0 <= p <= 65535, "a port 0-65535 (0: any free one, printed)")
+SERVER = _option(
+    _host_port, lambda a: 0 < a[1] <= 65535, "HOST:PORT, a port 1-65535, e.g. 127.0.0.1:47000"
+)
+RIG_TIMEOUT = _option(
+    float,
+    lambda s: 0 < s <= MAX_RIG_TIMEOUT_S,
+    f"a number of seconds > 0 and at most {MAX_RIG_TIMEOUT_S:g} (a day), e.g. 10",
+)
+WAIT_US = _option(
+    float,
+    lambda us: 0 < us <= MAX_WAIT_US,
+    f"a number of microseconds > 0 and at most {MAX_WAIT_US:.0f} ({MAX_WAIT_US / 1e6:g} s)",
+)
+
+
 def serve_arguments(parser) -> None:
     parser.add_argument("case", help="built-in case name or case file")
     parser.add_argument(
-        "--port", type=int, required=True,
+        "--port", type=PORT, required=True,
         help="UDP port to listen on (0: any free one; the first line printed names it)",
     )  # fmt: skip
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
     parser.add_argument(
-        "--rig-timeout", type=float, default=10.0, metavar="S",
+        "--rig-timeout", type=RIG_TIMEOUT, default=10.0, metavar="S",
         help="stop when the rig has sent nothing valid for S seconds (default 10)",
     )  # fmt: skip
     _plan_arguments(parser, "serve")
@@ -352,7 +445,7 @@ def serve_arguments(parser) -> None:
 
 def rig_arguments(parser) -> None:
     parser.add_argument("case", help="built-in case name or case file")
-    parser.add_argument("--server", required=True, metavar="HOST:PORT")
+    parser.add_argument("--server", type=SERVER, required=True, metavar="HOST:PORT")
     _plan_arguments(parser, "rig")
 
 
@@ -362,7 +455,7 @@ def _plan_arguments(parser, role: str) -> None:
     parser.add_argument("--set", action="append", metavar="KEY=VALUE")
     parser.add_argument("--t-end", type=float, help="simulated time [s]")
     parser.add_argument(
-        "--wait-us", type=float, metavar="US",
+        "--wait-us", type=WAIT_US, metavar="US",
         help="wait at most US microseconds each step for the other side's value of the "
         "step before, then hold the last one (default: half a step)",
     )  # fmt: skip
@@ -374,7 +467,7 @@ def _plan(args, role: str):
     the wait for the other side [s] (None: half a step)."""
     from pathlib import Path
 
-    from master.case import load_case, write_case
+    from master.case import load_case
     from master.run import prepare
 
     overrides = list(args.set or [])
@@ -387,12 +480,7 @@ def _plan(args, role: str):
         )
     out = Path(args.out) if args.out else Path("runs") / f"{eff.name}-{role}"
     plan = prepare(eff, out, force=args.force)
-    out.mkdir(parents=True, exist_ok=True)
-    write_case(eff, out / "case.toml")
-    wait = None if args.wait_us is None else args.wait_us * 1e-6
-    if wait is not None and not 0 < wait <= 60:
-        raise CaseError(f"--wait-us {args.wait_us:g} must be > 0 and at most 6e7 (60 s)")
-    return plan, wait
+    return plan, None if args.wait_us is None else args.wait_us * 1e-6
 
 
 def _net(summary: dict) -> str:
@@ -407,26 +495,21 @@ def _net(summary: dict) -> str:
 
 
 def serve_main(args) -> int:
-    if not 0 <= args.port < 65536:
-        raise CaseError(f"--port {args.port} must be 0-65535 (0: any free port, printed)")
     plan, wait = _plan(args, "serve")
+    sock = listen(args.host, args.port)
 
     def ready(address):
         print(f"serving {plan.case.name} on udp://{address[0]}:{address[1]}", flush=True)
 
-    summary = serve(plan, args.port, host=args.host, wait=wait, rig_timeout=args.rig_timeout,
-                    ready=ready)  # fmt: skip
+    summary = serve(plan, sock, wait=wait, rig_timeout=args.rig_timeout, ready=ready)
     print(f"{plan.case.name} served: {_net(summary)}")
     print(f"results in {plan.out}/")
     return 0
 
 
 def rig_main(args) -> int:
-    host, _, port = args.server.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise CaseError(f"--server {args.server!r} must be HOST:PORT, e.g. 127.0.0.1:47000")
     plan, wait = _plan(args, "rig")
-    summary = rig(plan, (host, int(port)), wait=wait)
+    summary = rig(plan, connect(args.server), wait=wait)
     rtt = summary["network"]["round_trip_us"]
     print(
         f"{plan.case.name} rig: {_net(summary)}; round trip p50 {rtt.get('p50', 0):.0f} / "
