@@ -424,6 +424,31 @@ def test_foreign_fmu_without_interface(all_fmus, tmp_path):
 
 
 @pytest.mark.fmu
+def test_foreign_pantograph_whose_dt_does_not_divide_the_step(all_fmus, tmp_path):
+    """The project's pantograph FMU given by path keeps its own dt (7e-4 s): on a step off
+    that grid its fmi2DoStep would refuse the first step. Refused before the folder, naming
+    the dt, the step and the --set that fits (before: the run took the folder, then failed
+    at t = 0)."""
+    out = tmp_path / "x"
+    fmu = all_fmus / "pantograph_2mass.fmu"
+    base = ["run", "--pantograph", fmu, "--t-end", "0.05", "--out", out]
+    r = cli_in_process([*base, "--set", "catenary.dt=5e-4"], tmp_path, all_fmus)
+    refused(r, "dt = 0.0007 s", "0.0005 s", "--set pantograph.dt=0.0005")
+    assert not out.exists()
+    # its dt given, or a step that is a multiple of it: it runs (the check before the run
+    # passes; the run itself is not made here)
+    from master.case import load_case
+    from master.run import prepare
+
+    for sets in (["catenary.dt=5e-4", "pantograph.dt=5e-4"], ["catenary.dt=1.4e-3"]):
+        eff = load_case("thesis-tc1", [*sets, "simulation.t_end=0.05"])
+        eff.pantograph.model = str(fmu)
+        eff.pantograph.parameter_set = None
+        prepare(eff, out)
+    assert not out.exists()
+
+
+@pytest.mark.fmu
 def test_failing_fmu_keeps_time_series(all_fmus, tmp_path):
     """An LS line too short for the run: the catenary FMU fails at the line's end; the message
     names the FMU, the call, the time and the FMU's reason; the time series so far is kept."""

@@ -187,6 +187,35 @@ def head_mass(pan_md) -> float | None:
     return None
 
 
+def check_own_step(key: str, path: Path, md, values: dict, step: float) -> None:
+    """CaseError where a pantograph FMU's own step, its parameter ``dt`` (the case's value
+    ``key``, else the FMU's start value; a built-in model's is the communication step), does
+    not divide the communication ``step``: its fmi2DoStep would refuse the run's first step.
+    An FMU without a parameter ``dt`` is not checked."""
+    dt = values.get(key.rpartition(".")[2])
+    if dt is None:
+        starts = [
+            v.start
+            for v in md.modelVariables
+            if v.name == "dt" and v.causality == "parameter" and v.start is not None
+        ]
+        if not starts:
+            return
+        dt = starts[0]
+    try:
+        dt = float(dt)
+    except ValueError:
+        return  # not a number: check_values names it
+    n = step / dt if math.isfinite(dt) and dt > 0 else 0.0
+    if round(n) >= 1 and abs(round(n) - n) <= 1e-9 * n:
+        return
+    raise CaseError(
+        f"{key.rpartition('.')[0]} FMU {str(path)!r} steps with its parameter dt = {dt:g} s, "
+        f"which does not divide the communication step {step:g} s (its fmi2DoStep would "
+        f"refuse the first step); give --set {key}={step:g} (or another divisor of the step)"
+    )
+
+
 def check_against_fmus(eff: Case, wanted: list[str], catenary_fmu: Path | None):
     """(catenary FMU, pantograph FMU, the pantograph's modelDescription): the files (built
     where missing), their interfaces, the case's keys and values against them."""

@@ -31,6 +31,7 @@ from master.registry import (
 from master.run.fmu_checks import (
     check_against_fmus,
     check_interfaces,
+    check_own_step,
     check_value_shapes,
     check_values,
     head_mass,
@@ -147,6 +148,7 @@ def prepare(
     cat_path, pan_path, pan_md = fmus
     cat_params, step, n_steps = checked.cat_params, checked.step, checked.n_steps
     check_values("pantograph", pan_md, checked.pan_values)  # what a parameter set adds
+    check_own_step("pantograph.dt", pan_path, pan_md, checked.pan_values, step)
     notes = list(checked.notes)
     sim = eff.simulation
     if "head.mass" not in checked.pan_values:  # a foreign FMU's (a built-in's: checked)
@@ -213,6 +215,7 @@ def _train(
         check_values(role, md, pan.values)
         values, _ = pantograph_values(eff, step, k)
         check_values(role, md, values)
+        check_own_step(f"pantographs.{k}.dt", path, md, values, step)
         mass = float(values["head.mass"]) if "head.mass" in values else head_mass(md)
         note = limits.check_coupling(contact_stiffness, mass, step)
         if note is not None:
