@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from master.sweep import WALL_COLUMNS, SweepError, expand_values, load_sweep, parse_sweep
+from tests.cli_helpers import cli_in_process, refused
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -431,3 +432,37 @@ def test_table_streams_in_run_order(tmp_path):
     assert [r["catenary.speed_kmh"] for r in table.plot_rows()] == [300.0]
     table.close()
     assert not (tmp_path / ".results.rows").exists()
+
+
+@pytest.mark.parametrize(
+    ("address", "words"),
+    [
+        ("foo://127.0.0.1:8786", ["'foo'", "tcp, tls"]),
+        ("inproc://x", ["'inproc'"]),
+        ("127.0.0.1", ["missing port"]),
+        ("tcp://127.0.0.1:99999", ["1-65535"]),
+        ("closed", ["Connection refused"]),
+    ],
+)
+def test_scheduler_checked_before_the_folder(tmp_path, address, words):
+    """`sweep --scheduler` to an address of an unknown scheme, without a port, or where
+    nothing listens: one line, exit 2, no sweep folder (before: the folder written, then a
+    traceback, after 30 s for a closed port)."""
+    import socket
+
+    sweep = tmp_path / "tiny.toml"
+    sweep.write_text(
+        'name = "tiny"\nbase = "thesis-tc1"\n[parameters]\n"catenary.speed_kmh" = [250]\n'
+    )
+    out = tmp_path / "out"
+    with socket.socket() as closed:  # bound, not listening: a connection is refused
+        closed.bind(("127.0.0.1", 0))
+        if address == "closed":
+            address = f"tcp://127.0.0.1:{closed.getsockname()[1]}"
+        r = cli_in_process(
+            ["sweep", sweep, "--scheduler", address, "--out", out],
+            tmp_path,
+            tmp_path / "no_fmus_needed",
+        )
+    refused(r, "--scheduler", *words)
+    assert not out.exists() and not (tmp_path / "no_fmus_needed").exists()

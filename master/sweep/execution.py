@@ -41,6 +41,43 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: the schemes of a --scheduler address, whose host and port the sweep checks before it starts
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+#: the sweep waits this long for a --scheduler address to accept a connection [s]
+SCHEDULER_PROBE_S = 5.0
+
+
+def check_scheduler(address: str) -> None:
+    """SweepError where ``address`` (``sweep --scheduler``) is not one of a Dask scheduler
+    that answers: a scheme other than :data:`SCHEDULER_SCHEMES`, no host or port, or no
+    connection to it within :data:`SCHEDULER_PROBE_S` (nothing listening, a host that does
+    not resolve)."""
+    import socket
+
+    from distributed.comm import get_address_host_port, parse_address
+
+    example = "give the scheduler's address, e.g. tcp://10.0.0.5:8786"
+    scheme = parse_address(address)[0] if "://" in address else "tcp"
+    if scheme not in SCHEDULER_SCHEMES:
+        raise SweepError(
+            f"--scheduler {address!r}: a scheme the sweep cannot use, {scheme!r} (give one of "
+            f"{', '.join(SCHEDULER_SCHEMES)}); {example}"
+        )
+    try:
+        host, port = get_address_host_port(address)
+    except ValueError as err:
+        raise SweepError(f"--scheduler {address!r}: {err}; {example}") from None
+    if not host or not 0 < port < 65536:
+        raise SweepError(f"--scheduler {address!r}: no host, or a port not 1-65535; {example}")
+    try:
+        socket.create_connection((host, port), timeout=SCHEDULER_PROBE_S).close()
+    except OSError as err:
+        raise SweepError(
+            f"--scheduler {address!r}: no connection to {host}:{port} "
+            f"({err.strerror or err}); start the scheduler there, or {example}"
+        ) from None
+
+
 def local_cluster(n: int, local_directory: str | None = None):
     """A Dask LocalCluster of ``n`` worker processes with one thread each, quiet: no dashboard,
     the scheduler's HTTP endpoint on a free port (not 8787, which another cluster may hold);

@@ -45,7 +45,7 @@ from master import limits
 from master.case import Case, load_case
 from master.errors import CaseError
 from master.sweep.definition import Sweep, SweepError, check_keys, load_sweep
-from master.sweep.execution import Execution
+from master.sweep.execution import Execution, check_scheduler
 from master.sweep.figures import plot_results
 from master.sweep.folder import ATTEMPTS, MARKER, finished_record
 from master.sweep.table import ResultsTable
@@ -135,6 +135,8 @@ def run_sweep(
         limits.check_runs(sweep.name, n_runs, allow_large)
     except CaseError as err:
         raise SweepError(str(err)) from None
+    if scheduler:  # before the folder: a sweep that cannot start writes nothing
+        check_scheduler(scheduler)
     if progress:
         print(f"sweep {sweep.name}: {n_runs:,} runs into {out}", file=sys.stderr, flush=True)
     lock = _lock(out)
