@@ -146,7 +146,7 @@ def listen(host: str, port: int) -> socket.socket:
         sock.close()
         raise CaseError(
             f"serve --host {host} --port {port}: cannot listen there ({err.strerror}); give "
-            "another --port (0: any free one) or an address of this machine as --host"
+            "another --port (0: any free one) or an IPv4 address of this machine as --host"
         ) from None
     return sock
 

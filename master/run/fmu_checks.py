@@ -209,8 +209,9 @@ def check_own_step(key: str, path: Path, md, values: dict, step: float) -> None:
     n = step / dt if math.isfinite(dt) and dt > 0 else 0.0
     if round(n) >= 1 and abs(round(n) - n) <= 1e-9 * n:
         return
+    role = key.rpartition(".")[0].replace("pantographs.", "pantograph ")
     raise CaseError(
-        f"{key.rpartition('.')[0]} FMU {str(path)!r} steps with its parameter dt = {dt:g} s, "
+        f"{role} FMU {str(path)!r} steps with its parameter dt = {dt:g} s, "
         f"which does not divide the communication step {step:g} s (its fmi2DoStep would "
         f"refuse the first step); give --set {key}={step:g} (or another divisor of the step)"
     )
