@@ -113,6 +113,86 @@ def test_a_bad_line_file_is_one_line_naming_it(tmp_path, text, words):
     assert "\n" not in msg and msg.startswith("line file line.toml") and words in msg, msg
 
 
+SPAN = f"[[span]]\nlength = 60.0\n{TABLE}"
+#: line files of the wrong shape: (the TOML, {CSV file: its bytes}, words of the refusal)
+MALFORMED_LINES = {
+    "span-a-list-of-numbers": ("span = [1, 2]\n", {}, ["span = [1, 2]", "[[span]] tables"]),
+    "span-a-number": ("span = 5\n", {}, ["span = 5", "[[span]] tables"]),
+    "span-a-table": ("[span]\nlength = 60.0\n", {}, ["[[span]] tables"]),
+    "span-a-table-and-a-number": (
+        "span = [{length = 60.0, dropper_count = 9}, 5]\n",
+        {},
+        ["[[span]] tables"],
+    ),
+    "support-a-list-of-numbers": (
+        f"support = [1, 2]\n{SPAN}",
+        {},
+        ["support = [1, 2]", "[[support]] tables"],
+    ),
+    "defaults-a-number": (f"defaults = 5\n{SPAN}", {}, ["[defaults]", "not a table"]),
+    "catenary-a-number": (f"catenary = 5\n{SPAN}", {}, ["[catenary]", "not a table"]),
+    "catenary-a-list": (f"catenary = [1]\n{SPAN}", {}, ["[catenary]", "not a table"]),
+    "description-a-table": (f"description = {{a = 1}}\n{SPAN}", {}, ["description", "string"]),
+    "supports-csv-a-number": ("supports_csv = 5\n", {}, ["supports_csv = 5", "file name"]),
+    "irregularity-csv-a-list": (
+        f"irregularity_csv = [1]\n{SPAN}",
+        {},
+        ["irregularity_csv = [1]", "file name"],
+    ),
+    "supports-csv-not-numbers": (
+        f'supports_csv = "s.csv"\n[defaults]\n{TABLE}',
+        {"s.csv": b"position,carrier_height\n0,1.2\nx,1.2\n"},
+        ["s.csv row 3", "position = 'x' is not a number"],
+    ),
+    "supports-csv-a-cell-too-many": (
+        f'supports_csv = "s.csv"\n[defaults]\n{TABLE}',
+        {"s.csv": b"position,carrier_height\n0,1.2,7\n60,1.2\n"},
+        ["s.csv row 2", "3 cells, the header 2"],
+    ),
+    "supports-csv-a-cell-short": (
+        f'supports_csv = "s.csv"\n[defaults]\n{TABLE}',
+        {"s.csv": b"position,carrier_height\n0,1.2\n60\n"},
+        ["s.csv row 3", "1 cells, the header 2"],
+    ),
+    "supports-csv-not-text": (
+        f'supports_csv = "s.csv"\n[defaults]\n{TABLE}',
+        {"s.csv": b"\xff\xfe\x00position\n"},
+        ["supports_csv", "s.csv is not a CSV table of UTF-8 text"],
+    ),
+    "irregularity-csv-not-text": (
+        f'irregularity_csv = "p.csv"\n{SPAN}',
+        {"p.csv": b"\xff\xfe\x00position\n"},
+        ["irregularity_csv", "p.csv is not a CSV table of UTF-8 text"],
+    ),
+    "no-room-for-the-droppers": (
+        "[[span]]\nlength = 8.0\ndropper_count = 9\n",
+        {},
+        ["dropper_end_distance = 5 m", "no room in a span of 8 m"],
+    ),
+    "droppers-a-hair-apart": (
+        "[[span]]\nlength = 60.0\ndropper_count = 4611686018427387904\n",
+        {},
+        ["dropper_count = 4611686018427387904", "closer than 0.1 m"],
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", MALFORMED_LINES)
+def test_a_line_file_of_the_wrong_shape_is_one_line(tmp_path, kind):
+    """A line file whose tables are of the wrong type (a number or a list of numbers where
+    [[span]] tables go, a number for [defaults]), whose CSV table is not numbers, not text or
+    has rows of the wrong length, or whose dropper_count cannot fit its span: ``lines FILE``
+    refuses it in one line naming the file, the entry and what is accepted (they were
+    TypeError and AttributeError tracebacks), also with --plot."""
+    text, tables, words = MALFORMED_LINES[kind]
+    for name, data in tables.items():
+        (tmp_path / name).write_bytes(data)
+    path = _write(tmp_path, text)
+    for extra in ([], ["--plot", str(tmp_path / "line.png")]):
+        refused(cli_in_process(["lines", path, *extra], tmp_path), "line file line.toml", *words)
+    assert not (tmp_path / "line.png").exists()
+
+
 def test_supports_out_of_order_in_a_csv_are_refused(tmp_path):
     (tmp_path / "s.csv").write_text("position\n0\n60\n50\n")
     path = _write(tmp_path, f'supports_csv = "s.csv"\n[defaults]\n{TABLE}presag = 0.0\n')

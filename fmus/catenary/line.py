@@ -24,7 +24,7 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 #: the folder of the built-in lines
 LINES_DIR = Path(__file__).resolve().parent / "lines"
@@ -69,6 +69,8 @@ TOP_KEYS = (
 #: keys of the ``[masses]`` table: the clamps' masses on either wire at every dropper [kg] and
 #: the droppers' own mass [kg/m], half of each dropper at each of its clamps
 MASS_KEYS = ("carrier_clamp", "contact_clamp", "dropper_mass_per_length")
+#: the closest that dropper_count may set the droppers [m] (real ones are 5-10 m apart)
+MIN_DROPPER_SPACING = 0.1
 #: the largest contact-wire height deviation an irregularity profile may give [m]
 MAX_IRREGULARITY = 0.05
 CSV_COLUMNS = (
@@ -349,7 +351,7 @@ class _Reader:
     def __init__(self, path: Path):
         self.path = path
 
-    def fail(self, where: str, text: str):
+    def fail(self, where: str, text: str) -> NoReturn:
         raise ValueError(f"line file {self.path.name}: {where}: {text}")
 
     def number(self, where: str, key: str, value: Any, positive=False, non_negative=False):
@@ -368,6 +370,30 @@ class _Reader:
         if not isinstance(value, list) or not value:
             self.fail(where, f"{key} = {value!r} is not a list of numbers; give [x1, x2, ...]")
         return tuple(self.number(where, f"{key}[{i}]", v) for i, v in enumerate(value, 1))
+
+    def table(self, where: str, value: Any, example: str) -> dict:
+        """``value`` where it is a TOML table, else a failure saying what a table looks like."""
+        if not isinstance(value, dict):
+            self.fail(where, f"{value!r} is not a table; give {example}")
+        return value
+
+    def tables(self, key: str, value: Any, example: str) -> list[dict]:
+        """``value`` where it is a list of tables (``[[key]]`` entries), else a failure."""
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            self.fail(
+                "top level", f"{key} = {value!r} is not a list of [[{key}]] tables; give {example}"
+            )
+        return value
+
+    def file_name(self, key: str, value: Any) -> str:
+        """``value`` where it is a file name (a string), else a failure."""
+        if not isinstance(value, str) or not value:
+            self.fail(
+                "top level",
+                f"{key} = {value!r} is not a file name; give the name of a CSV file beside the "
+                f'line file ({key} = "table.csv")',
+            )
+        return value
 
     def known(self, where: str, entry: dict, keys) -> None:
         for key in entry:
@@ -407,8 +433,22 @@ class _Reader:
             )
             if count == 1:
                 droppers = (length / 2,)
+            elif 2 * end >= length:
+                self.fail(
+                    where,
+                    f"dropper_count = {count} droppers from dropper_end_distance = {end:g} m of "
+                    f"each support leave no room in a span of {length:g} m; give a "
+                    f"dropper_end_distance below half the span ({length / 2:g} m)",
+                )
             else:
                 step = (length - 2 * end) / (count - 1)
+                if step < MIN_DROPPER_SPACING:  # before the droppers are made: 2^62 of them
+                    self.fail(
+                        where,
+                        f"dropper_count = {count} puts the droppers {step:.3g} m apart, closer "
+                        f"than {MIN_DROPPER_SPACING:g} m; give fewer droppers (dropper spacings "
+                        "are metres)",
+                    )
                 droppers = tuple(end + k * step for k in range(count))
         if any(b <= a for a, b in zip(droppers, droppers[1:], strict=False)):
             self.fail(where, f"droppers {_fmt(droppers)} m must be strictly increasing")
@@ -483,7 +523,10 @@ def read_line(name_or_path: str | Path, relative_to: Path | None = None) -> Line
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"line file {path.name}: not valid TOML ({err})") from None
     r.known("top level", data, TOP_KEYS)
-    values = _flatten(data.get("catenary", {}))
+    if not isinstance(data.get("description", ""), str):
+        r.fail("top level", f"description = {data['description']!r} is not a string; give text")
+    catenary = r.table("[catenary]", data.get("catenary", {}), "[catenary] dropper_stiffness = ...")
+    values = _flatten(catenary)
     for key, value in values.items():
         if key not in LINE_WIDE_KEYS:
             r.fail(
@@ -492,7 +535,7 @@ def read_line(name_or_path: str | Path, relative_to: Path | None = None) -> Line
                 "run's own values, such as speed and grid, belong in the case)",
             )
         values[key] = r.number("[catenary]", key, value)
-    defaults = data.get("defaults", {})
+    defaults = r.table("[defaults]", data.get("defaults", {}), "[defaults] presag_ratio = ...")
     r.known("[defaults]", defaults, SPAN_KEYS + SUPPORT_KEYS)
     span_defaults = {k: v for k, v in defaults.items() if k in SPAN_KEYS}
     sup_defaults = {k: v for k, v in defaults.items() if k in SUPPORT_KEYS}
@@ -511,10 +554,13 @@ def read_line(name_or_path: str | Path, relative_to: Path | None = None) -> Line
                 "supports_csv and [[span]] / [[support]] both given; describe the supports in "
                 "the CSV table or in the TOML, one of them",
             )
-        span_entries, support_entries = _read_csv(r, path.parent / str(data["supports_csv"]))
+        csv_name = r.file_name("supports_csv", data["supports_csv"])
+        span_entries, support_entries = _read_csv(r, path.parent / csv_name)
     else:
-        span_entries = data.get("span", [])
-        support_entries = data.get("support", [])
+        span_entries = r.tables("span", data.get("span", []), "[[span]] length = 60.0 ...")
+        support_entries = r.tables(
+            "support", data.get("support", []), "[[support]] carrier_height = 1.2 ..."
+        )
     if not span_entries:
         r.fail("top level", "no spans; give [[span]] entries (length, droppers, ...)")
     spans = tuple(
@@ -605,16 +651,15 @@ def read_line(name_or_path: str | Path, relative_to: Path | None = None) -> Line
                 f"{sup.contact_height:g} m; the carrier wire hangs above the contact wire",
             )
     _check_stitches(r, supports, spans)
-    masses_table = data.get("masses", {})
-    if not isinstance(masses_table, dict):
-        r.fail("top level", "masses must be a table: [masses] carrier_clamp = ..., ...")
+    masses_table = r.table("[masses]", data.get("masses", {}), "[masses] carrier_clamp = ...")
     r.known("[masses]", masses_table, MASS_KEYS)
     masses = tuple(
         r.number("[masses]", k, masses_table.get(k, 0.0), non_negative=True) for k in MASS_KEYS
     )
     irregularity = None
     if "irregularity_csv" in data:
-        irregularity = _read_irregularity(r, path.parent / str(data["irregularity_csv"]))
+        csv_name = r.file_name("irregularity_csv", data["irregularity_csv"])
+        irregularity = _read_irregularity(r, path.parent / csv_name)
     return Line(
         name=path.stem,
         description=str(data.get("description", "")),
@@ -671,12 +716,8 @@ def _check_stitches(r: _Reader, supports: list[LineSupport], spans) -> None:
 def _read_irregularity(r: _Reader, path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(positions, deviations) of an irregularity profile: a CSV with the columns position
     [m along the line] and deviation [m, upward positive], positions increasing."""
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as err:
-        r.fail("irregularity_csv", f"{path.name} cannot be read ({err.strerror})")
-    if len(rows) < 2 or set(rows[0]) != {"position", "deviation"}:
+    header, rows = _csv_rows(r, "irregularity_csv", path)
+    if len(rows) < 2 or set(header) != {"position", "deviation"}:
         r.fail(
             "irregularity_csv",
             f"{path.name} needs the columns position, deviation and at least two rows",
@@ -706,17 +747,36 @@ def _read_irregularity(r: _Reader, path: Path) -> tuple[tuple[float, ...], tuple
     return tuple(xs), tuple(zs)
 
 
+def _csv_rows(r: _Reader, key: str, path: Path) -> tuple[list[str], list[dict]]:
+    """(header, rows as dicts) of the CSV table ``key`` names; a failure naming the file where
+    it cannot be read, is not UTF-8 text or a row has more or fewer cells than the header."""
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)  # extra cells under the key None, missing ones None
+            rows = list(reader)
+            header = list(reader.fieldnames or ())
+    except OSError as err:
+        r.fail(key, f"{path.name} cannot be read ({err.strerror or err})")
+    except (UnicodeDecodeError, csv.Error) as err:
+        r.fail(key, f"{path.name} is not a CSV table of UTF-8 text ({err})")
+    for k, row in enumerate(rows, 2):
+        missing = sum(row[h] is None for h in header)
+        if None in row or missing:
+            cells = len(header) + len(row.get(None, ())) - missing  # type: ignore[call-overload]
+            r.fail(
+                f"{path.name} row {k}",
+                f"{cells} cells, the header {len(header)} ({', '.join(header)}); give one value "
+                "per column (an empty cell for a value left out)",
+            )
+    return header, rows
+
+
 def _read_csv(r: _Reader, path: Path) -> tuple[list[dict], list[dict]]:
     """Span and support entries from a CSV table of supports (one row per support; the span
     columns of a row describe the span that starts there: the last row's are ignored)."""
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as err:
-        r.fail("supports_csv", f"{path.name} cannot be read ({err.strerror})")
+    header, rows = _csv_rows(r, "supports_csv", path)
     if len(rows) < 2:
         r.fail("supports_csv", f"{path.name} has {len(rows)} rows; a line needs two supports")
-    header = list(rows[0])
     r.known(f"{path.name} header", dict.fromkeys(header), CSV_COLUMNS)
     if "position" not in header:
         r.fail(f"{path.name} header", "no position column; give the supports' positions [m]")
