@@ -621,3 +621,57 @@ def test_a_study_with_bad_arguments_writes_nothing(tmp_path):
     with pytest.raises(CaseError):
         convergence(load_case("thesis-tc1"), tmp_path / "c", levels=9)
     assert list(tmp_path.iterdir()) == []
+
+
+#: a line file that reads (three spans, a stitch wire, a CSV-free irregularity-free line): the
+#: fuzz below replaces one value, table or list of it at a time
+LINE_BASE = {
+    "description": "three spans",
+    "catenary": {"dropper_stiffness": 1e5},
+    "defaults": {"dropper_count": 9, "presag_ratio": 0.001, "carrier_height": 1.2},
+    "masses": {"carrier_clamp": 0.165},
+    "span": [{"length": 60.0}, {"length": 66.0, "dropper_end_distance": 4.0}, {"length": 54.0}],
+    "support": [{}, {"stiffness": 1e6}, {"steady_arm_mass": 1.0}, {}],
+}
+
+
+def _fuzzed_lines(seed: int, n: int):
+    """LINE_BASE with one entry (a top-level key, a key of a table, of a span or a support,
+    an unknown key) set to a random TOML value, ``n`` times."""
+    import copy
+
+    rng = random.Random(seed)
+    for _ in range(n):
+        data = copy.deepcopy(LINE_BASE)
+        where = rng.choice(["top", "catenary", "defaults", "masses", "span", "support"])
+        if where == "top":
+            keys = ["description", "catenary", "defaults", "masses", "span", "support",
+                    "supports_csv", "irregularity_csv", "source", "spam"]  # fmt: skip
+            data[rng.choice(keys)] = _random_value(rng)
+        elif where in ("span", "support"):
+            entry = rng.choice(data[where])
+            keys = ["length", "droppers", "dropper_count", "dropper_lengths", "presag", "spam"]
+            if where == "support":
+                keys = ["position", "carrier_height", "contact_height", "stiffness",
+                        "steady_arm_mass", "stitch_length", "spam"]  # fmt: skip
+            entry[rng.choice(keys)] = _random_value(rng)
+        else:
+            data[where][rng.choice([*data[where], "gravity", "spam"])] = _random_value(rng)
+        yield data
+
+
+def test_fuzz_line_files(tmp_path):
+    """Random values of every TOML type in every place of a line file (a table, a list of
+    tables, a span's or a support's key, a file name): ``lines FILE`` describes the line
+    (exit 0) or refuses it in one line (exit 2), never a traceback."""
+    drawn = refused = 0
+    for i, data in enumerate(_fuzzed_lines(seed=29, n=150)):
+        path = tmp_path / f"l{i}.toml"
+        path.write_text(tomli_w.dumps(data))
+        r = cli_in_process(["lines", path], tmp_path)
+        if r.returncode == 0:
+            drawn += 1
+        else:
+            _refused(r, f"line file l{i}.toml")
+            refused += 1
+    assert drawn and refused  # both kinds of outcome were met
