@@ -4,8 +4,11 @@ built-in lines, or one line file described and its static shape drawn)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from master.case import builtin_cases
 from master.errors import CaseError
+from master.files import check_output_file
 
 
 def cases_arguments(parser) -> None:
@@ -25,6 +28,22 @@ def lines_arguments(parser) -> None:
     parser.add_argument("--plot", metavar="PNG", help="draw the line's static shape into PNG")
 
 
+#: the first bytes of every PNG file
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_plot(path: Path) -> None:
+    """CaseError where ``lines --plot`` cannot write its PNG at ``path`` or would replace a
+    file it should not: another file than a PNG, or a file of a run's folder (case.toml
+    beside it: its results); checked before the line is read."""
+    check_output_file(path, "--plot", ".png", magic=PNG_SIGNATURE)
+    if path.is_file() and (path.parent / "case.toml").is_file():
+        raise CaseError(
+            f"--plot {str(path)!r} is in the output folder of a run (its case.toml is beside "
+            "it): a run's files are not replaced; give another name or folder"
+        )
+
+
 def lines_main(args) -> int:
     from fmus.catenary.line import builtin_lines, read_line
 
@@ -37,12 +56,14 @@ def lines_main(args) -> int:
                 f"{name:<{width}}  {len(line.spans)} spans, {line.length:g} m: {line.description}"
             )
         return 0
+    if args.plot is not None:
+        _check_plot(Path(args.plot))
     try:
         line = read_line(args.line)
     except ValueError as err:
         raise CaseError(str(err)) from None
     spans = line.span_lengths
-    if args.plot:
+    if args.plot is not None:
         from fmus.catenary import CatenaryParams
         from fmus.catenary.fixed import line_static
         from master.pictures.line import plot_line

@@ -64,8 +64,11 @@ def read_text(path: Path, what: str, error: type[Exception] = CaseError) -> str:
 # ------------------------------------------------------------------ where files go
 def check_creatable(path: Path, what: str, shown: Path | None = None) -> None:
     """CaseError where the folder ``path`` cannot be made or written: its nearest existing
-    ancestor is a file, or this user cannot write there (os.access; nothing is created).
-    ``shown``: the path the message names (default ``path``)."""
+    ancestor is a file, or this user cannot write there: os.access, then a nameless temporary
+    file made and gone at once (for root, whom os.access allows everything, in /proc or /sys;
+    nothing is left). ``shown``: the path the message names (default ``path``)."""
+    import tempfile
+
     name = str(shown if shown is not None else path)
     probe = Path(path)
     while not probe.exists():
@@ -74,6 +77,45 @@ def check_creatable(path: Path, what: str, shown: Path | None = None) -> None:
         raise CaseError(f"{what} {name!r}: {str(probe)!r} is a file, not a folder")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise CaseError(f"{what} {name!r}: {str(probe)!r} is not writable")
+    try:
+        tempfile.TemporaryFile(dir=probe).close()
+    except OSError as err:
+        raise CaseError(
+            f"{what} {name!r}: {str(probe)!r} is not writable ({err.strerror or err})"
+        ) from None
+
+
+def check_output_file(path: Path, what: str, suffix: str, magic: bytes | None = None) -> Path:
+    """``path`` where a file ending in ``suffix`` (".png") can be written there, else
+    CaseError in one line: a folder, another suffix, a folder that does not exist or is a
+    file, a folder that cannot be written (:func:`check_creatable`), or (``magic``: the first
+    bytes of such a file) an existing file that does not start with them, which is not
+    replaced. Nothing is written."""
+    path = Path(path)
+    if path.is_dir():
+        raise CaseError(
+            f"{what} {str(path)!r} is a folder, not a file: give a file name (it must end in "
+            f"{suffix})"
+        )
+    if path.suffix.lower() != suffix:
+        raise CaseError(f"{what} {str(path)!r} must end in {suffix}")
+    folder = path.parent
+    if not folder.is_dir():
+        why = "is a file, not a folder" if folder.exists() else "does not exist"
+        raise CaseError(f"{what} {str(path)!r}: its folder {str(folder)!r} {why}")
+    check_creatable(folder, what, shown=path)
+    if magic is not None and path.exists():
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(len(magic))
+        except OSError as err:
+            raise CaseError(f"{what} {str(path)!r} cannot be read ({err.strerror})") from None
+        if head != magic:
+            raise CaseError(
+                f"{what} {str(path)!r} exists and is not a {suffix} file: it is not replaced; "
+                "give another name, or remove it first"
+            )
+    return path
 
 
 # ------------------------------------------------------------------ JSON out
@@ -211,19 +253,30 @@ def check_names(names: Sequence[str]) -> list[str]:
 
 def read_timeseries_csv(path: Path | str) -> dict[str, NDArray[np.float64]]:
     """``{name: float64 array}`` of a CSV record, in the file's column order. A file with a
-    header and no rows gives empty arrays. ValueError for a missing header or a row of the
-    wrong length."""
-    with open(path, encoding="utf-8") as fh:
-        header = fh.readline().rstrip("\r\n")
-        lines = [ln for ln in fh if ln.strip()]
+    header and no rows gives empty arrays. ValueError (one line naming the file and the row)
+    for a file that is missing, not UTF-8 text, without a header, with a row of the wrong
+    length (a file cut short) or a value that is not a number."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline().rstrip("\r\n")
+            lines = [ln for ln in fh if ln.strip()]
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} cannot be read: {err}") from None
     if not header:
         raise ValueError(f"{path}: no header line of column names")
     names = header.split(",")
     if not lines:
         return {n: np.empty(0) for n in names}
-    data = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2)
-    if data.shape[1] != len(names):
-        raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} values per row")
+    for row, line in enumerate(lines, 1):
+        if line.count(",") != len(names) - 1:
+            raise ValueError(
+                f"{path} row {row} has {line.count(',') + 1} values, the header "
+                f"{len(names)}" + ("" if line.endswith("\n") else " (the file is cut short)")
+            )
+    try:
+        data = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2)
+    except ValueError as err:
+        raise ValueError(f"{path} holds a value that is not a number ({err})") from None
     return {n: data[:, i].copy() for i, n in enumerate(names)}
 
 

@@ -884,3 +884,33 @@ def test_a_saved_state_holds_the_stitch_wires_and_bodies(tmp_path, formulation):
     _run(model, 100)  # elsewhere
     model.set_state(saved)
     assert np.array_equal(_run(model, 300), a)
+
+
+PLOT_TARGETS = {
+    "a-folder": (".", "is a folder"),
+    "a-run-summary": ("run/summary.json", "must end in .png"),
+    "a-run-figure": ("run/uplift.png", "in the output folder of a run"),
+    "a-text-file": ("notes.txt", "must end in .png"),
+    "a-png-that-is-not-one": ("table.png", "is not a .png file"),
+    "below-a-file": ("notes.txt/line.png", "is a file, not a folder"),
+    "no-folder": ("no/line.png", "does not exist"),
+    "proc": ("/proc/line.png", "is not writable"),
+}
+
+
+@pytest.mark.parametrize("kind", PLOT_TARGETS)
+def test_lines_plot_refuses_a_place_it_cannot_or_must_not_write(tmp_path, kind):
+    """``lines --plot`` given a folder, a run's summary.json or figure, a file that is not a
+    PNG, a path below a file or in /proc: one line before the line is read, every file as it
+    was (it was a traceback, or the PNG written over the file: a run's summary.json too)."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "case.toml").write_text('name = "thesis-tc1"\n')
+    (run / "summary.json").write_text("{}")
+    (run / "uplift.png").write_bytes(b"\x89PNG\r\n\x1a\n a run's figure")
+    (tmp_path / "notes.txt").write_text("my notes")
+    (tmp_path / "table.png").write_text("a,b\n1,2\n")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    target, words = PLOT_TARGETS[kind]
+    refused(cli_in_process(["lines", "mixed-spans", "--plot", target], tmp_path), "--plot", words)
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before

@@ -25,6 +25,7 @@ import pytest
 
 from master.case import load_case
 from master.files import iter_fields, read_fields, read_timeseries_csv
+from tests.cli_helpers import cli_in_process, refused
 
 T_END = 0.4
 FIELDS = 0.05
@@ -263,6 +264,73 @@ def test_a_failed_film_leaves_the_earlier_one(runs, tmp_path, monkeypatch):
         animate(out, fmt="gif", progress=False, dpi=30)
     assert (out / "animation.gif").read_bytes() == b"the earlier film"
     assert sorted(p.name for p in out.iterdir() if "animation" in p.name) == ["animation.gif"]
+
+
+def _cut(text: str) -> str:
+    """``text`` cut in the middle of its fifth line (a run's file cut short)."""
+    lines = text.splitlines(keepends=True)
+    return "".join(lines[:4]) + lines[4][:10]
+
+
+def _letters(text: str) -> str:
+    """``text``'s header and one row of letters in every column."""
+    header = text.splitlines()[0]
+    return f"{header}\n{','.join('x' for _ in header.split(','))}\n"
+
+
+#: damage to a run folder: (the file, what it is made to hold, words of the refusal)
+DAMAGED_RUNS = {
+    "timeseries-cut-mid-line": ("timeseries.csv", _cut, ["timeseries.csv row 4", "cut short"]),
+    "timeseries-empty": ("timeseries.csv", lambda t: "", ["timeseries.csv", "no header"]),
+    "timeseries-not-numbers": ("timeseries.csv", _letters, ["timeseries.csv", "not a number"]),
+    "timeseries-not-text": ("timeseries.csv", b"\xff\xfe\x00", ["timeseries.csv", "utf-8"]),
+    "timeseries-of-something-else": (
+        "timeseries.csv",
+        lambda t: "x,y\n1,2\n",
+        ["no column time, contact_force"],
+    ),
+    "geometry-empty": ("catenary_geometry.npz", b"", ["catenary_geometry.npz", "not a catenary"]),
+    "geometry-not-npz": (
+        "catenary_geometry.npz",
+        b"PK\x03\x04cut",
+        ["catenary_geometry.npz", "not a catenary"],
+    ),
+}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("kind", DAMAGED_RUNS)
+def test_animate_of_a_damaged_run_is_one_line(runs, tmp_path, kind):
+    """A run folder whose timeseries.csv is cut mid-line, empty, not numbers, not text or
+    another table, or whose geometry record is empty or not one: ``animate`` refuses it in
+    one line naming the file (were ValueError, KeyError, EOFError tracebacks), no film."""
+    name, damage, words = DAMAGED_RUNS[kind]
+    run = tmp_path / "run"
+    shutil.copytree(runs["thesis-tc1"], run)
+    target = run / name
+    data = damage if isinstance(damage, bytes) else damage(target.read_text())
+    target.write_bytes(data if isinstance(data, bytes) else data.encode())
+    refused(cli_in_process(["animate", run, "--format", "gif"], tmp_path), *words)
+    assert not list(run.glob("*animation*"))
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("place", ["below-a-file", "proc", "a-folder", "no-folder"])
+def test_animate_out_where_it_cannot_be_written_is_one_line(runs, tmp_path, place):
+    """``animate --out`` below a file, in /proc (which even root cannot write), a folder, in
+    a folder that does not exist: one line before any frame (/proc was a traceback after
+    every frame was drawn), nothing written."""
+    out = {
+        "below-a-file": runs["thesis-tc1"] / "summary.json" / "film.gif",
+        "proc": Path("/proc/film.gif"),
+        "a-folder": tmp_path,
+        "no-folder": tmp_path / "no" / "film.gif",
+    }[place]
+    words = {"below-a-file": "is a file, not a folder", "proc": "is not writable",
+             "a-folder": "is a folder", "no-folder": "does not exist"}[place]  # fmt: skip
+    r = cli_in_process(["animate", runs["thesis-tc1"], "--format", "gif", "--out", out], tmp_path)
+    refused(r, "--out", words)
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.fmu

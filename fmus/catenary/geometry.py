@@ -395,8 +395,15 @@ def _build(cls, data: dict, prefix: str = ""):
 def load(path: Path) -> Geometry:
     """The record saved at ``path`` (:meth:`LineGeometry.save`); ValueError where the file
     is not one."""
-    with np.load(Path(path), allow_pickle=False) as npz:
-        data = dict(npz.items())
+    import zipfile
+
+    try:
+        with np.load(Path(path), allow_pickle=False) as npz:
+            data = dict(npz.items())
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as err:  # empty, cut, not an npz
+        raise ValueError(
+            f"{path} is not a catenary geometry record (a .npz file): {err}; run the case again"
+        ) from None
     kind = str(data.pop("kind", ""))
     version = int(data.pop("version", -1))
     if kind not in _KINDS or version != VERSION:

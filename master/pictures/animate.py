@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from master.errors import CaseError
-from master.files import fields_times, read_timeseries_csv
+from master.files import check_output_file, fields_times, read_timeseries_csv
 from master.pictures.scene import MIN_MM, CatenaryFigure, Scene
 
 FORMATS = ("mp4", "gif")
@@ -104,12 +104,8 @@ def _check(run_dir: Path, fmt: str | None, out: Path | None, every: int, width, 
             "(e.g. apt-get install ffmpeg) or use --format gif"
         )
     path = out if out is not None else run_dir / f"animation.{fmt}"
-    if path.suffix != f".{fmt}":
-        raise CaseError(f"--out {path} must end in .{fmt} for --format {fmt}")
-    if not path.parent.is_dir():
-        raise CaseError(f"--out {path}: its folder {path.parent} does not exist")
-    if path.is_dir():
-        raise CaseError(f"--out {path} is a folder: give a file name ending in .{fmt}")
+    # a folder, below a file, a place that cannot be written (/proc): before any frame
+    check_output_file(path, "--out", f".{fmt}")
     return fmt, path, fields
 
 
@@ -120,7 +116,14 @@ def _trace(run_dir: Path, scene: Scene):
     ts = run_dir / "timeseries.csv"
     if not ts.is_file():
         return None
-    cols = read_timeseries_csv(ts)
+    fix = "run the case again, or move timeseries.csv away for a film without the force trace"
+    try:
+        cols = read_timeseries_csv(ts)
+    except ValueError as err:
+        raise CaseError(f"{err}: {fix}") from None
+    lacking = [c for c in ("time", "contact_force") if c not in cols]
+    if lacking:
+        raise CaseError(f"{ts} has no column {', '.join(lacking)}: it is not a run's; {fix}")
     t = cols["time"]
     if t.size < 2:
         return None
@@ -207,7 +210,7 @@ def animate(
         signal.signal(signal.SIGTERM, term)
         bar.close()
         tmp.unlink(missing_ok=True)
-    if path.parent.resolve() == run_dir.resolve() and (run_dir / "report.html").exists():
+    if path.parent.resolve() == run_dir.resolve() and (run_dir / "report.html").is_file():
         from master import report
 
         report.write_run_report(run_dir)  # the run's page links its new film
