@@ -113,6 +113,7 @@ class FmiStatus:
     # pythonfmu's
     vars: Any
     log: Callable[..., None]
+    _get_log_queue: Callable[[], Any]
 
     def __init_subclass__(cls, **kwargs):
         """Guard each method of :data:`ENTRIES` of the class (pythonfmu makes a new class at
