@@ -156,7 +156,7 @@ def _capped(limit_bytes: int):
     return lambda: resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
 
 
-@pytest.mark.parametrize("formulation", ["LS", "SS"])
+@pytest.mark.parametrize("formulation", [pytest.param("LS", marks=pytest.mark.slow), "SS"])
 def test_a_huge_line_is_refused_before_it_is_built(tmp_path, formulation):
     """A line of 20,000 spans (a static solution of 12 million nodes per wire at dx = 0.1 m,
     about 49 GB) in a process capped at 3 GiB: one line naming the size and the limit, exit 2,
@@ -177,6 +177,7 @@ def test_a_huge_line_is_refused_before_it_is_built(tmp_path, formulation):
     assert not out.exists() and not fmu_dir.exists()
 
 
+@pytest.mark.slow
 def test_allow_large_does_not_build_what_cannot_fit(tmp_path):
     """--allow-large lifts the project's limit, not the memory there is: a line of 2,000
     spans at dx = 0.1 m (about 4.9 GB to build) in a process capped at 3 GiB is refused in one
