@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import master
 from master.files import read_timeseries_csv
 
 pytestmark = pytest.mark.fmu
@@ -137,24 +138,38 @@ def test_two_runs_into_one_folder_do_not_mix(all_fmus, tmp_path):
         assert (case["catenary"]["speed_kmh"] == 200.0) == (winner is b)
 
 
-@pytest.mark.parametrize("workers", [False, True], ids=["in-process", "post-workers"])
-def test_a_run_leaves_nothing_in_the_temporary_folder(all_fmus, tmp_path, workers):
+@pytest.mark.parametrize(
+    "workers, home",
+    [(False, True), (True, True), (True, False)],
+    ids=["in-process", "post-workers", "post-workers-no-home"],
+)
+def test_a_run_leaves_nothing_in_the_temporary_folder(all_fmus, tmp_path, workers, home):
     """The FMUs a run extracts (each instance its own folder: fmpy's default left both in the
-    temporary folder after every run) and anything its workers make are gone when it ends.
-    The temporary folder is a short path of its own (a pytest-xdist worker's tmp_path is too
-    long for the workers' socket, which the next test covers)."""
+    temporary folder after every run) and anything its workers make are gone when it ends,
+    also without a writable home (matplotlib's temporary config folder, which a worker left
+    behind: its atexit never runs in a pool worker). The temporary folder is a short path of
+    its own (a pytest-xdist worker's tmp_path is too long for the workers' socket, which the
+    next test covers)."""
+    env = dict(_env(all_fmus))
+    if not home:
+        (tmp_path / "home").write_text("a file: no config folder can be made below it")
+        env["HOME"] = str(tmp_path / "home")
+        for key in ("MPLCONFIGDIR", "XDG_CONFIG_HOME", "XDG_CACHE_HOME"):
+            env.pop(key, None)
     with tempfile.TemporaryDirectory(prefix="pc-") as tmp:
         args = ["run", "--out", str(tmp_path / "r"), "--set", "simulation.t_end=0.3"]
         r = subprocess.run(
             _cmd(args + ([] if workers else ["--no-post-workers"])),
             cwd=tmp_path,
-            env=dict(_env(all_fmus), TMPDIR=tmp),
+            env=dict(env, TMPDIR=tmp),
             capture_output=True,
             text=True,
             timeout=600,
         )
         assert r.returncode == 0, r.stderr
-        assert sorted(p.name for p in Path(tmp).iterdir()) == []
+        # without a home the compiled loop's cache is there, on purpose (master.paths)
+        kept = [] if home else [f"pantocat-{master.__version__}"]
+        assert sorted(p.name for p in Path(tmp).iterdir()) == kept
 
 
 def test_workers_that_cannot_start_leave_the_work_to_the_master(all_fmus, tmp_path):

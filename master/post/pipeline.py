@@ -189,6 +189,7 @@ def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
     t0 = time.perf_counter()
     for m in modules:
         importlib.import_module(m)
+    _remove_matplotlib_temp_folder_at_exit()
     log.info(
         "%s worker (pid %d) ready: imported %s in %.2f s (peak RSS %.0f MiB)",
         name,
@@ -197,6 +198,25 @@ def _init_worker(name: str, modules: tuple[str, ...], log_level: int, log_queue,
         time.perf_counter() - t0,
         peak_rss_mib(),
     )
+
+
+def _remove_matplotlib_temp_folder_at_exit() -> None:
+    """Where its config folder cannot be written (no writable home), matplotlib makes a
+    temporary one at import and removes it with ``atexit``, which a pool worker never runs:
+    the worker removes it when it ends (a multiprocessing finalizer), so a run leaves none."""
+    import shutil
+    import sys
+    import tempfile
+    from multiprocessing.util import Finalize
+
+    mpl = sys.modules.get("matplotlib")
+    if mpl is None:
+        return
+    folder = Path(mpl.get_configdir())
+    if folder.parent == Path(tempfile.gettempdir()) and folder.name.startswith("matplotlib-"):
+        Finalize(
+            None, shutil.rmtree, args=(folder,), kwargs={"ignore_errors": True}, exitpriority=0
+        )
 
 
 # ------------------------------------------------------------------ in the master
