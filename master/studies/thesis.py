@@ -69,7 +69,8 @@ def thesis_report(out: Path, quick: bool = False) -> dict:
     ``quick`` shortens the runs to 3 s (for tests; the numbers are then not the thesis's)."""
     check_creatable(out, "output folder")  # refused before any work; made at the first write
     make_folder(out)
-    over = ["simulation.t_end=3.0"] if quick else []
+    # the runs without their own figures: the report links the comparisons' (compare.py)
+    over = ["simulation.plots=false"] + (["simulation.t_end=3.0"] if quick else [])
     res = {}
     for case in ("thesis-tc1", "thesis-tc2"):
         res[case] = compare(load_case(case, over), out / case.split("-")[1], quiet=True)
