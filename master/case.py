@@ -230,6 +230,8 @@ class Case:
             name = CATENARY_ALIASES.get(sub, sub)  # --set replaces the key by either name
             for old in [k for k in self.catenary if CATENARY_ALIASES.get(k, k) == name]:
                 del self.catenary[old]
+            if name == "line_file":  # given on the command line: relative to this folder
+                value = line_value(value, None, f"--set {key}")
             self.catenary[sub] = value
         else:
             self.pantograph_set(sub, value)
@@ -448,16 +450,28 @@ def load_case(case: str | Path | None, overrides: list[str] | None = None) -> Ca
 
 def _line_beside(case: Case, path: Path) -> None:
     """A case file's line file (``line_file``, or ``line``, its name before) is found beside
-    the case file, from any folder: a path relative to it becomes absolute; a line that is
-    neither a built-in one nor a file is a CaseError naming the case file."""
+    the case file, from any folder (:func:`line_value`)."""
     for key, value in case.catenary.items():
-        if CATENARY_ALIASES.get(key, key) == "line_file" and isinstance(value, str) and value:
-            from fmus.catenary.line import line_file_value
+        if CATENARY_ALIASES.get(key, key) == "line_file":
+            case.catenary[key] = line_value(value, path.parent, f"case file {str(path)!r}")
 
-            try:
-                case.catenary[key] = line_file_value(value, path.parent)
-            except ValueError as err:
-                raise CaseError(f"case file {str(path)!r}: catenary: {err}") from None
+
+def line_value(value, relative_to: Path | None, where: str):
+    """A line (``catenary.line_file``) as the effective case holds it: a built-in line's name
+    as given, a path made absolute, relative to the folder it was given in (``relative_to``:
+    the case file's or the sweep file's; None: the current folder, for ``--set``), so that
+    the run, its post-processing, ``animate`` and ``case.toml`` run again find it from any
+    folder. A line that is neither a built-in one nor a file is a CaseError naming ``where``;
+    a value that is no name (not a string, or empty: no line) is left to the checks of the
+    catenary values."""
+    if not isinstance(value, str) or not value:
+        return value
+    from fmus.catenary.line import line_file_value
+
+    try:
+        return line_file_value(value, relative_to)
+    except ValueError as err:
+        raise CaseError(f"{where}: catenary: {err}") from None
 
 
 def write_case(case: Case, path: Path) -> None:

@@ -152,6 +152,27 @@ def test_a_case_names_its_line_beside_it_and_refuses_a_missing_one(tmp_path):
         catenary_values(load_case("thesis-tc1-ls", ['catenary.line="nowhere.toml"']))
 
 
+@pytest.mark.parametrize("key", ["line", "line_file"])
+def test_a_line_given_relative_on_the_command_line_is_stored_absolute(tmp_path, monkeypatch, key):
+    """A line path given relative by --set is the file relative to the current folder, and
+    the effective case holds it absolute: the run folder's case.toml (what the run's
+    post-processing, animate and a rerun read) finds the line from any other folder, where
+    a relative name would be looked for beside case.toml and not be found (issue 29)."""
+    from master.case import write_case
+
+    six = _write(tmp_path, _periodic_text(6), "six.toml").resolve()
+    (tmp_path / "run").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path)
+    eff = load_case("thesis-tc1-ls", [f'catenary.{key}="six.toml"'])
+    assert eff.catenary[key] == str(six)
+    write_case(eff, tmp_path / "run" / "case.toml")
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert load_case(str(tmp_path / "run" / "case.toml")).catenary[key] == str(six)
+    with pytest.raises(CaseError, match=f"--set catenary.{key}: .*neither a built-in line"):
+        load_case("thesis-tc1-ls", [f'catenary.{key}="six.toml"'])  # not in this folder
+
+
 def _ss_against_ls(line: str, t_end: float = 4.0) -> tuple[float, float]:
     """(head, filtered-force) fits of the SS default on ``line`` against the LS of the same
     line: the EN pantograph from the middle of span 3 at 250 km/h, dx 0.2 m, in-process."""
