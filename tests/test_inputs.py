@@ -308,6 +308,60 @@ def test_fuzz_case_loader_and_set_parser(tmp_path):
     assert loaded and refused  # both kinds of outcome were met
 
 
+#: the keys whose one value is a list of numbers
+LIST_KEYS = ("simulation.analysis_window", "catenary.dropper_positions")
+
+
+def _one_run_value(key: str, value) -> bool:
+    """Whether ``value`` can be one run's value of ``key``: a number (finite), a boolean or a
+    string, or for the keys that take a list, a list of finite numbers."""
+    if isinstance(value, list):
+        return key in LIST_KEYS and all(
+            _one_run_value("", x) and not isinstance(x, bool | str) for x in value
+        )
+    if isinstance(value, float):
+        return math.isfinite(value)
+    return isinstance(value, bool | int | str)
+
+
+@pytest.mark.slow
+def test_fuzz_sweep_values():
+    """Random TOML values in a sweep: as a value of a parameter's list (alone and after a good
+    one), as the whole value, as a range's start and in [overrides], for every simulation key
+    and the sample of the others. Each sweep is refused with one line (SweepError) or accepted;
+    an accepted sweep's every value can be one run's (no table, no nested list, no NaN or inf:
+    issue 29) and every run loads as a case or is refused with one line."""
+    from master.sweep import SweepError, parse_sweep
+
+    accepted = refused = 0
+    for table, key, value in _fuzz_items(seed=29, n=300):
+        key = f"{table}.{key}"
+        good = {"simulation.analysis_window": [1.0, 2.0], "simulation.plots": False}.get(key, 1.0)
+        for parameters, overrides in (
+            ({key: [value]}, {}),
+            ({key: [good, value]}, {}),
+            ({key: value}, {}),
+            ({key: {"start": value, "stop": 2, "step": 1}}, {}),
+            ({"catenary.speed_kmh": [250.0]}, {key: value}),
+        ):
+            data = {"base": "thesis-tc1", "parameters": parameters, "overrides": overrides}
+            try:
+                sweep = parse_sweep(data)
+            except SweepError as err:
+                assert str(err) and "\n" not in str(err), repr(str(err))
+                refused += 1
+                continue
+            accepted += 1
+            for k, values in [
+                *sweep.parameters.items(),
+                *((k, [v]) for k, v in sweep.overrides.items()),
+            ]:
+                assert all(_one_run_value(k, v) for v in values), (k, values)
+            for run in sweep.iter_runs():
+                _loads_or_case_error(lambda b=sweep.base, r=run: load_case(b, list(r.sets)))
+    assert accepted and refused  # both kinds of outcome were met
+
+
 # ------------------------------------------------------------------ with the FMUs
 @pytest.fixture(scope="module")
 def earlier(all_fmus, tmp_path_factory):

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
+from master.case import load_case
 from master.sweep import WALL_COLUMNS, SweepError, expand_values, load_sweep, parse_sweep
+from tests.cli_helpers import cli_in_process, refused
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -151,6 +153,90 @@ def test_errors(data, words):
     assert "\n" not in msg
     for w in words:
         assert w in msg
+
+
+@pytest.mark.parametrize(
+    "values, words",
+    [
+        (
+            "catenary.speed_kmh = [{start = 200, stop = 300, step = 50}]",
+            ["'catenary.speed_kmh'", "{start = 200, stop = 300, step = 50} is a table", "whole"],
+        ),
+        ("catenary.speed_kmh = [{a = 1}]", ["{a = 1} is a table"]),
+        ("catenary.speed_kmh = [250.0, nan]", ["value 2 of 2, nan,", "not finite"]),
+        ("catenary.speed_kmh = [inf]", ["inf is not finite"]),
+        ("catenary.speed_kmh = [[200, 300]]", ["[200, 300] is a list", "one value per run"]),
+        ("catenary.speed_kmh = [true, false]", ["value 1 of 2, true,", "a finite number"]),
+        ('catenary.speed_kmh = [250.0, "fast"]', ['"fast"', "not a finite number"]),
+        ("catenary.speed_kmh = [2020-01-02]", ["2020-01-02", "date"]),
+        ("catenary.spans = [4, 4.5]", ["'catenary.spans'", "4.5", "whole number"]),
+        ("simulation.plots = [1, 0]", ["simulation.plots", "true or false"]),
+        ('catenary.formulation = ["SS", 1]', ["catenary.formulation", "a string"]),
+        ('pantograph.static_uplift = [300.0, "x"]', ["value 2 of 2", "one kind"]),
+        ("simulation.analysis_window = [[1.0, nan]]", ["list of finite numbers"]),
+        ("catenary.speed_kmh = {start = 200, stop = 300, step = 1e-12}", ["1,000,000"]),
+        ("catenary.speed_kmh = {start = 200, stop = 300, num = 10000000}", ["num", "1,000,000"]),
+        ("catenary.speed_kmh = {start = -1e308, stop = 1e308, num = 3}", ["too far apart"]),
+        (
+            "catenary.speed_kmh = [250.0]\n[overrides]\ncatenary.contact_wire.tension = inf",
+            ["sweep override 'catenary.contact_wire.tension'", "not finite"],
+        ),
+    ],
+)
+def test_sweep_values_checked_on_load(tmp_path, values, words):
+    """Each value of a sweep's lists is one run's value of its key (a finite number, a whole
+    number, true or false, a string, a list of numbers where the key takes a list), a range
+    only the whole value: anything else stops the sweep when its file is loaded, one line
+    naming the key and the value, exit 2, nothing made; before, a table in a list ran as
+    another value and NaN, inf or a nested list reached the runs (issue 29)."""
+    (tmp_path / "s.toml").write_text(f'base = "thesis-tc2"\n[parameters]\n{values}\n')
+    r = cli_in_process(["sweep", "s.toml", "--out", "out"], tmp_path, tmp_path / "no_fmus")
+    refused(r, *words)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_sweep_values_of_each_kind_accepted():
+    """Values of the key's kind pass: numbers (whole or not) for a real key, whole numbers,
+    booleans, strings, lists of numbers for the analysis window."""
+    sweep = parse_sweep(
+        {
+            "base": "thesis-tc2",
+            "parameters": {
+                "catenary.speed_kmh": [250, 260.5],
+                "catenary.spans": {"start": 4, "stop": 6, "step": 2},
+                "catenary.formulation": ["SS", "LS"],
+                "simulation.plots": [True, False],
+                "simulation.analysis_window": [[], [0.5, 1.0]],
+                "pantograph.model": ["2mass", "3mass"],
+            },
+            "overrides": {"simulation.t_end": 1.0},
+        }
+    )
+    assert sweep.count() == 2 * 2 * 2 * 2 * 2 * 2
+
+
+def test_sweep_over_lines_given_relative(tmp_path, monkeypatch):
+    """A sweep's lines (``catenary.line`` or ``line_file``) given by paths relative to the
+    sweep file are those files from any folder: each run's case holds the absolute path
+    (issue 29)."""
+    (tmp_path / "lines").mkdir()
+    own = shutil.copy(REPO / "fmus/catenary/lines/stitched.toml", tmp_path / "lines" / "own.toml")
+    for key in ("line", "line_file"):
+        (tmp_path / "s.toml").write_text(
+            f'base = "mixed-spans-ls"\n[parameters]\ncatenary.{key} = ["mixed-spans", '
+            '"lines/own.toml"]\n'
+        )
+        monkeypatch.chdir(tmp_path / "lines")  # not the sweep file's folder
+        sweep = load_sweep(tmp_path / "s.toml")
+        assert sweep.parameters[f"catenary.{key}"] == ["mixed-spans", str(Path(own).resolve())]
+        monkeypatch.chdir(REPO)
+        case = load_case(sweep.base, list(sweep.run(1).sets))
+        assert case.catenary == {"formulation": "LS", "speed_kmh": 250.0, key: str(own)}
+    (tmp_path / "s.toml").write_text(
+        'base = "mixed-spans-ls"\n[parameters]\ncatenary.line = ["own.toml"]\n'
+    )
+    with pytest.raises(SweepError, match="sweep key 'catenary.line': .*neither a built-in"):
+        load_sweep(tmp_path / "s.toml")
 
 
 def test_builtin_sweeps_load():
@@ -320,6 +406,34 @@ def test_sweep_misspelt_key(all_fmus, tmp_path):
         with pytest.raises(SweepError, match="tensoin.*did you mean 'contact_wire.tension'"):
             run_sweep(sweep, tmp_path / "bad", workers=1, progress=False)
     assert not list((tmp_path / "bad").glob("run-*"))
+
+
+@pytest.mark.fmu
+def test_sweep_over_lines_runs_each_on_its_line(all_fmus, tmp_path, monkeypatch):
+    """A sweep over ``catenary.line`` (the key's name before, which the FMU calls line_file)
+    with a line given relative to the sweep file, run from another folder: both runs ok, each
+    on its own line, and a run's case.toml runs again from anywhere (issue 29: the key was
+    refused, the relative line failed its run)."""
+    from master.sweep import run_sweep
+
+    (tmp_path / "lines").mkdir()
+    own = shutil.copy(REPO / "fmus/catenary/lines/stitched.toml", tmp_path / "lines" / "own.toml")
+    (tmp_path / "s.toml").write_text(
+        'base = "mixed-spans-ls"\n[parameters]\ncatenary.line = ["mixed-spans", '
+        '"lines/own.toml"]\n[overrides]\nsimulation.t_end = 0.1\n'
+        "simulation.analysis_window = []\nsimulation.fields_interval = 0\n"
+        "simulation.plots = false\n"
+    )
+    monkeypatch.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
+    monkeypatch.chdir(tmp_path / "lines")
+    res = run_sweep(load_sweep(tmp_path / "s.toml"), tmp_path / "out", workers=1, progress=False)
+    assert (res["ok"], res["failed"]) == (2, 0), res["failures"]
+    rows = _table(tmp_path / "out" / "results.csv")
+    assert [r["catenary.line"] for r in rows] == ["mixed-spans", str(Path(own).resolve())]
+    assert rows[0]["contact_force.mean"] != rows[1]["contact_force.mean"]  # two lines
+    monkeypatch.chdir(REPO)
+    again = load_case(str(tmp_path / "out" / "run-0001" / "case.toml"))
+    assert again.catenary["line"] == str(Path(own).resolve())
 
 
 def test_cli_bad_sweep_file(tmp_path):

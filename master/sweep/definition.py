@@ -17,6 +17,12 @@ A sweep file is TOML::
     pantograph.static_uplift = [300.0, 340.0]                   # or {start, stop, num}
     [overrides]                       # the same for every run
     simulation.fields_interval = 0
+
+Every value is checked when the file is loaded, before any folder is made
+(:func:`check_values`): one value of the key's kind each (a finite number, a whole number,
+true or false, a string; a list of numbers for the keys that take lists), a range only as
+the parameter's whole value. A line (``catenary.line_file``) given by a relative path is the
+file relative to the sweep file, stored absolute in each run's case.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from master.case import check_name, load_case
+from master.case import CATENARY_ALIASES, Simulation, check_name, line_value, load_case
 from master.errors import CaseError
 from master.files import parse_toml, read_text, read_toml
 from master.sweep.outputs import DEFAULT_OUTPUTS, DEFAULT_PLOTS, KNOWN_OUTPUTS
@@ -44,6 +50,17 @@ SWEEP_KEYS = (
 )
 MODES = ("grid", "zip")
 RANGE_KEYS = {"start", "stop", "step", "num"}
+#: the most values one range may give (more is a slip of step or num: the list alone would
+#: not fit in memory, the sweep's run limit is far below it)
+MAX_RANGE_VALUES = 1_000_000
+#: the kinds of value a case key takes (:func:`key_kind`), in words
+KINDS = {
+    "Real": "a finite number",
+    "Integer": "a whole number",
+    "Boolean": "true or false",
+    "String": "a string",
+    "list": "a list of finite numbers",
+}
 
 
 class SweepError(CaseError):
@@ -179,11 +196,19 @@ def expand_values(key: str, spec) -> list:
     for k in keys:
         if not is_number(spec[k]):
             raise SweepError(f"sweep parameter {key!r}: {k} = {spec[k]!r} must be a finite number")
+    if not math.isfinite(stop - start):
+        raise SweepError(
+            f"sweep parameter {key!r}: start = {start!r} and stop = {stop!r} are too far apart "
+            "(their difference is no finite number); give a narrower range"
+        )
     integers = all(isinstance(spec[k], int) for k in keys)
     if "num" in spec:
         num = spec["num"]
-        if not isinstance(num, int) or num < 1:
-            raise SweepError(f"sweep parameter {key!r}: num = {num!r} must be a whole number >= 1")
+        if not isinstance(num, int) or not 1 <= num <= MAX_RANGE_VALUES:
+            raise SweepError(
+                f"sweep parameter {key!r}: num = {num!r} must be a whole number from 1 to "
+                f"{MAX_RANGE_VALUES:,}"
+            )
         if num == 1:
             return [start]
         values = [start + (stop - start) * i / (num - 1) for i in range(num)]
@@ -195,7 +220,13 @@ def expand_values(key: str, spec) -> list:
                 f"sweep parameter {key!r}: step = {step!r} must be non-zero and "
                 f"lead from start = {start!r} to stop = {stop!r}"
             )
-        count = math.floor((stop - start) / step + 1e-9) + 1
+        steps = (stop - start) / step
+        if not steps < MAX_RANGE_VALUES:  # also where it is no finite number
+            raise SweepError(
+                f"sweep parameter {key!r}: step = {step!r} from start = {start!r} to stop = "
+                f"{stop!r} gives more than {MAX_RANGE_VALUES:,} values; give a larger step"
+            )
+        count = math.floor(steps + 1e-9) + 1
         values = [start + i * step for i in range(count)]
     if integers:
         return [int(round(v)) for v in values]
@@ -233,12 +264,16 @@ def parse_sweep(
             "catenary.speed_kmh = [250.0, 300.0]"
         )
     parameters = {
-        k: expand_values(k, v) for k, v in _flatten(params_table, stop_at_ranges=True).items()
+        k: _lines(k, check_values(k, expand_values(k, v)), base_dir)
+        for k, v in _flatten(params_table, stop_at_ranges=True).items()
     }
     overrides_table = data.get("overrides", {})
     if not isinstance(overrides_table, dict):
         raise SweepError("overrides must be a table: [overrides] simulation.t_end = 2.0")
-    overrides = _flatten(overrides_table)
+    overrides = {
+        k: _lines(k, check_values(k, [v], "sweep override"), base_dir)[0]
+        for k, v in _flatten(overrides_table).items()
+    }
     both = sorted(set(parameters) & set(overrides))
     if both:
         raise SweepError(
@@ -281,6 +316,119 @@ def parse_sweep(
     except CaseError as err:
         raise SweepError(f"sweep {sweep.name!r}: {err}") from None
     return sweep
+
+
+def key_kind(key: str) -> str | None:
+    """The kind of value a case key takes (a key of :data:`KINDS`: an FMI type, or "list", a
+    list of numbers), or None where only an FMU knows it (a pantograph FMU's parameter; a key
+    no table has, refused by the case or by :func:`check_keys`)."""
+    table, _, sub = key.partition(".")
+    if table == "simulation":
+        default = getattr(Simulation(), sub, None)
+        return {bool: "Boolean", str: "String", float: "Real", list: "list"}.get(type(default))
+    if table == "catenary":
+        from fmus.catenary.params import BY_NAME
+
+        name = CATENARY_ALIASES.get(sub, sub)
+        if name in ("dropper_positions", "dropper_lengths"):
+            return "list"
+        return BY_NAME[name].fmi_type if name in BY_NAME else None
+    if table == "pantographs":  # pantographs.N.key: the key of pantograph N
+        sub = sub.partition(".")[2]
+    if sub in ("model", "parameter_set") or sub.startswith("variables."):
+        return "String"
+    return "Real" if sub == "offset" else None
+
+
+def _kind_of(value) -> str | None:
+    """The kind (a key of :data:`KINDS`) of a scalar TOML value, None for any other."""
+    if isinstance(value, bool):
+        return "Boolean"
+    if isinstance(value, str):
+        return "String"
+    if isinstance(value, int):
+        return "Integer"
+    if isinstance(value, float):
+        return "Real"
+    return None
+
+
+def _why_not(key: str, value, kind: str | None) -> str | None:
+    """Why ``value`` is not one run's value of ``key``, whose kind is ``kind``, or None."""
+    wanted = KINDS[kind] if kind else "a number, true or false, or a string"
+    if isinstance(value, dict):
+        return (
+            "is a table: a list holds one value per run, and a range is the parameter's whole "
+            f"value, e.g. {key} = {{start = 200, stop = 300, step = 50}}"
+        )
+    if isinstance(value, list):
+        if kind != "list":
+            return f"is a list: a list holds one value per run, each {wanted}"
+        if not all(_kind_of(x) in ("Integer", "Real") and is_number(x) for x in value):
+            return f"is not {wanted}; give e.g. [2.0, 7.0]"
+        return None
+    have = _kind_of(value)
+    if have is None:
+        return f"is a date or a time; give {wanted}"
+    if have == "Real" and not math.isfinite(value):
+        return f"is not finite; give {wanted}"
+    fits = {
+        "Real": ("Integer", "Real"),
+        "Integer": ("Integer",),
+        "Boolean": ("Boolean",),
+        "String": ("String",),
+        None: ("Integer", "Real", "Boolean", "String"),
+    }.get(kind, ())
+    return None if have in fits else f"is not {wanted}; give {wanted}"
+
+
+def check_values(key: str, values: list, where: str = "sweep parameter") -> list:
+    """``values``, each one run's value of ``key`` (:func:`key_kind`: a finite number where the
+    key takes numbers, a whole number, true or false, a string, a list of finite numbers where
+    it takes a list); where the key's kind is not known here, a number, a boolean or a string,
+    all of one kind. Else a SweepError naming the key, the value and what it takes."""
+    kind = key_kind(key)
+    first: tuple[str, int] | None = None  # the first value's kind and place (kind unknown)
+    for i, value in enumerate(values, 1):
+        why = _why_not(key, value, kind)
+        if why is None and kind is None:
+            have = "Real" if _kind_of(value) == "Integer" else _kind_of(value)
+            first = first or (have, i)
+            if have != first[0]:
+                why = (
+                    f"is {KINDS[have]} where value {first[1]} is {KINDS[first[0]]}; give every "
+                    "value of one kind"
+                )
+        if why:
+            shown = (
+                f"value {i} of {len(values)}, {_shown(value)},"
+                if len(values) > 1
+                else _shown(value)
+            )
+            raise SweepError(f"{where} {key!r}: {shown} {why}")
+    return values
+
+
+def _shown(value) -> str:
+    """``value`` in TOML syntax on one line (a table inline), at most 60 characters."""
+    if isinstance(value, dict):
+        text = "{" + ", ".join(f"{k} = {_shown(v)}" for k, v in value.items()) + "}"
+    else:
+        text = toml_value(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _lines(key: str, values: list, base_dir: Path | None) -> list:
+    """A line's values (``catenary.line_file``, or ``line``) with each path relative to the
+    sweep file's folder ``base_dir`` made absolute (:func:`master.case.line_value`), so that
+    every run finds it whatever the folder it runs in; other keys' values as they are."""
+    table, _, sub = key.partition(".")
+    if table != "catenary" or CATENARY_ALIASES.get(sub, sub) != "line_file":
+        return values
+    try:
+        return [line_value(v, base_dir, f"sweep key {key!r}") for v in values]
+    except CaseError as err:
+        raise SweepError(str(err)) from None
 
 
 def _sweep_name(name) -> str:
@@ -330,7 +478,7 @@ def check_keys(sweep: Sweep, models: set[str], fmu_paths: dict) -> None:
 
     for key in keys:
         table, _, sub = key.partition(".")
-        if table == "catenary" and sub not in catenary:
+        if table == "catenary" and CATENARY_ALIASES.get(sub, sub) not in catenary:
             raise SweepError(
                 f"sweep key {key!r}: the catenary FMU has no parameter {sub!r}; "
                 f"{did_you_mean(sub, catenary)}(`fmpy info {fmu_paths['catenary.fmu']}` "
