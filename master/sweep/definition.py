@@ -392,7 +392,9 @@ def check_values(key: str, values: list, where: str = "sweep parameter") -> list
     for i, value in enumerate(values, 1):
         why = _why_not(key, value, kind)
         if why is None and kind is None:
-            have = "Real" if _kind_of(value) == "Integer" else _kind_of(value)
+            have = _kind_of(value)
+            assert have is not None  # _why_not refused any other value
+            have = "Real" if have == "Integer" else have
             first = first or (have, i)
             if have != first[0]:
                 why = (
