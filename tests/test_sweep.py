@@ -394,7 +394,8 @@ def test_sweep_one_worker_same_table(swept, all_fmus, tmp_path):
 
 @pytest.mark.fmu
 def test_sweep_misspelt_key(all_fmus, tmp_path):
-    """A case key that the FMU does not have stops the sweep before any run, naming the key and
+    """A case key that the FMU does not have stops the sweep before any run and before its
+    folder is made (issue 29: the folder and sweep.toml were written first), naming the key and
     the nearest valid name, instead of failing every run."""
     from master.sweep import run_sweep
 
@@ -405,7 +406,7 @@ def test_sweep_misspelt_key(all_fmus, tmp_path):
         mp.setenv("PANTOCAT_FMU_DIR", str(all_fmus))
         with pytest.raises(SweepError, match="tensoin.*did you mean 'contact_wire.tension'"):
             run_sweep(sweep, tmp_path / "bad", workers=1, progress=False)
-    assert not list((tmp_path / "bad").glob("run-*"))
+    assert not (tmp_path / "bad").exists()
 
 
 @pytest.mark.fmu

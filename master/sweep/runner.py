@@ -137,6 +137,7 @@ def run_sweep(
         raise SweepError(str(err)) from None
     if scheduler:  # before the folder: a sweep that cannot start writes nothing
         check_scheduler(scheduler)
+    paths = _fmus(sweep)  # its keys checked against the FMUs' variables, before the folder
     if progress:
         print(f"sweep {sweep.name}: {n_runs:,} runs into {out}", file=sys.stderr, flush=True)
     lock = _lock(out)
@@ -144,7 +145,6 @@ def run_sweep(
         if sweep.text:
             (out / "sweep.toml").write_text(sweep.text)
         shutil.rmtree(out / ATTEMPTS, ignore_errors=True)  # a stopped sweep's tries
-        paths = _fmus(sweep)
         table, todo = _resume(sweep, out)
         skipped = n_runs - len(todo)
         ex = Execution(sweep, out, table, paths, allow_large, progress, estimate)
