@@ -262,6 +262,8 @@ class Case:
                     f"pantograph.model = {value!r} must be a string: 2mass, 3mass or the "
                     "path of an FMU"
                 )
+            if value.endswith(".fmu"):  # a path, read from the current folder: held absolute,
+                value = str(Path(value).expanduser().absolute())  # as case.toml keeps it
             pan.model = value
         elif key == "parameter_set":
             if value is not None and not isinstance(value, str):

@@ -729,3 +729,13 @@ def test_fuzz_line_files(tmp_path):
             _refused(r, f"line file l{i}.toml")
             refused += 1
     assert drawn and refused  # both kinds of outcome were met
+
+
+def test_a_pantograph_fmu_given_relative_is_held_absolute(tmp_path, monkeypatch):
+    """A pantograph FMU's path, given relative (--set, a case file: read from the current
+    folder), is held absolute in the effective case, so that its case.toml runs again from
+    any other folder (issue 29: it was kept as given); built-in names stay names."""
+    monkeypatch.chdir(tmp_path)
+    eff = load_case("thesis-tc1", ['pantograph.model="fmus/own.fmu"'])
+    assert eff.pantograph.model == str(tmp_path / "fmus" / "own.fmu")
+    assert load_case("thesis-tc1", ['pantograph.model="3mass"']).pantograph.model == "3mass"

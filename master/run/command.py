@@ -3,6 +3,8 @@ names this package); the work is :func:`master.run.run_case`."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from master.run.execution import run_case
 
 
@@ -127,7 +129,10 @@ def _choose_pantographs(eff, models: list[str], overrides: list[str]) -> None:
             continue
         # another pantograph: the case's values for the built-in model do not apply to it
         new = Pantograph(
-            model=model, parameter_set=None, variables=pan.variables, offset=pan.offset
+            model=str(Path(model).expanduser().absolute()),  # held absolute, as --set holds it
+            parameter_set=None,
+            variables=pan.variables,
+            offset=pan.offset,
         )
         if k == 0:
             eff.pantograph = new
