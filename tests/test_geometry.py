@@ -92,11 +92,12 @@ def test_reading_a_record_needs_numpy_alone():
     assert out.stdout.strip() == "[]"
 
 
-def test_a_folder_without_a_record_builds_it(tmp_path):
+def test_a_folder_without_a_record_is_refused(tmp_path):
+    """A run folder without its geometry record: one CaseError naming the file (was: the
+    catenary rebuilt from case.toml, whose line file may have changed since the run)."""
+    from master.errors import CaseError
     from master.pictures.scene import GEOMETRY_FILE, Scene
 
-    case = load_case("thesis-tc1")
-    write_case(case, tmp_path / "case.toml")
-    built = Scene.from_run(tmp_path).model
-    _model("thesis-tc1").geometry().save(tmp_path / GEOMETRY_FILE)
-    _same(Scene.from_run(tmp_path).model, built)
+    write_case(load_case("thesis-tc1"), tmp_path / "case.toml")
+    with pytest.raises(CaseError, match=f"{GEOMETRY_FILE} is missing"):
+        Scene.from_run(tmp_path)

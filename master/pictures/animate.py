@@ -237,6 +237,8 @@ def _read(run_dir: Path, fields: Path, every: int, t0: float, t1: float):
         # steps: 0.1001 s for "0.1 s")
         tol = 0.25 * float(np.median(np.diff(times))) if times.size > 1 else 0.0
         extent = _first_pass(scene, fields, every, t0 - tol, t1 + tol)
+    except CaseError:
+        raise  # names its file
     except (ValueError, UnicodeDecodeError) as err:
         raise CaseError(f"{run_dir}: {err}") from None
     if extent["frames"] == 0:

@@ -3,7 +3,8 @@ tensions, the pantograph heads, and each wire's displacement from rest, in line 
 
 :class:`Scene` reads the run's catenary from its folder: the geometry record the run wrote
 (``catenary_geometry.npz``, :mod:`fmus.catenary.geometry`: nodes, both wires at rest, supports,
-droppers, stitch wires), no model built, and the case from ``case.toml``. It turns a row of the
+droppers, stitch wires), no model built, and the case from ``case.toml``, whose line files must
+be those the run read (its ``inputs.json``, :mod:`master.pictures.inputs`). It turns a row of the
 run's ``fields.csv`` (both wires' total vertical positions on the nodes, SS: in the moving
 frame) into a :class:`View`: the nodes' line positions, the wires' heights and their
 displacements from the static equilibrium (the contact wire's uplift), every dropper in view
@@ -27,8 +28,10 @@ import numpy as np
 
 from fmus.catenary import geometry as records
 from master.case import Case, load_case
-from master.files import fields_header, fields_times, iter_fields
-from master.registry import catenary_model, catenary_params, drop_ss_keys
+from master.errors import CaseError
+from master.files import fields_header, fields_times, iter_fields, read_toml
+from master.pictures import inputs
+from master.registry import catenary_params, drop_ss_keys
 
 #: the run folder's geometry record of the catenary (written by the run, read by the pictures)
 GEOMETRY_FILE = "catenary_geometry.npz"
@@ -105,30 +108,47 @@ class Scene:
 
     @classmethod
     def from_run(cls, run_dir: Path) -> Scene:
-        """The scene of the run in ``run_dir`` (its ``case.toml`` and geometry record; a
-        folder written before the record: the model built from ``case.toml``); ValueError
-        where the folder's ``summary.json`` or record says the run was another (formulation,
-        speed: case.toml edited after the run)."""
-        case = load_case(Path(run_dir) / "case.toml")
-        path = Path(run_dir) / GEOMETRY_FILE
-        if path.is_file():
-            geometry = records.load(path)
-        else:
-            built = case.copy()
-            drop_ss_keys(built)
-            geometry = catenary_model(built)[2].geometry()
-        scene = cls(case, geometry)
-        summary = Path(run_dir) / "summary.json"
+        """The scene of the run in ``run_dir``: its ``case.toml`` and geometry record, the
+        line files case.toml names checked against the run's record of its inputs
+        (:func:`master.pictures.inputs.check_line_files`) before they are read. CaseError
+        (one line naming the file) where one of them is missing, empty or not what it should
+        be, a line file changed since the run, or ``summary.json`` says the run was another
+        (formulation, speed: case.toml edited after the run)."""
+        run_dir = Path(run_dir)
+        fix = "run the case again"
+        toml = run_dir / "case.toml"
+        data = read_toml(toml, "the run's case")
+        if not data:  # load_case would give the defaults
+            raise CaseError(f"{toml} is empty (a run writes its effective case there); {fix}")
+        path = run_dir / GEOMETRY_FILE
+        if not path.is_file():
+            raise CaseError(
+                f"{path} is missing (the run's catenary at rest, written when it starts); {fix}"
+            )
+        catenary = data.get("catenary")
+        # the line files, before load_case reads them
+        inputs.check_line_files(run_dir, catenary if isinstance(catenary, dict) else {})
+        case = load_case(toml)
+        geometry = records.load(path)
+        said = None
+        summary = run_dir / "summary.json"
         if summary.is_file():
-            said = json.loads(summary.read_text())
-            for key, ours in (("formulation", scene.formulation),
-                              ("speed_kmh", scene.p.speed_kmh)):  # fmt: skip
-                if key in said and said[key] != ours:
-                    raise ValueError(
-                        f"case.toml gives {key} = {ours!r}, the run's summary.json "
-                        f"{said[key]!r}: case.toml was changed after the run (its fields.csv "
-                        "is of the other)"
-                    )
+            try:
+                said = json.loads(summary.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as err:
+                why = err.strerror if isinstance(err, OSError) else f"not JSON ({err})"
+                raise CaseError(f"{summary}: {why}; {fix}") from None
+            if not isinstance(said, dict):
+                raise CaseError(f"{summary} holds no JSON object, not a run's summary; {fix}")
+        scene = cls(case, geometry)
+        for key, ours in (("formulation", scene.formulation),
+                          ("speed_kmh", scene.p.speed_kmh)):  # fmt: skip
+            if said is not None and key in said and said[key] != ours:
+                raise ValueError(
+                    f"case.toml gives {key} = {ours!r}, the run's summary.json "
+                    f"{said[key]!r}: case.toml was changed after the run (its fields.csv "
+                    "is of the other)"
+                )
         return scene
 
     @property

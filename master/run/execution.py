@@ -14,8 +14,8 @@ from master import limits
 from master.case import Case, write_case
 from master.cosim import run_fmus
 from master.errors import CaseError, CoSimError
-from master.files import RawRecorder
-from master.pictures import scene
+from master.files import RawRecorder, write_json
+from master.pictures import inputs, scene
 from master.registry import BUILTIN_PANTOGRAPHS
 from master.run import results
 from master.run.folder import taken
@@ -140,11 +140,14 @@ def _move_ssp(plan: Plan) -> None:
 
 
 def _run_case(plan: Plan, quiet: bool, post) -> dict:
-    """``case.toml``, the co-simulation (:func:`_cosimulate`), then the results: those of a
-    run that ended (:func:`master.run.results.finish`), or what a failed or interrupted one
-    reached (:func:`master.run.results.record_stop`, which raises)."""
+    """``case.toml``, the geometry record and the record of the input files
+    (:mod:`master.pictures.inputs`), the co-simulation (:func:`_cosimulate`), then the
+    results: those of a run that ended (:func:`master.run.results.finish`), or what a failed
+    or interrupted one reached (:func:`master.run.results.record_stop`, which raises)."""
     write_case(plan.case, plan.out / "case.toml")
     plan.geometry.save(plan.out / scene.GEOMETRY_FILE)  # what the pictures draw from
+    # the files case.toml names, as the FMUs read them now: a later change is refused
+    write_json(plan.out / inputs.INPUTS_FILE, inputs.record(plan.case))
     status, error, timing = _cosimulate(plan, quiet, post)
     log.info("run ends: %s", status)
     t_post = time.perf_counter()

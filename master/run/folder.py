@@ -16,6 +16,7 @@ from pathlib import Path
 
 from master.errors import CaseError
 from master.files import check_creatable
+from master.pictures.inputs import INPUTS_FILE
 from master.pictures.scene import GEOMETRY_FILE
 
 #: what a run writes into its folder: removed when a run takes the folder, so that no file
@@ -31,6 +32,7 @@ RUN_FILES = (
     "summary.json.tmp",
     "case.toml",
     GEOMETRY_FILE,
+    INPUTS_FILE,
     "contact_force.png",
     "head_displacement.png",
     "psd.png",
