@@ -10,7 +10,9 @@ without the co-simulation's imports.
 
 Errors in a case, a key, a value or an FMU are reported as one line on stderr with exit code 2
 (bad input, :class:`master.errors.CaseError`) or 1 (a run that failed,
-:class:`master.errors.CoSimError`); no traceback. Ctrl-C is exit code 130.
+:class:`master.errors.CoSimError`); no traceback. A usage error (an unknown option, a missing
+argument, a value an option's ``type`` refuses, :mod:`master.options`) is one line too, exit
+code 2 (:class:`Parser`). Ctrl-C is exit code 130.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import sys
 from collections.abc import Iterable
 
@@ -84,10 +87,24 @@ def _function(command: str, kind: str):
     return getattr(module, f"{command.replace('-', '_')}_{kind}")
 
 
-def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, the top one and every command's, with the project's refusal: a usage
+    error is one line on stderr, ``error: <the option>: <what is wrong> (pantocat CMD
+    --help)``, exit code 2, instead of argparse's usage lines and ``pantocat CMD: error: ...``
+    (``--help`` is argparse's own). ``commands``: the top parser's subparsers by name."""
+
+    commands: dict[str, Parser]
+
+    def error(self, message: str):
+        message = re.sub(r"^argument (.+?): ", r"\1: ", " ".join(message.split()))
+        print(f"error: {message} ({self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+def build_parser(commands: Iterable[str] | None = None) -> Parser:
     """The command line's parser: every command, each with its one-line help; the options of
     ``commands`` (default: all) added by their modules, the others' modules not imported."""
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="pantocat",
         description="Pantograph-catenary co-simulation through FMUs (also run as python -m master)",
     )
@@ -107,8 +124,9 @@ def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentPars
     )
     sub = ap.add_subparsers(dest="command", required=True)
     wanted = set(COMMANDS if commands is None else commands)
+    ap.commands = {}
     for name, (_, what) in COMMANDS.items():
-        parser = sub.add_parser(name, help=what)
+        parser = ap.commands[name] = sub.add_parser(name, help=what)
         if name in wanted:
             _function(name, "arguments")(parser)
     return ap
@@ -130,7 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     # the command is one of the words given: only those commands' modules are imported (a word
     # that names a command but is an option's value costs one import, no more)
-    args = build_parser([a for a in argv if a in COMMANDS]).parse_args(argv)
+    parser = build_parser([a for a in argv if a in COMMANDS])
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # refused by the command's parser: its --help is the one to read
+        parser.commands[args.command].error(f"{' '.join(extra)}: unrecognized arguments")
     _setup_logging(args.verbose)
     if args.fmu_dir:
         from master.paths import set_fmu_dir

@@ -283,17 +283,6 @@ def test_ctrl_c_on_rig_keeps_its_rows(all_fmus, tmp_path):
 # --------------------------------------------------------------------------------------------
 # serve and rig check their input before they write: refused, the folder untouched
 # --------------------------------------------------------------------------------------------
-def _usage_refused(r, option: str, *words: str) -> None:
-    """argparse's refusal of an option's value: exit 2, its usage and one line
-    ``pantocat CMD: error: argument OPTION: ...`` naming each of ``words``, no traceback."""
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    assert "Traceback" not in r.stderr, r.stderr
-    last = r.stderr.strip().splitlines()[-1]
-    assert f": error: argument {option}: " in last, r.stderr
-    for w in words:
-        assert w in last, (w, last)
-
-
 @pytest.mark.parametrize(
     ("args", "option", "words"),
     [
@@ -313,13 +302,13 @@ def _usage_refused(r, option: str, *words: str) -> None:
     ],
 )
 def test_serve_and_rig_options_refused_before_anything(tmp_path, args, option, words):
-    """A value out of an option's range is argparse's refusal naming the limit (before: a
+    """A value out of an option's range is refused in one line naming the limit (before: a
     traceback from select, a server that stopped at once, or a refusal after case.toml was
     written); nothing is written, no FMU built."""
     fmu_dir = tmp_path / "no_fmus_needed"
     out = tmp_path / "out"
     r = cli_in_process([args[0], "thesis-tc1", *args[1:], "--out", out], tmp_path, fmu_dir)
-    _usage_refused(r, option, *words)
+    refused(r, f"{option}: ", *words, f"(pantocat {args[0]} --help)")
     assert not out.exists() and not fmu_dir.exists()
 
 

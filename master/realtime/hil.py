@@ -27,7 +27,6 @@ says so.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import select
 import socket
@@ -38,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from master.errors import CaseError, CoSimError
+from master.options import option, positive
 from master.run.folder import taken
 from master.run.results import raise_stop, stopped
 
@@ -389,22 +389,6 @@ MAX_RIG_TIMEOUT_S = 86400.0
 MAX_WAIT_US = 6e7
 
 
-def _option(convert, ok, must: str):
-    """An argparse ``type``: ``convert(text)`` where that is ``ok``, else the usage error
-    (exit 2, nothing run) "TEXT must be MUST"."""
-
-    def parse(text: str):
-        try:
-            value = convert(text)
-        except ValueError:
-            value = None
-        if value is None or not ok(value):
-            raise argparse.ArgumentTypeError(f"{text!r} must be {must}")
-        return value
-
-    return parse
-
-
 def _host_port(text: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if not host:
@@ -413,20 +397,12 @@ def _host_port(text: str) -> tuple[str, int]:
 
 
 #: serve --port, rig --server, --rig-timeout, --wait-us
-PORT = _option(int, lambda p: 0 <= p <= 65535, "a port 0-65535 (0: any free one, printed)")
-SERVER = _option(
+PORT = option(int, lambda p: 0 <= p <= 65535, "a port 0-65535 (0: any free one, printed)")
+SERVER = option(
     _host_port, lambda a: 0 < a[1] <= 65535, "HOST:PORT, a port 1-65535, e.g. 127.0.0.1:47000"
 )
-RIG_TIMEOUT = _option(
-    float,
-    lambda s: 0 < s <= MAX_RIG_TIMEOUT_S,
-    f"a number of seconds > 0 and at most {MAX_RIG_TIMEOUT_S:g} (a day), e.g. 10",
-)
-WAIT_US = _option(
-    float,
-    lambda us: 0 < us <= MAX_WAIT_US,
-    f"a number of microseconds > 0 and at most {MAX_WAIT_US:.0f} ({MAX_WAIT_US / 1e6:g} s)",
-)
+RIG_TIMEOUT = positive("a number of seconds", MAX_RIG_TIMEOUT_S, "(a day), e.g. 10")
+WAIT_US = positive("a number of microseconds", MAX_WAIT_US, f"({MAX_WAIT_US / 1e6:g} s)")
 
 
 def serve_arguments(parser) -> None:
