@@ -52,6 +52,7 @@ LAYERS: list[str] = [
     "master.report.*",
     "master.post.*",
     "master.limits",
+    "master.options",
     "master.case",
     "master.files",
     "master.summary",
