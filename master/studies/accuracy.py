@@ -19,6 +19,7 @@ the reflection coefficient against wavenumber of each boundary treatment (``refl
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -97,15 +98,13 @@ def accuracy_study(
     from fmus.catenary import CatenaryParams
     from fmus.catenary.params import THESIS_GRID
 
+    reference = CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0, **THESIS_GRID)
+    _check_t_end(t_end, window, reference)
     treatments = treatments or TREATMENTS
     cases = cases or CASES
     rows = []
     for case, uplift in cases.items():
-        ref = run_coupled(
-            CatenaryParams(formulation="LS", spans=16, pantograph_position=150.0, **THESIS_GRID),
-            uplift,
-            t_end,
-        )
+        ref = run_coupled(reference, uplift, t_end)
         t = ref[:, 0]
         sel = post.window_mask(t, t[1] - t[0], window)
         f_ref = post.lowpass(ref[:, 1], DT)
@@ -151,6 +150,22 @@ def accuracy_study(
     _plot_frontier(out / "frontier.png", rows)
     _plot_reflection(out / "reflection.png", treatments)
     return result
+
+
+def _check_t_end(t_end: float, window, reference) -> None:
+    """CaseError unless the runs of ``t_end`` s hold the analysis window and the LS
+    ``reference``'s pantograph stays on its line (the last node but one) to the end."""
+    from master.errors import CaseError
+
+    p = reference
+    on_line = math.floor((p.length - p.dx - p.start_position) / p.speed / p.dt) * p.dt
+    if not window[1] <= t_end <= on_line:
+        raise CaseError(
+            f"t_end = {t_end:g} s: the runs must hold the analysis window {window[0]:g}-"
+            f"{window[1]:g} s and keep the LS reference's pantograph on its {p.spans} spans "
+            f"(from x = {p.start_position:g} m at {p.speed_kmh:g} km/h); give t_end from "
+            f"{window[1]:g} to {on_line:.6g} s"
+        )
 
 
 def _table(rows) -> str:
@@ -316,6 +331,7 @@ def _envelope_pair(name: str, speed: float, t_end: float, grid: str = "converged
     else:
         base = {"TC1": "thesis-tc1", "TC2": "thesis-tc2"}[name]
         ss = load_case(base, [f"catenary.speed_kmh={speed}", f"simulation.t_end={t_end}"])
+        ss.simulation.analysis_window = [2.0, t_end]
         for key in ("spans", "boundary", "slack_droppers", "mast_constraint",
                     "pantograph_position", "dx", "dt"):  # fmt: skip
             ss.catenary.pop(key, None)  # the SS default, not the thesis's set-up
@@ -327,6 +343,22 @@ def _envelope_pair(name: str, speed: float, t_end: float, grid: str = "converged
                 case.catenary[key] = THESIS_GRID[key]
     if grid == "thesis":
         ss.catenary["spans"] = OLD_DEFAULT_SPANS
+    return ss, ls, window
+
+
+def _checked_pair(name: str, speed: float, t_end: float, grid: str):
+    """:func:`_envelope_pair`, each of its cases checked as ``run`` checks a case (values,
+    times, the analysis window, the run's size; nothing run): a CaseError names the pair."""
+    from master.errors import CaseError
+    from master.run.plan import check_values_and_times
+
+    try:
+        ss, ls, window = _envelope_pair(name, speed, t_end, grid)
+        for case in (ss, ls):
+            case.simulation.validate()  # the analysis window within the run
+            check_values_and_times(case.copy())
+    except CaseError as err:
+        raise CaseError(f"{name} at {speed:g} km/h: {err}") from None
     return ss, ls, window
 
 
@@ -370,34 +402,32 @@ def envelope_study(
     from fmus.catenary.params import SS_DEFAULT_SPANS
 
     spans = OLD_DEFAULT_SPANS if grid == "thesis" else SS_DEFAULT_SPANS
+    pairs = [(name, float(speed)) for name in cases for speed in speeds]
+    runs = [_checked_pair(name, speed, t_end, grid) for name, speed in pairs]  # before any run
     rows_out = []
-    for name in cases:
-        for speed in speeds:
-            ss_case, ls_case_, window = _envelope_pair(name, float(speed), t_end, grid)
-            ss, params = _core_run(ss_case)
-            ls, _ = _core_run(ls_case_)
-            n = min(len(ss), len(ls))
-            ss, ls = ss[:n], ls[:n]
-            dt = params.dt
-            s_ss, s_ls = _statistics(ss, dt, window), _statistics(ls, dt, window)
-            c = min(params.carrier_wire.wave_speed, params.contact_wire.wave_speed)
-            row = {
-                "case": name,
-                "speed_kmh": float(speed),
-                "v_over_c": float(speed) / 3.6 / c,
-                "dx": params.dx,
-                "dt": params.dt,
-                "fit_head_displacement": post.fit(ss[:, 2], ls[:, 2]),
-                "fit_contact_force": post.fit(
-                    post.lowpass(ss[:, 1], dt), post.lowpass(ls[:, 1], dt)
-                ),
-                "spurious_contact_loss_percent": s_ss["loss_percent"] - s_ls["loss_percent"],
-                "ss": s_ss,
-                "ls": s_ls,
-            }
-            for key in (*ENVELOPE_STATISTICS, "uplift_mm"):
-                row[f"rel_{key}"] = (s_ss[key] - s_ls[key]) / abs(s_ls[key])
-            rows_out.append(row)
+    for (name, speed), (ss_case, ls_case_, window) in zip(pairs, runs, strict=True):
+        ss, params = _core_run(ss_case)
+        ls, _ = _core_run(ls_case_)
+        n = min(len(ss), len(ls))
+        ss, ls = ss[:n], ls[:n]
+        dt = params.dt
+        s_ss, s_ls = _statistics(ss, dt, window), _statistics(ls, dt, window)
+        c = min(params.carrier_wire.wave_speed, params.contact_wire.wave_speed)
+        row = {
+            "case": name,
+            "speed_kmh": float(speed),
+            "v_over_c": float(speed) / 3.6 / c,
+            "dx": params.dx,
+            "dt": params.dt,
+            "fit_head_displacement": post.fit(ss[:, 2], ls[:, 2]),
+            "fit_contact_force": post.fit(post.lowpass(ss[:, 1], dt), post.lowpass(ls[:, 1], dt)),
+            "spurious_contact_loss_percent": s_ss["loss_percent"] - s_ls["loss_percent"],
+            "ss": s_ss,
+            "ls": s_ls,
+        }
+        for key in (*ENVELOPE_STATISTICS, "uplift_mm"):
+            row[f"rel_{key}"] = (s_ss[key] - s_ls[key]) / abs(s_ls[key])
+        rows_out.append(row)
     result = {
         "t_end_s": t_end,
         "grid": grid,
@@ -443,12 +473,22 @@ def _plot_envelope(path: Path, rows) -> None:
 # --------------------------------------------------------------------------------------------
 # The command: python -m master accuracy (master.cli's table names this module)
 # --------------------------------------------------------------------------------------------
+#: the longest --t-end [s]: the studies keep every step's values in memory
+MAX_T_END_S = 60.0
+
+
 def accuracy_arguments(parser) -> None:
+    from master.options import positive
+
     parser.add_argument("--out", help="output folder (default runs/accuracy)")
-    parser.add_argument("--t-end", type=float, default=10.0, help="simulated time [s]")
+    parser.add_argument(
+        "--t-end",
+        type=positive("a number of seconds", MAX_T_END_S),
+        help="simulated time [s] (default 10; with --speeds 7)",
+    )
     parser.add_argument(
         "--speeds",
-        type=float,
+        type=positive("a speed in km/h"),
         nargs="+",
         metavar="KMH",
         help="the speed envelope instead: the SS default against the LS at these speeds on "
@@ -491,14 +531,14 @@ def accuracy_main(args) -> int:
         env = envelope_study(
             out,
             args.speeds,
-            t_end=args.t_end if args.t_end != 10.0 else 7.0,
+            t_end=7.0 if args.t_end is None else args.t_end,
             cases=tuple(cases),
             grid=args.grid,
         )
         print(envelope_table(env["rows"]))
         print(f"results in {out}/ (envelope.json, envelope.md, envelope.png)")
         return 0
-    res = accuracy_study(out, t_end=args.t_end)
+    res = accuracy_study(out, t_end=10.0 if args.t_end is None else args.t_end)
     print((out / "accuracy.md").read_text())
     print(f"results in {out}/ (accuracy.json, accuracy.md, frontier.png, reflection.png)")
     return 0 if res["rows"] else 1

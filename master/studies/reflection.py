@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from master.errors import CaseError
 from master.files import check_creatable, make_folder, write_json
 from master.post import plots
 
@@ -22,9 +23,14 @@ def reflection_study(
     out: Path, speed_kmh: float = 250.0, dx: float = 0.4, dt: float = 7e-4, thetas=None
 ) -> dict:
     check_creatable(out, "output folder")  # refused before any work; made at the first write
+    from fmus.catenary import CatenaryParams, make_catenary
     from fmus.catenary.params import WireParams, carrier_wire_default, contact_wire_default
     from fmus.catenary.waves import reflection_table
 
+    try:  # the SS's own checks of the speed and the grid (finite, >= 0, the wave speed, dt)
+        make_catenary(CatenaryParams(formulation="SS", speed_kmh=speed_kmh, dx=dx, dt=dt))
+    except ValueError as err:
+        raise CaseError(f"the SS at {speed_kmh:g} km/h: {err}") from None
     thetas = np.linspace(0.05, 2.0, 14) if thetas is None else np.asarray(thetas)
     v = speed_kmh / 3.6
     result: dict[str, Any] = {"speed_kmh": speed_kmh, "dx": dx, "dt": dt, "wires": {}}

@@ -46,6 +46,8 @@ def reference_case(
     overrides: list[str] | None = None,
 ) -> Case:
     """The effective case of the reference model at one speed and formulation."""
+    if not speed_kmh > 0:  # the pantograph must cross the analysis section
+        raise CaseError(f"speed_kmh = {speed_kmh:g} km/h must be > 0 for the reference model")
     eff = load_case("en50318", overrides)
     span = float(eff.catenary.get("span", 60.0))
     v = speed_kmh / 3.6
