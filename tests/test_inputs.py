@@ -739,3 +739,13 @@ def test_a_pantograph_fmu_given_relative_is_held_absolute(tmp_path, monkeypatch)
     eff = load_case("thesis-tc1", ['pantograph.model="fmus/own.fmu"'])
     assert eff.pantograph.model == str(tmp_path / "fmus" / "own.fmu")
     assert load_case("thesis-tc1", ['pantograph.model="3mass"']).pantograph.model == "3mass"
+
+
+@pytest.mark.parametrize("case, spans", [("thesis-tc1-ls", 16), ("en50318", 10)])
+def test_an_ls_run_past_its_periodic_line_is_refused(tmp_path, no_fmus, case, spans):
+    """The LS of the periodic line has an end too: a t_end that takes the pantograph past it
+    is refused before anything runs (issue 29: only line files were checked, the periodic LS
+    failed in the middle of its run), with the longest t_end that fits."""
+    r = cli_in_process(["run", case, "--t-end", "20", "--out", tmp_path / "out"], tmp_path, no_fmus)
+    _refused(r, f"beyond the line of {spans} spans", "give simulation.t_end <=", "catenary.spans")
+    assert not (tmp_path / "out").exists() and not no_fmus.exists()

@@ -234,26 +234,27 @@ def _train(
 
 
 def _check_on_the_line(p, t_end: float) -> None:
-    """A run on a line file must stay on it: the LS's pantograph (to the last node but one),
-    the SS's whole domain (its front end three nodes short of the line's end)."""
-    line = p.line
-    if line is None or (p.formulation == "SS" and p.described_line is None):
+    """A run must stay on its line: the LS's pantograph (to the last node but one) on the LS's
+    line, periodic or a line file; on a line file the SS's whole domain (its front end three
+    nodes short of the line's end)."""
+    if p.formulation == "SS" and p.described_line is None:
         return  # the periodic line is endless in the SS
-    if p.formulation == "LS":
-        what, reach, last = "the pantograph", p.start_position, line.length - p.dx
+    if p.formulation == "LS":  # p.length: the LS's line
+        what, reach, length = "the pantograph", p.start_position, p.length
+        last = length - p.dx
+        name = repr(p.line.name) if p.line is not None else f"of {p.spans} spans"
     else:
-        what, reach, last = (
-            "the SS domain's front end",
-            p.start_offset + p.length,
-            line.length - 3 * p.dx,
-        )
+        line = p.described_line
+        what, reach, length = "the SS domain's front end", p.start_offset + p.length, line.length
+        last = length - 3 * p.dx
+        name = repr(line.name)
     end = reach + p.speed * t_end
     if end > last:
         most = (last - reach) / max(p.speed, 1e-300)
         raise CaseError(
             f"{what} would reach x = {end:.1f} m at t_end = {t_end:g} s, beyond the line "
-            f"{line.name!r} ({line.length:g} m); give simulation.t_end <= {most:.3f} s or an "
-            "earlier start_position"
+            f"{name} ({length:g} m); give simulation.t_end <= {most:.3f} s or an earlier "
+            "start_position" + ("" if p.line is not None else ", or more catenary.spans")
         )
 
 
