@@ -28,10 +28,24 @@ value the core's checks did not foresee, a defect) is refused the same way by th
 :meth:`FmiStatus.__init_subclass__` puts around each of them: fmi2Error, the FMI function and
 the reason logged, and a getter's values NaN (Real), 0, false or "".
 
+The same guard keeps FMI 2.0's co-simulation state machine (the standard, section 4.2.4, "State
+Machine of Calling Sequence from Master to Slave"): the instance is instantiated, in
+initialization mode, initialized (stepComplete) or terminated (:data:`PHASES`), and a call that
+FMI 2.0 does not allow in that state (:data:`ALLOWED`: fmi2EnterInitializationMode a second
+time, fmi2ExitInitializationMode without it, fmi2SetupExperiment after it, fmi2DoStep before
+fmi2ExitInitializationMode or after fmi2Terminate, fmi2Set* after fmi2Terminate, fmi2Get* before
+fmi2EnterInitializationMode, a second fmi2Terminate) is refused with :meth:`FmiStatus._fail`
+before the adapter's method runs, the call and the state named ("fmi2DoStep after
+fmi2Terminate: ..."); the instance stays in its state. A call that succeeds moves it on
+(:data:`NEXT`); a refused one does not. fmi2Reset starts a new adapter object (pythonfmu),
+instantiated again; a saved FMU state holds the state of the machine and fmi2SetFMUstate
+restores it. Not modelled: FMI 2.0's error state (after fmi2Error the instance stays usable,
+as above) and stepFailed (a step refused with fmi2Discard can be retried).
+
 :class:`FmiStatus` goes first in an adapter's bases (before ``SteppedSlave``); the adapter
 names ``_state_key`` (its core's entry in the saved state), implements ``_restore_state``
 (what ``_set_fmu_state`` does once the state is checked) and calls ``_status_init(resources)``
-in ``__init__`` and ``_initialised()`` at the end of a successful exitInitializationMode.
+in ``__init__``.
 """
 
 from __future__ import annotations
@@ -75,6 +89,44 @@ ENTRIES: dict[str, tuple[str, Callable[..., Any]]] = {
     "_set_fmu_state": ("fmi2SetFMUstate", lambda state: None),
 }
 
+#: FMI 2.0's co-simulation states that the adapters keep apart, in the order a run passes them
+INSTANTIATED, INITIALIZATION_MODE, INITIALIZED, TERMINATED = range(4)
+PHASES = {
+    INSTANTIATED: ("instantiated", "before fmi2EnterInitializationMode"),
+    INITIALIZATION_MODE: ("in initialization mode", "in initialization mode"),
+    INITIALIZED: ("initialized", "after fmi2ExitInitializationMode"),
+    TERMINATED: ("terminated", "after fmi2Terminate"),
+}
+_ACCESS = {INITIALIZATION_MODE, INITIALIZED, TERMINATED}
+_SET = {INSTANTIATED, INITIALIZATION_MODE, INITIALIZED}
+_ANY = set(PHASES)
+#: method of :data:`ENTRIES` -> (the states in which FMI 2.0 allows its FMI function, when
+#: that is in words)
+ALLOWED: dict[str, tuple[set[int], str]] = {
+    "setup_experiment": ({INSTANTIATED}, "before fmi2EnterInitializationMode"),
+    "enter_initialization_mode": ({INSTANTIATED}, "once, after fmi2Instantiate or fmi2Reset"),
+    "exit_initialization_mode": ({INITIALIZATION_MODE}, "once, after fmi2EnterInitializationMode"),
+    "do_step": ({INITIALIZED}, "between fmi2ExitInitializationMode and fmi2Terminate"),
+    "terminate": ({INITIALIZED}, "once, after fmi2ExitInitializationMode"),
+    **{m: (_ACCESS, "from fmi2EnterInitializationMode on") for m in _GETTERS},
+    **{m: (_SET, "before fmi2Terminate") for m in _SETTERS},
+    "_get_fmu_state": (_ANY, "in every state"),
+    "_set_fmu_state": (_ANY, "in every state"),
+}
+#: method -> the state that a call of it which succeeded leaves the instance in
+NEXT = {
+    "enter_initialization_mode": INITIALIZATION_MODE,
+    "exit_initialization_mode": INITIALIZED,
+    "terminate": TERMINATED,
+}
+#: what moves an instance on from each state
+_MOVES = {
+    INSTANTIATED: "fmi2EnterInitializationMode",
+    INITIALIZATION_MODE: "fmi2ExitInitializationMode",
+}
+#: the saved FMU state's entry for the state of the machine
+_PHASE_KEY = "_fmi_phase"
+
 
 class _Refused(RuntimeError):
     """A call refused in an FMU without the C loader (pythonfmu answers fmi2Fatal)."""
@@ -84,16 +136,26 @@ def _guard(method: str, fn: Callable[..., Any]) -> Callable[..., Any]:
     """``fn`` (the adapter's ``method``) answering every exception with :meth:`FmiStatus.
     _fail` (see the module docstring)."""
     fmi, refused = ENTRIES[method]
+    allowed, _ = ALLOWED[method]
+    after = NEXT.get(method)
 
     @functools.wraps(fn)
     def guarded(self, *args):
+        phase = self._phase
+        if phase is not None and phase not in allowed:
+            self._fail(self._out_of_order(method, phase))
+            return refused(*args)
+        failures = self._failures
         try:
-            return fn(self, *args)
+            result = fn(self, *args)
         except _Refused:
             raise
         except Exception as err:  # noqa: BLE001 - every exception: pythonfmu would be fatal
             self._fail(f"{fmi}: {self._why(method, args, err)}")
             return refused(*args)
+        if after is not None and self._failures == failures:
+            self._enter(after)
+        return result
 
     guarded._fmi_guarded = True  # type: ignore[attr-defined]
     return guarded
@@ -110,6 +172,11 @@ class FmiStatus:
     _class_owner: ClassVar[Any] = None
     _fail_hook: Callable[[], None] | None = None
     _fixed_after_init: dict[int, str] = {}  # noqa: RUF012 - replaced per instance
+    # the state of FMI 2.0's machine (PHASES); None in __init__, before _status_init (pythonfmu
+    # reads each variable's start value through the getters as it registers it)
+    _phase: int | None = None
+    _failures = 0  # the calls refused so far (_fail)
+    _io: Any  # the adapter's fmus.adapter.values.FastIO
     # pythonfmu's
     vars: Any
     log: Callable[..., None]
@@ -156,11 +223,55 @@ class FmiStatus:
         cls = type(self)
         cls._class_fail = hook
         cls._class_owner = weakref.ref(self)
-        self._fixed_after_init = {}
+        self._enter(INSTANTIATED)
+
+    def to_xml(self, *args, **kwargs):
+        """pythonfmu's builder reads each start value through the getters of an instance it
+        made itself (no FMI call, the state machine not started)."""
+        phase, self._phase = self._phase, None
+        try:
+            return super().to_xml(*args, **kwargs)  # type: ignore[misc]
+        finally:
+            self._phase = phase
+
+    def _out_of_order(self, method: str, phase: int) -> str:
+        """Why ``method`` is refused in state ``phase``, and what to call instead."""
+        fmi = ENTRIES[method][0]
+        allowed, when = ALLOWED[method]
+        state, where = PHASES[phase]
+        if min(allowed) < phase:
+            fix = "fmi2Reset to start again"
+        else:
+            fix = "call " + " and ".join(_MOVES[p] for p in range(phase, min(allowed)))
+            fix += " first"
+        return (
+            f"{fmi} {where}: FMI 2.0 allows {fmi} only {when}; refused, the instance stays "
+            f"{state} ({fix})"
+        )
+
+    def _enter(self, phase: int) -> None:
+        """The instance is in ``phase`` from now on. Initialized: a fixed parameter may not
+        change any more (FMI 2.0: only tunable parameters and inputs may be set after
+        exitInitializationMode; these FMUs have no tunable one). Terminated: the loader no
+        longer answers fmi2SetReal of the inputs itself, so that the guard refuses it."""
+        self._phase = phase
+        self._fixed_after_init = (
+            {
+                vr: v.name
+                for vr, v in self.vars.items()
+                if v.causality == Fmi2Causality.parameter
+                and v.variability != Fmi2Variability.tunable
+            }
+            if phase == INITIALIZED
+            else {}
+        )
+        if phase == TERMINATED:
+            self._io.deactivate()
 
     def _fail(self, message: str) -> None:
         """Refuse the present FMI call: log ``message`` (fmi2Error) and make the loader answer
         fmi2Error; without a loader raise (pythonfmu: fmi2Fatal)."""
+        self._failures += 1
         self.log(message, Fmi2Status.error)
         if self._fail_hook is None:
             self._keep_for_pythonfmu()
@@ -174,15 +285,6 @@ class FmiStatus:
         then live until the process ends)."""
         for obj in (self, type(self), self._get_log_queue()):
             ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
-
-    def _initialised(self) -> None:
-        """From now on a fixed parameter may not change (FMI 2.0: only tunable parameters and
-        inputs may be set after exitInitializationMode; these FMUs have no tunable one)."""
-        self._fixed_after_init = {
-            vr: v.name
-            for vr, v in self.vars.items()
-            if v.causality == Fmi2Causality.parameter and v.variability != Fmi2Variability.tunable
-        }
 
     def _set(self, which: str, vrs, values) -> None:
         fixed = self._fixed_after_init
@@ -213,6 +315,11 @@ class FmiStatus:
         self._set("set_string", vrs, values)
 
     # ------------------------------------------------------------------ saved states
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()  # type: ignore[misc]
+        state[_PHASE_KEY] = self._phase
+        return state
+
     @classmethod
     def _fmu_state_from_bytes(cls, state: bytes) -> dict[str, Any]:
         why = ""
@@ -239,8 +346,12 @@ class FmiStatus:
         return {"_pantocat_invalid": message}  # refused again by fmi2SetFMUstate
 
     def _set_fmu_state(self, state) -> None:
-        expected = {v.name for v in self.vars.values()} | {self._state_key}
-        if not isinstance(state, dict) or set(state) != expected:
+        expected = {v.name for v in self.vars.values()} | {self._state_key, _PHASE_KEY}
+        if (
+            not isinstance(state, dict)
+            or set(state) != expected
+            or state[_PHASE_KEY] not in tuple(PHASES)
+        ):
             have = set(state) if isinstance(state, dict) else set()
             detail = state.get("_pantocat_invalid") if isinstance(state, dict) else None
             self._fail(
@@ -253,10 +364,14 @@ class FmiStatus:
                 )
             )
             return
+        state = dict(state)
+        phase = state.pop(_PHASE_KEY)
         try:
-            self._restore_state(dict(state))
+            self._restore_state(state)
         except (KeyError, TypeError, ValueError, IndexError) as err:
             self._fail(f"fmi2SetFMUstate: the state does not fit the {self.model}: {err}")
+            return
+        self._enter(phase)
 
     def _restore_state(self, state: dict) -> None:
         raise NotImplementedError

@@ -340,7 +340,6 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
             self._write_fields()
         self._copy_outputs()
         self._publish()
-        self._initialised()
         return None
 
     def _write_fields(self):

@@ -201,7 +201,6 @@ class PantographSlave(FmiStatus, SteppedSlave, Fmi2Slave):
             return self._fail(f"invalid pantograph parameters: {err}")
         self._copy_outputs()
         self._io.activate()
-        self._initialised()
         return None
 
     def do_step(self, current_time, step_size):
