@@ -1,10 +1,14 @@
-"""Raw FMI calls with bad arguments, and two first builds at once (issue 29, classes 2 and 11).
+"""Raw FMI calls with bad arguments or out of order, and two first builds at once (issue 29,
+classes 2 and 11, and FMI 2.0's state machine).
 
 A host's mistake (an unknown value reference, one of another type, a parameter value that
 makes the line file unreadable) answers fmi2Error with the reason logged, never fmi2Fatal,
 and the instance steps on afterwards; a process that made such calls on two instances exits
-cleanly. Two processes that need the FMUs of an empty folder at once both get them: one
-builds, the other waits for it and uses its FMU, and the archive is whole."""
+cleanly. A call that FMI 2.0's co-simulation state machine does not allow in the instance's
+state (fmi2DoStep after fmi2Terminate, a second fmi2EnterInitializationMode, ...) answers
+fmi2Error with the call and the state logged, and the instance goes on from its state. Two
+processes that need the FMUs of an empty folder at once both get them: one builds, the other
+waits for it and uses its FMU, and the archive is whole."""
 
 import os
 import subprocess
@@ -104,6 +108,134 @@ def test_two_instances_exit_cleanly_after_bad_calls(all_fmus):
         [sys.executable, "-c", program], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0 and done.stdout.strip() == "done", (done.returncode, done.stderr)
+
+
+#: (name, the calls before, the call out of order, the start of its logged line, the calls
+#: after: allowed, each answers fmi2OK), each from fmi2Reset
+OUT_OF_ORDER = [
+    ("enter after exit", "setup enter exit", "enter",
+     "fmi2EnterInitializationMode after fmi2ExitInitializationMode: ", "step step"),
+    ("enter twice", "setup enter", "enter",
+     "fmi2EnterInitializationMode in initialization mode: ", "exit step"),
+    ("setup in init mode", "setup enter", "setup",
+     "fmi2SetupExperiment in initialization mode: ", "exit step"),
+    ("setup after exit", "setup enter exit step", "setup",
+     "fmi2SetupExperiment after fmi2ExitInitializationMode: ", "step"),
+    ("exit without enter", "setup", "exit",
+     "fmi2ExitInitializationMode before fmi2EnterInitializationMode: ", "enter exit step"),
+    ("step before init", "setup", "step",
+     "fmi2DoStep before fmi2EnterInitializationMode: ", "enter exit step"),
+    ("step in init mode", "setup enter", "step", "fmi2DoStep in initialization mode: ",
+     "exit step"),
+    ("terminate in init mode", "setup enter", "terminate",
+     "fmi2Terminate in initialization mode: ", "exit step terminate"),
+    ("get before enter", "setup", "get", "fmi2GetReal before fmi2EnterInitializationMode: ",
+     "enter get exit step"),
+    ("step after terminate", "setup enter exit step terminate", "step",
+     "fmi2DoStep after fmi2Terminate: ", "get"),
+    ("set after terminate", "setup enter exit step terminate", "set",
+     "fmi2SetReal after fmi2Terminate: ", "get"),
+    ("terminate twice", "setup enter exit step terminate", "terminate",
+     "fmi2Terminate after fmi2Terminate: ", "get"),
+    ("exit after terminate", "setup enter exit step terminate", "exit",
+     "fmi2ExitInitializationMode after fmi2Terminate: ", "get"),
+]  # fmt: skip
+#: the FMUs' communication steps (one core step each) and the input: value reference name
+STEP = {"catenary": CATENARY_STEP, "pantograph_2mass": 7e-4}
+INPUT = {"catenary": "head_displacement", "pantograph_2mass": "contact_force"}
+_INSTANCES: dict[str, Instance] = {}
+
+
+class Sequence:
+    """FMI calls by name on one instance, from fmi2Reset, the doStep times counted."""
+
+    def __init__(self, fmu: Instance, name: str):
+        self.fmu, self.h, self.t = fmu, STEP[name], 0.0
+        self.vr = fmu.var[INPUT[name]].valueReference
+        self.set_value = 0.0
+
+    def call(self, what: str) -> tuple[int, list[str]]:
+        f = self.fmu.fmu
+        if what == "step":
+            status = self.fmu.call(f.doStep, self.t, self.h)
+            self.t += self.h if status[0] == OK else 0.0
+            return status
+        if what == "set":
+            self.set_value += 1e-3
+            return self.fmu.call(f.setReal, [self.vr], [self.set_value])
+        calls = {
+            "setup": (f.setupExperiment, 0.0),
+            "enter": (f.enterInitializationMode,),
+            "exit": (f.exitInitializationMode,),
+            "terminate": (f.terminate,),
+            "get": (f.getReal, [self.vr]),
+        }
+        return self.fmu.call(*calls[what])
+
+
+@pytest.fixture(scope="module")
+def instances(all_fmus):
+    """One instance of each FMU for all the sequences of this module (each starts with
+    fmi2Reset)."""
+    yield lambda name: _INSTANCES.setdefault(name, Instance(all_fmus / f"{name}.fmu"))
+    for fmu in _INSTANCES.values():
+        fmu.close()
+    _INSTANCES.clear()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", list(STEP))
+@pytest.mark.parametrize(
+    "before, bad, logged, after", [s[1:] for s in OUT_OF_ORDER], ids=[s[0] for s in OUT_OF_ORDER]
+)
+def test_calls_out_of_order_are_errors_and_the_instance_goes_on(
+    instances, name, before, bad, logged, after
+):
+    """Each call out of order was answered fmi2OK and did what it could (a second
+    exitInitializationMode rebuilt the core, setupExperiment moved the start time of a running
+    instance, doStep after fmi2Terminate stepped on); now it is fmi2Error with one line naming
+    the call and the state, and the instance goes on from its state: the allowed calls after
+    it answer fmi2OK (a value set before fmi2Terminate is kept)."""
+    fmu = instances(name)
+    assert fmu.call(fmu.fmu.reset) == (OK, [])
+    seq = Sequence(fmu, name)
+    for what in before.split():
+        assert seq.call(what) == (OK, []), what
+    kept = fmu.fmu.getReal([seq.vr])[0] if "terminate" in before else None
+    status, lines = seq.call(bad)
+    assert status == ERROR and len(lines) == 1 and lines[0].startswith(logged), (status, lines)
+    assert "FMI 2.0 allows" in lines[0], lines
+    for what in after.split():
+        assert seq.call(what) == (OK, []), what
+    if kept is not None:
+        assert fmu.fmu.getReal([seq.vr])[0] == kept
+    assert seq.t == STEP[name] * (before + " " + after).split().count("step")
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", list(STEP))
+def test_a_saved_state_restores_the_state_of_the_machine(instances, name):
+    """fmi2SetFMUstate of a state saved while initialized, after fmi2Terminate: the instance
+    steps on from it; of a state saved in initialization mode: it is in initialization mode
+    again (doStep refused, exitInitializationMode allowed)."""
+    fmu = instances(name)
+    f = fmu.fmu
+    assert fmu.call(f.reset) == (OK, [])
+    seq = Sequence(fmu, name)
+    for what in "setup enter".split():
+        assert seq.call(what) == (OK, [])
+    in_init = f.getFMUstate()
+    for what in "exit step".split():
+        assert seq.call(what) == (OK, [])
+    running = f.deSerializeFMUstate(f.serializeFMUstate(f.getFMUstate()))
+    assert seq.call("terminate") == (OK, [])
+    assert fmu.call(f.setFMUstate, running) == (OK, [])
+    assert seq.call("step") == (OK, [])
+    assert fmu.call(f.setFMUstate, in_init) == (OK, [])
+    assert seq.call("step")[0] == ERROR
+    assert seq.call("exit") == (OK, [])
+    for state in (in_init, running):
+        f.freeFMUstate(state)
 
 
 @pytest.mark.fmu

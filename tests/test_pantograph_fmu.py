@@ -60,6 +60,7 @@ def reference(core_cls, params, forces, per_step):
 def make_slave(cls=Pantograph2Mass):
     slave = cls(instance_name="test")
     slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
     return slave
 
 
@@ -88,11 +89,13 @@ def test_adapter_in_process_matches_core():
 
 def test_adapter_refuses_bad_steps():
     """Steps that are not whole multiples of dt, a communication time that does not match
-    the core's, a non-finite force and a step before initialisation return False (discard)
-    with a logged reason; the slave can go on afterwards."""
+    the core's and a non-finite force return False (discard) with a logged reason, a step
+    before initialisation is refused (fmi2Error: fmus.adapter.status; here, without the FMU's
+    C loader, the call raises); the slave can go on afterwards."""
     slave = make_slave()
-    assert slave.do_step(0.0, DT) is False
-    assert "before exitInitializationMode" in messages(slave)[-1]
+    with pytest.raises(RuntimeError, match="fmi2DoStep in initialization mode: "):
+        slave.do_step(0.0, DT)
+    assert int(slave.log_queue[-1].status) == 3  # fmi2Error
     slave.exit_initialization_mode()
     for h in (1e-3, 0.5 * DT, 0.0, -DT, float("nan")):
         assert slave.do_step(0.0, h) is False

@@ -90,10 +90,7 @@ class SteppedSlave:
         last one ended) needs no checks."""
         if step_size == self._step_size and current_time == self._t_next:
             return self._steps_per_call
-        core = self._core
-        if core is None:
-            self.log("do_step before exitInitializationMode", Fmi2Status.discard)
-            return 0
+        core = self._core  # built: the guard (fmus.adapter.status) refuses an earlier doStep
         if step_size != self._step_size:
             n = round(step_size / core.dt) if math.isfinite(step_size) else 0
             if n < 1 or abs(n * core.dt - step_size) > 1e-9 * step_size:
