@@ -54,11 +54,16 @@ def test_bad_references_and_parameters_are_errors_and_the_instance_steps_on(all_
     fmu = Instance(all_fmus / "catenary.fmu")
     not_a_table = tmp_path / "cat5.toml"
     not_a_table.write_text("catenary = 5\n")
-    for bad in (str(not_a_table), "x" * 5000):
+    # the first is now the line reader's own refusal (the parameters' check), the second an
+    # exception that no check foresees (the guard names the FMI function)
+    for bad, start, why in (
+        (str(not_a_table), "invalid catenary parameters: ", "[catenary]: 5 is not a table"),
+        ("x" * 5000, "fmi2ExitInitializationMode: ", "File name too long"),
+    ):
         assert fmu.set("line_file", bad) == (OK, [])
         status, lines = fmu.exit()
         assert status == ERROR and len(lines) == 1, (bad[:20], lines)
-        assert lines[0].startswith("fmi2ExitInitializationMode: "), lines
+        assert lines[0].startswith(start) and why in lines[0], lines
     assert fmu.set("line_file", "") == (OK, [])
     assert fmu.exit() == (OK, [])
     answers = {name: (status, lines) for name, status, lines in bad_calls(fmu)}
