@@ -625,7 +625,9 @@ def test_switching_formulation_keeps_the_place_on_the_line(tmp_path, no_fmus, ca
     from master.registry import catenary_values
     from master.run.plan import check_values_and_times
 
-    eff = load_case(case, [switch])
+    # TC1 as an LS is a line of its 1 span: a run that stays on it
+    short = ["simulation.t_end=0.4"] if case == "thesis-tc1" else []
+    eff = load_case(case, [switch, *short])
     checked = check_values_and_times(eff)
     params, notes = checked.cat_params, checked.notes
     span = params.span

@@ -211,11 +211,12 @@ def test_allow_large_does_not_build_what_cannot_fit(tmp_path):
 def test_the_static_memory_projection_bounds_what_building_takes(tmp_path):
     """fmus.catenary.fixed.STATIC_BYTES_PER_NODE is an upper bound of the peak RSS that
     building a line's static solution adds (LS and the SS on the line: its static solution
-    of the whole line), and not a loose one: within a factor 2 of it, on 100 spans."""
+    of the whole line), and not a loose one: within a factor 4 of it, on 200 spans (what the
+    warm-up freed is used again, so the peak's growth can fall short of the need)."""
     import subprocess
     import sys
 
-    line = _long_line(tmp_path, 100)
+    line = _long_line(tmp_path, 200)
     code = (
         "import resource, sys\n"
         "from fmus.catenary.params import CatenaryParams\n"
@@ -234,4 +235,4 @@ def test_the_static_memory_projection_bounds_what_building_takes(tmp_path):
                            cwd=REPO)  # fmt: skip
         assert r.returncode == 0, r.stderr
         grown, projected = map(int, r.stdout.split())
-        assert projected / 2 < grown <= projected, (form, grown, projected)
+        assert projected / 4 < grown <= projected, (form, grown, projected)

@@ -449,43 +449,35 @@ def test_foreign_pantograph_whose_dt_does_not_divide_the_step(all_fmus, tmp_path
 
 
 @pytest.mark.fmu
-def test_failing_fmu_keeps_time_series(all_fmus, tmp_path):
-    """An LS line too short for the run: the catenary FMU fails at the line's end; the message
-    names the FMU, the call, the time and the FMU's reason; the time series so far is kept."""
-    out = tmp_path / "short"
-    r = _cli(
-        [
-            "run",
-            "thesis-tc1-ls",
-            "--set",
-            "catenary.spans=4",
-            "--t-end",
-            "4",
-            "--set",
-            "simulation.fields_interval=0",
-            "--out",
-            str(out),
-        ],
-        all_fmus,
-        tmp_path,
+def test_failing_fmu_keeps_time_series(all_fmus):
+    """An LS line too short for the run, driven by the master's FMU loop without the run's
+    checks (a host that does not check: `run` refuses such a case before it runs): the
+    catenary FMU refuses the first step past the line's last inner node; the message names
+    the FMU, the call, the time and the FMU's reason; every row up to it is kept."""
+    from fmus.pantograph.core import parameter_set
+    from master.cosim import CoSimError, CoSimSetup, run_fmus
+    from master.cosim.engine import row_names
+
+    pan = parameter_set("en50318", static_uplift=260.0).structured()
+    pan["dt"] = 7e-4
+    cat = {"formulation": "LS", "spans": 4, "dx": 0.4, "dt": 7e-4, "speed_kmh": 250.0}
+    setup = CoSimSetup(
+        all_fmus / "catenary.fmu", all_fmus / "pantograph_2mass.fmu", cat, pan, 4.0, 7e-4
     )
-    assert r.returncode == 1
-    err = r.stderr
+    rows: list = []
+    with pytest.raises(CoSimError) as failed:
+        run_fmus(setup, rows.append)
+    err = str(failed.value)
     assert "catenary FMU" in err and "fmi2DoStep" in err and "at t = " in err
     assert "outside the LS line" in err
-    s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "failed"
+    ts = dict(zip(row_names(9), np.array(rows).T, strict=True))
     # the pantograph leaves the line of 4 spans (nodes 0.4 m apart: its last inner node at
     # 240 - 0.4 m) in the first step after (239.6 - x0) / v
-    from master.files import read_timeseries_csv
-
-    ts = read_timeseries_csv(out / "timeseries.csv")
     t_exit = (4 * 60.0 - 0.4 - ts["pantograph_x"][0]) / (250.0 / 3.6)
-    assert t_exit < s["t_reached"] <= t_exit + 7e-4 + 1e-9
-    assert f"at t = {s['t_reached']:.4f} s" in err
-    # every row up to the failing step is kept
-    assert ts["time"][-1] == pytest.approx(s["t_reached"])
-    assert len(ts["time"]) == round(s["t_reached"] / 7e-4) + 1
+    t_failed = ts["time"][-1]  # the refused doStep starts at the last row kept
+    assert t_exit < t_failed <= t_exit + 7e-4 + 1e-9
+    assert f"at t = {ts['time'][-1]:.4f} s" in err
+    assert len(ts["time"]) == round(ts["time"][-1] / 7e-4) + 1
 
 
 @pytest.mark.fmu

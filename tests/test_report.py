@@ -252,11 +252,12 @@ def test_source_commit_only_for_a_checkout(tmp_path):
 # --------------------------------------------------------------------------------------------
 @pytest.mark.fmu
 def test_failed_run_report_shows_the_error(all_fmus, tmp_path):
-    """A run that fails in the catenary FMU (an LS line too short) has a page that says so
-    above the summary, with the summary's error and the time reached."""
-    out = tmp_path / "short"
-    r = _cli(["run", "thesis-tc1-ls", "--set", "catenary.spans=4", "--t-end", "4", "--set",
-              "simulation.fields_interval=0", "--out", str(out)], all_fmus, tmp_path)  # fmt: skip
+    """A run that fails in the catenary FMU (it blows up: a pantograph pushing with 20 kN) has
+    a page that says so above the summary, with the summary's error and the time reached."""
+    out = tmp_path / "blowup"
+    args = ["run", "thesis-tc2", "--set", "pantograph.static_uplift=20000", "--t-end", "1",
+            "--set", "simulation.fields_interval=0", "--out", str(out)]  # fmt: skip
+    r = _cli(args, all_fmus, tmp_path)
     assert r.returncode == 1, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed"

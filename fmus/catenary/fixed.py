@@ -44,7 +44,7 @@ from .static import (
 
 #: The memory that building a line's static solution takes per node of the line (both wires:
 #: the sparse system and its LU factors, the static shapes, the geometry), an upper bound of
-#: the peak RSS growth that tests/test_limits.py measures on lines of 50 to 200 spans
+#: the peak RSS growth that tests/test_limits.py measures on a line of 200 spans
 STATIC_BYTES_PER_NODE = 4096
 
 
