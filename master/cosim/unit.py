@@ -193,16 +193,16 @@ class Unit:
             "fmi2Instantiate", lambda: self.slave.instantiate(callbacks=cb, loggingOn=True), None
         )
 
-    def begin(self, t_end: float, values: dict | None = None) -> None:
-        """fmi2Instantiate (or fmi2Reset), fmi2SetupExperiment from 0 to ``t_end``,
+    def begin(self, t_end: float, values: dict | None = None, start: float = 0.0) -> None:
+        """fmi2Instantiate (or fmi2Reset), fmi2SetupExperiment from ``start`` to ``t_end``,
         fmi2EnterInitializationMode, then ``values`` set by name."""
         self.instantiate()
         self.call(
             "fmi2SetupExperiment",
-            lambda: self.slave.setupExperiment(startTime=0.0, stopTime=t_end),
-            0.0,
+            lambda: self.slave.setupExperiment(startTime=start, stopTime=t_end),
+            start,
         )
-        self.call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, 0.0)
+        self.call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, start)
         for k, v in (values or {}).items():
             self.set_value(k, v)
 

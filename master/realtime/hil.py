@@ -12,13 +12,17 @@ READY  server    int64 k0 (the first step), float64 0, float64 w0  32
 HEAD   rig       int64 k, float64 head displacement w_k [m]        24
 FORCE  server    int64 k, float64 F_k [N], float64 contact wire [m] 32
 BYE    server    int64 n (the steps run), float64 0, float64 0     32
+BUSY   server    int64 k (the server's step), float64 0, float64 0 32
 ====== ========= ================================================= =====
 
 The exchange is the ``delayed`` coupling (:mod:`master.cosim.engine`): at step k the server
 gives the catenary the head displacement the rig sent for step k - 1 (w_{-1} = w0, the contact
 wire's height at the pantograph at t = 0, which READY tells the rig to start its head at) and
 sends back F_k; the rig steps its pantograph with F_{k-1} (F_{-1} = 0). A datagram of another
-size, magic, version or kind is rejected (logged, counted) and changes nothing. Each side waits
+size, magic, version or kind, for a step past or too far ahead (:data:`AHEAD`), or from another
+rig than the one served is rejected (counted by why, logged at most a few lines a second) and
+changes nothing; a rig joining a running server is answered READY at the server's step and
+starts its pantograph there. Each side waits
 for the other's value of step k - 1 at most ``wait`` seconds (default: half a step, so that the
 network never holds the loop past its deadline), then holds the last valid value and counts the
 step as late; a server whose rig has sent nothing valid for ``rig_timeout`` seconds stops, and
@@ -45,85 +49,228 @@ log = logging.getLogger(__name__)
 
 MAGIC = b"PCAT"
 VERSION = 1
-HELLO, READY, HEAD, FORCE, BYE = 1, 2, 3, 4, 5
+HELLO, READY, HEAD, FORCE, BYE, BUSY = 1, 2, 3, 4, 5, 6
 #: rig -> server: magic, version, kind, step, value
 TO_SERVER = struct.Struct("<4sHHqd")
 #: server -> rig: magic, version, kind, step, value, value
 TO_RIG = struct.Struct("<4sHHqdd")
+#: the values kept are those of the step awaited and of the steps up to this many after it;
+#: a value for a later step is rejected (``too_far_ahead``): what a side keeps is bounded
+#: whatever it is sent
+AHEAD = 1024
+#: rejected datagrams logged one line each in a second; the rest of that second's are
+#: counted and said in one line when it has passed
+LOG_PER_S = 5
+#: the datagrams read between two looks at the step awaited and the time left
+BATCH = 64
+#: a served rig that has sent nothing valid this long [s] (half the rig timeout where that is
+#: shorter) has gone: another rig's HELLO then takes its place
+GONE_S = 1.0
+#: the refused rigs' addresses remembered, each logged once (those beyond: rate-limited)
+REFUSED_KEPT = 64
 
 
 def parse(data: bytes, layout: struct.Struct, kinds: tuple[int, ...]):
-    """(kind, step, values...) of a valid datagram, else a string saying what is wrong."""
+    """(kind, step, values...) of a valid datagram, else (why, what is wrong): ``why`` the
+    reason's key in ``summary.json``'s ``rejected_why``."""
     if len(data) != layout.size:
-        return f"{len(data)} bytes, expected {layout.size}"
+        return "size", f"{len(data)} bytes, expected {layout.size}"
     magic, version, kind, *rest = layout.unpack(data)
     if magic != MAGIC:
-        return f"magic {magic!r}, expected {MAGIC!r}"
+        return "magic", f"magic {magic!r}, expected {MAGIC!r}"
     if version != VERSION:
-        return f"version {version}, expected {VERSION}"
+        return "version", f"version {version}, expected {VERSION}"
     if kind not in kinds:
-        return f"kind {kind}, expected one of {kinds}"
+        return "kind", f"kind {kind}, expected one of {kinds}"
     if not all(np.isfinite(rest[1:])):
-        return "a value that is not finite"
+        return "not_finite", "a value that is not finite"
     return (kind, *rest)
 
 
-class _Peer:
-    """A UDP socket and the other side's values by step, read without blocking the loop."""
+class _Rejects:
+    """Rejected datagrams, counted by why; the first :data:`LOG_PER_S` of each second logged
+    one line each, the rest of the second's counted and said in one line once it has passed
+    (:meth:`tick`), so that a flood cannot fill the log nor hold the loop in it."""
 
-    def __init__(self, sock: socket.socket, layout: struct.Struct, kinds: tuple[int, ...]):
+    def __init__(self):
+        self.why: dict[str, int] = {}
+        self.total = 0
+        self._since = -np.inf  # when the second began
+        self._said = 0  # lines logged in it
+        self._unsaid: dict[str, int] = {}
+
+    def add(self, why: str, text: str, address, say: bool = True) -> None:
+        self.total += 1
+        self.why[why] = self.why.get(why, 0) + 1
+        if not say:
+            return
+        self.tick()
+        if self._said < LOG_PER_S:
+            self._said += 1
+            log.warning("rejected a datagram from %s:%s: %s", *address[:2], text)
+        else:
+            self._unsaid[why] = self._unsaid.get(why, 0) + 1
+
+    def tick(self, end: bool = False) -> None:
+        """A new second where the last has passed (or at the ``end``): the datagrams rejected
+        in it and not logged, said in one line."""
+        now = time.monotonic()
+        if now - self._since < 1.0 and not end:
+            return
+        if self._unsaid:
+            counts = ", ".join(f"{why} {n}" for why, n in sorted(self._unsaid.items()))
+            log.warning(
+                "rejected %d more datagrams in the %.1f s before (%s)",
+                sum(self._unsaid.values()), now - self._since, counts,
+            )  # fmt: skip
+            self._unsaid = {}
+        self._since, self._said = now, 0
+
+
+class _Peer:
+    """A UDP socket and the other side's values by step, read without blocking the loop.
+    Values are kept for the step awaited (``floor``) and the :data:`AHEAD` after it only. A
+    server's peer (``serving``) takes datagrams from one rig: the first to say HELLO, or one
+    saying HELLO once that rig has sent nothing valid for ``gone`` seconds (``timeout`` before
+    its first value); another rig is refused (counted, logged once, its HELLO answered
+    BUSY)."""
+
+    def __init__(self, sock: socket.socket, layout: struct.Struct, kinds: tuple[int, ...],
+                 serving: bool = False, gone: float = GONE_S, timeout: float = 10.0):  # fmt: skip
         self.sock, self.layout, self.kinds = sock, layout, kinds
         self.sock.setblocking(False)
+        self.serving, self.gone, self.timeout = serving, gone, timeout
         self.values: dict[int, tuple] = {}
-        self.address: Any = None  # the (host, port) of the last valid datagram
-        self.rejected = 0
+        self.floor = 0  # the step awaited: a value for an earlier one is past
+        self.newest = -1  # the newest step a value came for
+        self.kept_max = 0  # the most values kept at once
+        self.address: Any = None  # the rig served (a server's) / the server (a rig's)
+        self.rejects = _Rejects()
+        self.refused: set = set()
         self.late = 0
         self.last_valid = time.monotonic()
+        self.at = 0  # the step this side is at (a server's BUSY says it)
         self.hello = False  # a rig said HELLO (and has not been answered READY yet)
+        self._ready = b""  # the READY sent to the rig served, answered again to a repeat
+        self._fresh = False  # no value from the rig since that READY
         self.ready: tuple | None = None  # the server's READY: (first step, 0, w0)
+        self.busy: int | None = None  # the server's BUSY: it serves another rig
         self.bye = False
 
-    def drain(self) -> None:
-        """Every datagram waiting, each valid one kept by its step."""
-        while True:
+    def drain(self, limit: int = BATCH) -> bool:
+        """Up to ``limit`` waiting datagrams read, each valid one taken; True where more may
+        be waiting."""
+        n = 0
+        while n < limit:
             try:
                 data, address = self.sock.recvfrom(64)
             except (BlockingIOError, InterruptedError):
-                return
+                break
             except OSError as err:  # an ICMP "port unreachable" from a rig that went away
                 log.debug("receive: %s", err)
-                return
+                break
+            n += 1
             got = parse(data, self.layout, self.kinds)
-            if isinstance(got, str):
-                self.rejected += 1
-                log.warning("rejected a datagram from %s:%s: %s", *address[:2], got)
-                continue
-            kind, step, *values = got
-            self.address = address
-            self.last_valid = time.monotonic()
-            if kind == HELLO:
-                self.hello = True
-            elif kind == READY:
-                self.ready = (step, *values)
-            elif kind == BYE:
-                self.bye = True
+            if isinstance(got[0], str):
+                self.rejects.add(*got, address)
             else:
-                self.values[step] = tuple(values)
+                self._take(address, *got)
+        self.rejects.tick()
+        return n == limit
+
+    def _take(self, address, kind: int, step: int, *values: float) -> None:
+        now = time.monotonic()
+        if self.serving and address != self.address:
+            # a rig answered READY and starting its pantograph has the rig timeout to send
+            # its first head; one that has sent heads is gone after ``gone`` s of silence
+            silent = now - self.last_valid
+            served = self.address is not None and silent <= (
+                self.timeout if self._fresh else self.gone
+            )
+            if kind != HELLO or served:
+                self._refuse(address, kind)
+                return
+            self.address = address  # the first rig, or one in place of a rig gone
+            self._ready, self.hello = b"", True
+        elif kind == HELLO:
+            if self._ready and self._fresh:  # a repeat, READY crossed it: answered again
+                self.sock.sendto(self._ready, address)
+            else:  # the first, or a rig that has begun again
+                self.hello = True
+        elif kind in (HEAD, FORCE):
+            if step < self.floor:
+                self.rejects.add("past_step", f"step {step}, the step awaited is "
+                                 f"{self.floor}", address)  # fmt: skip
+                return
+            if step >= self.floor + AHEAD:
+                self.rejects.add("too_far_ahead", f"step {step}, more than {AHEAD} steps "
+                                 f"after the step awaited ({self.floor})", address)  # fmt: skip
+                return
+            self.values[step] = values
+            self.newest = max(self.newest, step)
+            self.kept_max = max(self.kept_max, len(self.values))
+            self._fresh = False
+        elif kind == READY:  # the rig's first step: the first value awaited
+            self.ready, self.floor = (step, *values), step
+        elif kind == BUSY:
+            self.busy = step
+        elif kind == BYE:
+            self.bye = True
+        self.address = address
+        self.last_valid = now
+
+    def _refuse(self, address, kind: int) -> None:
+        """A datagram from another rig than the one served: counted; logged once for each
+        such rig; a HELLO answered BUSY."""
+        if self.address is None:  # no rig yet: it must say HELLO first
+            self.rejects.add("no_hello", f"kind {kind} before any HELLO", address)
+            return
+        if address in self.refused:
+            self.rejects.add("another_rig", "", address, say=False)
+        elif len(self.refused) < REFUSED_KEPT:
+            self.refused.add(address)
+            self.rejects.add("another_rig", "", address, say=False)
+            log.warning(
+                "refusing a second rig at %s:%s: serving the rig at %s:%s; its datagrams "
+                "are counted (rejected_why another_rig in summary.json), not logged again",
+                *address[:2], *self.address[:2],
+            )  # fmt: skip
+        else:
+            self.rejects.add("another_rig", f"from another rig than the one served "
+                             f"({self.address[0]}:{self.address[1]})", address)  # fmt: skip
+        if kind == HELLO:
+            self.sock.sendto(TO_RIG.pack(MAGIC, VERSION, BUSY, self.at, 0.0, 0.0), address)
+
+    def begin(self, step: int, ready: bytes = b"") -> None:
+        """A session from ``step``: the values kept forgotten, ``step`` the one awaited;
+        ``ready``, the server's READY, sent to the rig served."""
+        self.values.clear()
+        self.floor, self.newest = step, step - 1
+        self.hello = False
+        if ready:
+            self._ready, self._fresh = ready, True
+            self.sock.sendto(ready, self.address)
 
     def wait_for(self, step: int, timeout: float):
-        """The values of ``step``, waiting at most ``timeout`` s for them; None if late."""
+        """The values of ``step``, waiting at most ``timeout`` s for them; None if late: not
+        come by then, or not to come (a value for a later step has come; a rig begins again)."""
+        if step - self.floor > len(self.values):
+            self.values = {s: v for s, v in self.values.items() if s >= step}
+        else:
+            for s in range(self.floor, step):
+                self.values.pop(s, None)
+        self.floor = max(self.floor, step)
         deadline = time.monotonic() + timeout
         while True:
-            self.drain()
+            more = self.drain()
             if step in self.values:
-                for old in [s for s in self.values if s < step]:
-                    del self.values[old]
                 return self.values.pop(step)
             left = deadline - time.monotonic()
-            if left <= 0:
+            if left <= 0 or self.newest > step or self.hello:
                 self.late += 1
                 return None
-            select.select([self.sock], [], [], left)
+            if not more:
+                select.select([self.sock], [], [], left)
 
     def wait_hello(self, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -134,6 +281,14 @@ class _Peer:
             select.select([self.sock], [], [], left)
             self.drain()
         return True
+
+    def network(self) -> dict:
+        """``summary.json``'s counts of what was rejected (``rejected``, the total, and
+        ``rejected_why``) and kept (``kept_max``), the rejects not yet logged said."""
+        self.rejects.tick(end=True)
+        return {"rejected": self.rejects.total,
+                "rejected_why": dict(sorted(self.rejects.why.items())),
+                "kept_max": self.kept_max}  # fmt: skip
 
 
 def listen(host: str, port: int) -> socket.socket:
@@ -182,25 +337,27 @@ def _in_folder(plan, sock: socket.socket, side, *options) -> dict:
 
 
 def serve(plan, sock: socket.socket, wait: float | None = None, rig_timeout: float = 10.0,
-          ready=None) -> dict:  # fmt: skip
+          ready=None, rig_starts=None) -> dict:  # fmt: skip
     """Run the planned case's catenary paced on the wall clock, serving a rig over UDP on
     the bound socket ``sock`` (:func:`listen`); ``plan`` from :func:`master.run.prepare` (the
-    pantograph part unused). ``ready(address)`` is called once the folder is taken. Writes
+    pantograph part unused). ``ready(address)`` is called once the folder is taken,
+    ``rig_starts(address, step)`` each time a rig is answered READY. Writes
     ``timeseries.csv`` (time, contact force, the head displacement used, contact-wire
     displacement) and ``summary.json`` into the plan's folder and returns the summary; a
     server that fails or is interrupted (Ctrl-C) writes the rows it computed, then raises
     (:func:`master.run.results.raise_stop`)."""
-    return _in_folder(plan, sock, _serve, wait, rig_timeout, ready)
+    return _in_folder(plan, sock, _serve, wait, rig_timeout, ready, rig_starts)
 
 
-def _serve(plan, sock, wait, rig_timeout, ready) -> dict:
+def _serve(plan, sock, wait, rig_timeout, ready, rig_starts) -> dict:
     from master.cosim.unit import Unit
     from master.realtime.pace import Pacer, no_gc, pinned
 
     setup = plan.setup
     h, n = setup.step, plan.n_steps
     wait = 0.5 * h if wait is None else wait
-    peer = _Peer(sock, TO_SERVER, (HELLO, HEAD))
+    gone = min(GONE_S, rig_timeout / 2)
+    peer = _Peer(sock, TO_SERVER, (HELLO, HEAD), serving=True, gone=gone, timeout=rig_timeout)
     if ready is not None:
         ready(sock.getsockname())
     cat = Unit.load("catenary", setup.catenary_fmu)
@@ -214,42 +371,43 @@ def _serve(plan, sock, wait, rig_timeout, ready) -> dict:
         vr_cwd = cat.vr("contact_wire_displacement")
         w0 = cat.slave.getReal([vr_cwd])[0]
         log.info("waiting for the rig's HELLO on %s:%d", *sock.getsockname()[:2])
-        if not peer.wait_hello(rig_timeout):
-            raise CoSimError(f"no rig said HELLO within {rig_timeout:g} s; stopping")
         head = w0
         with no_gc(), pinned() as pacer.cpu:
+            if not peer.wait_hello(rig_timeout):
+                raise CoSimError(f"no rig said HELLO within {rig_timeout:g} s; stopping")
             pacer.start()
             for k in range(n + 1):
                 t = k * h
+                peer.at = k
+                got = None
                 if k == 1:  # the clock starts with the rig's first step: both in phase
-                    first = peer.wait_for(0, rig_timeout)
-                    if first is None:
+                    got = peer.wait_for(0, rig_timeout)
+                    if got is None and not peer.hello:
                         raise CoSimError(
                             f"the rig sent no head displacement within {rig_timeout:g} s of "
                             "READY; stopping"
                         )
-                    peer.values[0] = first
                     pacer.due_now()
                 if k < n:
                     pacer.wait(k)
-                if k > 0:
+                if k > 1:
                     got = peer.wait_for(k - 1, wait)
-                    if got is not None:
-                        head = got[0]
-                    elif time.monotonic() - peer.last_valid > rig_timeout:
-                        raise CoSimError(
-                            f"the rig has sent nothing valid for {rig_timeout:g} s "
-                            f"(step {k} of {n}); stopping"
-                        )
+                if got is not None:
+                    head = got[0]
+                elif k > 0 and time.monotonic() - peer.last_valid > rig_timeout:
+                    raise CoSimError(
+                        f"the rig has sent nothing valid for {rig_timeout:g} s "
+                        f"(step {k} of {n}); stopping"
+                    )
                 cat.slave.setReal([vr_head], [head])
                 force, cwd = cat.slave.getReal([vr_force, vr_cwd])
-                if peer.hello:  # a rig (re)starting: it begins at this step, on the wire
-                    peer.hello = False
-                    head = cwd if k else head
-                    sock.sendto(TO_RIG.pack(MAGIC, VERSION, READY, k, 0.0, cwd), peer.address)
-                    log.info("rig %s:%s starts at step %d", *peer.address[:2], k)
-                sock.sendto(TO_RIG.pack(MAGIC, VERSION, FORCE, k, force, cwd), peer.address)
                 rows[k] = (t, force, head, cwd)
+                if peer.hello:  # a rig (re)starting: it begins at this step, on the wire
+                    head = cwd
+                    peer.begin(k, TO_RIG.pack(MAGIC, VERSION, READY, k, 0.0, cwd))
+                    if rig_starts is not None:
+                        rig_starts(peer.address, k)
+                sock.sendto(TO_RIG.pack(MAGIC, VERSION, FORCE, k, force, cwd), peer.address)
                 if k == n:
                     break
                 cat.call("fmi2DoStep", lambda t=t: cat.slave.doStep(t, h), t)
@@ -261,18 +419,43 @@ def _serve(plan, sock, wait, rig_timeout, ready) -> dict:
         cat.close(status == "ok")
     return _finish(
         plan, "server", status, error, rows, "contact_wire_displacement", pacer,
-        {"rejected": peer.rejected, "late_inputs": peer.late},
+        {**peer.network(), "late_inputs": peer.late},
     )  # fmt: skip
 
 
 def rig(plan, sock: socket.socket, wait: float | None = None,
         connect_timeout: float = 10.0) -> dict:  # fmt: skip
     """The planned case's pantograph, paced on the wall clock, coupled to a ``serve`` at the
-    other end of the connected socket ``sock`` (:func:`connect`): writes ``timeseries.csv``
-    (time, the force used, head displacement and velocity) and ``summary.json`` (round trips,
-    late and lost answers) into the plan's folder and returns the summary; a rig that fails
-    or is interrupted (Ctrl-C) writes the rows it computed, then raises."""
+    other end of the connected socket ``sock`` (:func:`connect`), from the step the server's
+    READY names (a rig joining a running server starts its pantograph there): writes
+    ``timeseries.csv`` (time, the force used, head displacement and velocity) and
+    ``summary.json`` (round trips, late and lost answers) into the plan's folder and returns
+    the summary; a rig that fails or is interrupted (Ctrl-C) writes the rows it computed,
+    then raises."""
     return _in_folder(plan, sock, _rig, wait, connect_timeout)
+
+
+def _join(peer: _Peer, server, timeout: float) -> tuple[int, float]:
+    """HELLO every 0.2 s until the server's READY: (the first step, w0); CoSimError after
+    ``timeout`` s without it (saying so where the server serves another rig)."""
+    sock = peer.sock
+    deadline = time.monotonic() + timeout
+    while peer.ready is None:
+        sock.send(TO_SERVER.pack(MAGIC, VERSION, HELLO, 0, 0.0))
+        select.select([sock], [], [], 0.2)
+        while peer.drain():
+            pass
+        if peer.ready is None and time.monotonic() > deadline:
+            if peer.busy is not None:
+                raise CoSimError(
+                    f"the server {server[0]}:{server[1]} serves another rig and did not take "
+                    f"this one within {timeout:g} s (it takes a rig once the one it serves has "
+                    f"been silent for {GONE_S:g} s); stop the other rig first"
+                )
+            raise CoSimError(f"no answer from the server {server[0]}:{server[1]} within "
+                             f"{timeout:g} s")  # fmt: skip
+    k0, _, w0 = peer.ready
+    return k0, w0
 
 
 def _rig(plan, sock, wait, connect_timeout) -> dict:
@@ -283,38 +466,37 @@ def _rig(plan, sock, wait, connect_timeout) -> dict:
     h, n = setup.step, plan.n_steps
     wait = 0.5 * h if wait is None else wait
     server = sock.getpeername()
-    peer = _Peer(sock, TO_RIG, (READY, FORCE, BYE))
+    peer = _Peer(sock, TO_RIG, (READY, FORCE, BYE, BUSY))
     pan = Unit.load("pantograph", setup.pantograph_fmu)
     rows = np.full((n + 1, 4), np.nan)
     sent = np.zeros(n + 1, np.int64)
     rtt: list[int] = []
     status, error = "ok", None
     pacer = Pacer(h, n)
+    caught_up = 0
     try:
-        pan.begin(setup.t_end, setup.pantograph_values)
-        deadline = time.monotonic() + connect_timeout
-        while peer.ready is None:
-            sock.send(TO_SERVER.pack(MAGIC, VERSION, HELLO, 0, 0.0))
-            select.select([sock], [], [], 0.2)
-            peer.drain()
-            if peer.ready is None and time.monotonic() > deadline:
-                raise CoSimError(f"no answer from the server {server[0]}:{server[1]} within "
-                                 f"{connect_timeout:g} s")  # fmt: skip
-        k0, _, w0 = peer.ready
-        if setup.set_initial_head and setup.initial_head_parameter in pan.variables:
-            pan.set_value(setup.initial_head_parameter, w0)
-        pan.call("fmi2ExitInitializationMode", pan.slave.exitInitializationMode, 0.0)
-        vr_head, vr_force = pan.vr(setup.head_name), pan.vr(setup.force_name)
-        vrs_out = [vr_head]
-        if setup.velocity_name and setup.velocity_name in pan.variables:
-            vrs_out.append(pan.vr(setup.velocity_name))
-        force = 0.0
-        clock = time.perf_counter_ns
         with no_gc(), pinned(first=True) as pacer.cpu:
+            k0, w0 = _join(peer, server, connect_timeout)
+            t0 = k0 * h
+            pan.begin(setup.t_end, setup.pantograph_values, start=t0)
+            if setup.set_initial_head and setup.initial_head_parameter in pan.variables:
+                pan.set_value(setup.initial_head_parameter, w0)
+            pan.call("fmi2ExitInitializationMode", pan.slave.exitInitializationMode, t0)
+            vr_head, vr_force = pan.vr(setup.head_name), pan.vr(setup.force_name)
+            vrs_out = [vr_head]
+            if setup.velocity_name and setup.velocity_name in pan.variables:
+                vrs_out.append(pan.vr(setup.velocity_name))
+            force = 0.0
+            clock = time.perf_counter_ns
             pacer.start()
             for k in range(k0, n + 1):
                 t = k * h
                 if k < n:
+                    if k > k0:
+                        peer.drain()
+                        if peer.newest > k:  # the server is a step ahead or more: catch up
+                            pacer.due_now(k - k0)
+                            caught_up += 1
                     pacer.wait(k - k0)
                 values = pan.slave.getReal(vrs_out)
                 sent[k] = clock()
@@ -342,7 +524,8 @@ def _rig(plan, sock, wait, connect_timeout) -> dict:
         {
             "server": f"{server[0]}:{server[1]}",
             "late_answers": peer.late,
-            "rejected": peer.rejected,
+            **peer.network(),
+            "caught_up": caught_up,
             "round_trip_us": percentiles(np.asarray(rtt, dtype=float) / 1e3),
         },
     )  # fmt: skip
@@ -501,7 +684,11 @@ def serve_main(args) -> int:
     def ready(address):
         print(f"serving {plan.case.name} on udp://{address[0]}:{address[1]}", flush=True)
 
-    summary = serve(plan, sock, wait=wait, rig_timeout=args.rig_timeout, ready=ready)
+    def rig_starts(address, step):
+        print(f"rig {address[0]}:{address[1]} starts at step {step}", flush=True)
+
+    summary = serve(plan, sock, wait=wait, rig_timeout=args.rig_timeout, ready=ready,
+                    rig_starts=rig_starts)  # fmt: skip
     print(f"{plan.case.name} served: {_net(summary)}")
     print(f"results in {plan.out}/")
     return 0

@@ -137,9 +137,10 @@ class Pacer:
         self.lateness[k] = now - due
         self._began = now
 
-    def due_now(self) -> None:
-        """Step 1 is due now: the clock starts again (a server whose rig has just begun)."""
-        self.t0 = self.clock()
+    def due_now(self, k: int = 1) -> None:
+        """Step k (>= 1) is due now, the later ones a step apart: the clock starts again (a
+        server whose rig has just begun; a rig catching up with its server)."""
+        self.t0 = self.clock() - (k - 1) * self.h_ns
 
     def done(self, k: int) -> None:
         now = self.clock()
