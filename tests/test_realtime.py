@@ -160,7 +160,11 @@ def test_serve_and_rig_reproduce_the_delayed_coupling(all_fmus, tmp_path):
     assert np.array_equal(rigged["contact_force"][1:], ref_cols["contact_force"][:-1])
     summary = json.loads((tmp_path / "serve" / "summary.json").read_text())
     assert summary["status"] == "ok"
-    assert summary["network"] == {"rejected": 3, "late_inputs": 0}
+    network = summary["network"]
+    assert 1 <= network.pop("kept_max") <= 8  # the rig a step or two ahead at most
+    assert network == {
+        "rejected": 3, "late_inputs": 0, "rejected_why": {"magic": 1, "size": 1, "version": 1},
+    }  # fmt: skip
     assert err.count("rejected a datagram") == 3
 
 
@@ -347,3 +351,180 @@ def test_serve_and_rig_network_refused_before_the_folder(all_fmus, tmp_path):
     )
     refused(r, "nosuch.invalid")
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# A rig joining a running server, a second rig, a flood of datagrams
+# --------------------------------------------------------------------------------------------
+import re  # noqa: E402
+import time  # noqa: E402
+
+from master.realtime import hil  # noqa: E402
+
+H = 0.35 / 500  # the step of thesis-tc1 (500 steps in 0.35 s)
+
+
+def _to_server(kind: int, step: int, value: float) -> bytes:
+    return struct.pack("<4sHHqd", b"PCAT", 1, kind, step, value)
+
+
+def _from_server(sock) -> tuple:
+    return struct.unpack("<4sHHqdd", sock.recvfrom(64)[0])
+
+
+def _lock_stepped_server(tmp_path):
+    """A server of 0.35 s that waits up to 5 s for each head (so that what it computes does
+    not depend on timing), and the address it printed."""
+    server = _cli(["serve", "thesis-tc1", "--port", "0", "--t-end", "0.35", "--wait-us", "5e6",
+                   "--rig-timeout", "120", "--out", str(tmp_path / "serve")], tmp_path)  # fmt: skip
+    return server, _serving(server)
+
+
+def _rig(tmp_path, address):
+    return _cli(["rig", "thesis-tc1", "--server", f"{address[0]}:{address[1]}", "--t-end",
+                 "0.35", "--wait-us", "5e6", "--out", str(tmp_path / "rig")], tmp_path)  # fmt: skip
+
+
+@pytest.mark.fmu
+def test_rig_joins_a_running_server(all_fmus, tmp_path):
+    """A rig (the test) served for ten steps goes away; a `rig` started then joins the running
+    server: READY at the server's step, the rig's pantograph starts there (before: fmi2Discard
+    "doStep at t = ... but the pantograph is at t = 0", exit 1) and both end ok, the server's
+    heads from then on the rig's."""
+    server, address = _lock_stepped_server(tmp_path)
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as first:
+            first.settimeout(60)
+            first.sendto(HELLO_DATAGRAM, address)
+            ready = _from_server(first)
+            assert ready[2:4] == (2, 0)
+            for k in range(10):
+                first.sendto(_to_server(3, k, ready[5]), address)
+            reached = 0
+            while reached < 10:
+                reached = _from_server(first)[3]
+        rig = _rig(tmp_path, address)
+        rig_out, rig_err = rig.communicate(timeout=300)
+        assert rig.returncode == 0, rig_err
+        out, err = server.communicate(timeout=300)
+        assert server.returncode == 0, err
+    finally:
+        server.kill()
+    starts = [int(s) for s in re.findall(r"starts at step (\d+)", out)]
+    assert len(starts) == 2 and starts[0] == 0 and starts[1] > 10, out
+    k0 = starts[1]
+    served = _columns(tmp_path / "serve" / "timeseries.csv")
+    rigged = _columns(tmp_path / "rig" / "timeseries.csv")
+    assert len(served["time"]) == 501 and len(rigged["time"]) == 501 - k0
+    assert rigged["time"][0] == pytest.approx(k0 * H)
+    assert np.array_equal(served["head_displacement"][k0 + 1 :], rigged["head_displacement"][:-1])
+    assert np.array_equal(rigged["contact_force"][1:], served["contact_force"][k0:-1])
+    summary = json.loads((tmp_path / "rig" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["network"]["late_answers"] == 0
+
+
+@pytest.mark.fmu
+def test_a_second_rig_is_refused(all_fmus, tmp_path):
+    """While a `rig` is served, another (the test) says HELLO and sends heads of 0.5 m: it is
+    answered BUSY, its datagrams counted (rejected_why another_rig) and logged once, and the
+    served rig's run is the server's alone (before: the second rig was answered READY and its
+    heads mixed into the catenary's)."""
+    server, address = _lock_stepped_server(tmp_path)
+    try:
+        rig = _rig(tmp_path, address)
+        line = server.stdout.readline()
+        assert "starts at step 0" in line, line
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as second:
+            second.settimeout(60)
+            for k in range(12):
+                second.sendto(HELLO_DATAGRAM if k in (0, 6) else _to_server(3, k, 0.5), address)
+            busy = _from_server(second)
+        assert busy[:3] == (b"PCAT", 1, 6)
+        rig_out, rig_err = rig.communicate(timeout=300)
+        assert rig.returncode == 0, rig_err
+        out, err = server.communicate(timeout=300)
+        assert server.returncode == 0, err
+    finally:
+        server.kill()
+    assert out.count("starts at step") == 0  # the one line was read above
+    assert err.count("refusing a second rig") == 1 and "rejected a datagram" not in err, err
+    network = json.loads((tmp_path / "serve" / "summary.json").read_text())["network"]
+    assert network["rejected"] == 12 and network["rejected_why"] == {"another_rig": 12}
+    served = _columns(tmp_path / "serve" / "timeseries.csv")
+    rigged = _columns(tmp_path / "rig" / "timeseries.csv")
+    assert len(served["time"]) == len(rigged["time"]) == 501
+    assert np.array_equal(served["head_displacement"][1:], rigged["head_displacement"][:-1])
+
+
+def _junk(rng, step: int, served: bool) -> bytes:
+    """One datagram a hostile sender might send at a server at ``step``: random bytes, a valid
+    header with random fields, a head for a step far ahead, one for a past step; from another
+    address than the ``served`` rig's also a head for a step soon to come and a HELLO (from
+    the served rig's address those are its own: a head it sends, its restart)."""
+    what = rng.integers(4 if served else 6)
+    if what == 0:
+        return rng.bytes(int(rng.integers(0, 65)))
+    if what == 1:
+        kind = int(rng.choice([0, 2, 3, 4, 5, 6, 7] if served else [0, 1, 2, 3, 4, 5, 6, 7]))
+        version = int(rng.choice([1, 1, 2]))
+        value = float(rng.choice([np.nan, np.inf, rng.normal()]))
+        return struct.pack("<4sHHqd", b"PCAT", version, kind, int(rng.integers(-2**62, 2**62)),
+                           value)  # fmt: skip
+    if what == 2:
+        return _to_server(3, step + hil.AHEAD + int(rng.integers(1, 2**40)), 1.0)
+    if what == 3:
+        return _to_server(3, int(rng.integers(-(2**40), step - 1)) if step > 1 else -1, 1.0)
+    if what == 4:
+        return _to_server(3, step + int(rng.integers(2, hil.AHEAD)), 1.0)
+    return HELLO_DATAGRAM
+
+
+@pytest.mark.fmu
+def test_udp_fuzz_keeps_serving_the_valid_rig(all_fmus, tmp_path):
+    """A rig (the test: a head for each force) that sends, with each head, 20 random
+    datagrams (_junk) from its own address and 20 from another one: the server serves it to
+    the end (exit 0, every head it used the rig's), logs a few lines a second of rejects at
+    most (before: one line each), counts them by why, and keeps no head of the junk (those
+    more than AHEAD steps ahead rejected: before, kept forever)."""
+    rng = np.random.default_rng(29)
+    began = time.monotonic()
+    server, address = _lock_stepped_server(tmp_path)
+    sent = 0
+    try:
+        with (
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig,
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other,
+        ):
+            rig.settimeout(60)
+            rig.sendto(HELLO_DATAGRAM, address)
+            ready = _from_server(rig)
+            w0 = ready[5]
+            rig.sendto(_to_server(3, 0, w0), address)
+            while True:
+                _, _, kind, step, *_ = _from_server(rig)
+                if kind == 5:  # BYE
+                    break
+                assert kind == 4, kind  # FORCE: the server answers nothing else to this rig
+                rig.sendto(_to_server(3, step + 1, w0), address)  # the head of the next step
+                for _ in range(20):
+                    rig.sendto(_junk(rng, step, served=True), address)
+                    other.sendto(_junk(rng, step, served=False), address)
+                sent += 40
+        out, err = server.communicate(timeout=300)
+        assert server.returncode == 0, err
+    finally:
+        server.kill()
+    took = time.monotonic() - began
+    assert sent >= 500 * 40
+    served = _columns(tmp_path / "serve" / "timeseries.csv")
+    assert len(served["time"]) == 501 and np.all(served["head_displacement"] == w0)
+    lines = [line for line in err.splitlines() if "rejected" in line or "refusing" in line]
+    assert len(lines) <= (hil.LOG_PER_S + 1) * (took + 1) + 1, (len(lines), took)
+    assert "more datagrams in the" in err
+    network = json.loads((tmp_path / "serve" / "summary.json").read_text())["network"]
+    why = network["rejected_why"]
+    for reason in ("size", "magic", "version", "kind", "not_finite", "too_far_ahead",
+                   "past_step", "another_rig"):  # fmt: skip
+        assert why.get(reason, 0) > 0, (reason, why)
+    assert network["rejected"] == sum(why.values())
+    assert network["kept_max"] <= 8  # the rig a step or two ahead: none of the junk kept
