@@ -172,7 +172,7 @@ class _Peer:
             n += 1
             got = parse(data, self.layout, self.kinds)
             if isinstance(got[0], str):
-                self.rejects.add(*got, address)
+                self.rejects.add(got[0], got[1], address)
             else:
                 self._take(address, *got)
         self.rejects.tick()
