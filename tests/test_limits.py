@@ -156,7 +156,8 @@ def _capped(limit_bytes: int):
     return lambda: resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
 
 
-@pytest.mark.parametrize("formulation", [pytest.param("LS", marks=pytest.mark.slow), "SS"])
+@pytest.mark.slow
+@pytest.mark.parametrize("formulation", ["LS", "SS"])
 def test_a_huge_line_is_refused_before_it_is_built(tmp_path, formulation):
     """A line of 20,000 spans (a static solution of 12 million nodes per wire at dx = 0.1 m,
     about 49 GB) in a process capped at 3 GiB: one line naming the size and the limit, exit 2,
