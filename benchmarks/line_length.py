@@ -7,8 +7,9 @@ Per length, a line of spans drawn uniformly from 50 to 70 m (whole metres, seede
 droppers per span (the first and last 5 m from the supports, the others evenly between)
 designed for a presag of 1/1000 of the span, written as a CSV
 table of supports; in its own subprocess: the SS default (4 spans, the speed's default grid)
-built with the domain in the middle of the line, the build's wall time (the static solution
-of the whole line) and peak RSS above the process's RSS before it, then the step cost
+built with the domain's travel in the middle of the line, the build's wall time (the static solution
+of the whole line) and peak RSS above the process's RSS before it (beside the projection the
+run's check refuses a line by, ``fmus.catenary.fixed.static_line_bytes``), then the step cost
 ``advance(120)`` (best of --blocks blocks of N steps, compiled kernel). The periodic line's SS is
 printed first for reference; last, the first line again with steady arms (1 kg, 200 N/m) at
 every inner support ("+ arms", about 5 in the domain), then also clamps and dropper masses at
@@ -55,7 +56,9 @@ if line == "periodic":
 else:
     p0 = CatenaryParams(speed_kmh=speed, line_file=line)
     length = p0.line.length
-    p = p0.with_changes(start_offset=round(length / 2 / p0.span) * p0.span)
+    # the domain's whole travel in the middle of the line (it must not run off its end)
+    start = max(0.0, (length - p0.length - p0.speed * p0.dt * steps * blocks) / 2)
+    p = p0.with_changes(start_offset=round(start / p0.span) * p0.span)
 cat = make_catenary(p)
 build = time.perf_counter() - t0
 best = float("inf")
@@ -64,8 +67,10 @@ for _ in range(blocks):
     for _ in range(steps):
         cat.advance(120.0)
     best = min(best, (time.perf_counter() - t0) / steps)
+from fmus.catenary.fixed import static_line_bytes
 print(json.dumps({"length_m": length, "nodes": p.nodes, "dx": p.dx, "build_s": build,
-                  "rss_mib": status("VmHWM:") - rss0, "us_per_step": best * 1e6}))
+                  "rss_mib": status("VmHWM:") - rss0, "us_per_step": best * 1e6,
+                  "projected_mib": static_line_bytes(p) / 2**20}))
 """
 
 
@@ -112,7 +117,10 @@ def main(argv=None):
         f"{platform.python_version()}; SS default at {args.speed:g} km/h, best of {args.rounds} "
         f"rounds x {args.blocks} x {args.steps} steps (build: best of the rounds)"
     )
-    print(f"{'line':>10}{'line nodes':>12}{'build s':>9}{'RSS MiB':>9}{'us/step':>9}{'ratio':>7}")
+    print(
+        f"{'line':>10}{'line nodes':>12}{'build s':>9}{'RSS MiB':>9}{'proj MiB':>9}"
+        f"{'us/step':>9}{'ratio':>7}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         lines = ["periodic"] + [str(write_line(Path(tmp), km)) for km in args.km]
         km0 = args.km[0]
@@ -155,8 +163,9 @@ def main(argv=None):
             if line != "periodic" and first is None:
                 first = r["us_per_step"]
             ratio = "" if first is None else f"{r['us_per_step'] / first:.2f}"
+            proj = "-" if line == "periodic" else f"{r['projected_mib']:.1f}"
             print(
-                f"{name:>10} {nodes:>11}{r['build_s']:>9.2f}{r['rss_mib']:>9.1f}"
+                f"{name:>10} {nodes:>11}{r['build_s']:>9.2f}{r['rss_mib']:>9.1f}{proj:>9}"
                 f"{r['us_per_step']:>9.1f}{ratio:>7}"
             )
 

@@ -471,17 +471,21 @@ def gen_soak(r: Runner) -> str:
 
 def gen_line_length(r: Runner) -> str:
     res = r.run(LINE_LENGTH)
-    head = ["line", "line nodes", "build [s]", "peak RSS [MiB]", "us per step", "/ 1st line"]
+    failed = [line for line in res["stdout"].splitlines() if " failed: " in line]
+    if failed:  # a line's row left out of the table would go unnoticed
+        raise RuntimeError(f"{LINE_LENGTH}: {failed[0].strip()}")
+    head = ["line", "line nodes", "build [s]", "peak RSS [MiB]", "projected [MiB]",
+            "us per step", "/ 1st line"]  # fmt: skip
     rows = []
     for line in res["stdout"].splitlines():
         m = re.match(
             r"^\s*(periodic|[\d.]+ km|\+ \w+(?: [\d.]+ km)?)\s+"
-            + r"(\S+)\s+" * 3
+            + r"(\S+)\s+" * 4
             + r"(\S+)\s*(\S*)$",
             line,
         )
         if m:
-            rows.append([*m.groups()[:5], m.group(6) or "—"])
+            rows.append([*m.groups()[:6], m.group(7) or "—"])
     return table(head, rows) + "\n" + note(res)
 
 
