@@ -188,6 +188,11 @@ CONVERGENCE_CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
         "en50318-300",
         ("--coarser", "1", "--set", 'catenary.formulation="SS"', "--set", "catenary.spans=0"),
     ),
+    ("en50318-350", ("--coarser", "1")),
+    (
+        "en50318-350",
+        ("--coarser", "1", "--set", 'catenary.formulation="SS"', "--set", "catenary.spans=0"),
+    ),
     ("thesis-tc1", ()),
     (
         "thesis-tc1",  # the SS default (its grid, domain, boundaries) on test case 1
