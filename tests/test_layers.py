@@ -48,6 +48,7 @@ LAYERS: list[str] = [
     "master.registry",
     "master.cosim.*",
     "master.realtime.pace",
+    "master.realtime.udp",
     "master.realtime",
     "master.report.*",
     "master.post.*",

@@ -1,9 +1,13 @@
 """Real time: the pacer's deadlines and bookkeeping on a simulated clock (no test here waits
 on the wall clock), a paced run's summary, and the UDP server and rig."""
 
+import re
+import time
+
 import numpy as np
 import pytest
 
+from master.realtime import udp
 from master.realtime.pace import Pacer
 
 
@@ -345,11 +349,6 @@ def test_serve_and_rig_network_refused_before_the_folder(all_fmus, tmp_path):
 # --------------------------------------------------------------------------------------------
 # A rig joining a running server, a second rig, a flood of datagrams
 # --------------------------------------------------------------------------------------------
-import re  # noqa: E402
-import time  # noqa: E402
-
-from master.realtime import hil  # noqa: E402
-
 H = 0.35 / 500  # the step of thesis-tc1 (500 steps in 0.35 s)
 
 
@@ -460,11 +459,11 @@ def _junk(rng, step: int, served: bool) -> bytes:
         return struct.pack("<4sHHqd", b"PCAT", version, kind, int(rng.integers(-2**62, 2**62)),
                            value)  # fmt: skip
     if what == 2:
-        return _to_server(3, step + hil.AHEAD + int(rng.integers(1, 2**40)), 1.0)
+        return _to_server(3, step + udp.AHEAD + int(rng.integers(1, 2**40)), 1.0)
     if what == 3:
         return _to_server(3, int(rng.integers(-(2**40), step - 1)) if step > 1 else -1, 1.0)
     if what == 4:
-        return _to_server(3, step + int(rng.integers(2, hil.AHEAD)), 1.0)
+        return _to_server(3, step + int(rng.integers(2, udp.AHEAD)), 1.0)
     return HELLO_DATAGRAM
 
 
@@ -508,7 +507,7 @@ def test_udp_fuzz_keeps_serving_the_valid_rig(all_fmus, tmp_path):
     served = _columns(tmp_path / "serve" / "timeseries.csv")
     assert len(served["time"]) == 501 and np.all(served["head_displacement"] == w0)
     lines = [line for line in err.splitlines() if "rejected" in line or "refusing" in line]
-    assert len(lines) <= (hil.LOG_PER_S + 1) * (took + 1) + 1, (len(lines), took)
+    assert len(lines) <= (udp.LOG_PER_S + 1) * (took + 1) + 1, (len(lines), took)
     assert "more datagrams in the" in err
     network = json.loads((tmp_path / "serve" / "summary.json").read_text())["network"]
     why = network["rejected_why"]
