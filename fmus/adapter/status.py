@@ -28,8 +28,9 @@ value the core's checks did not foresee, a defect) is refused the same way by th
 :meth:`FmiStatus.__init_subclass__` puts around each of them: fmi2Error, the FMI function and
 the reason logged, and a getter's values NaN (Real), 0, false or "".
 
-The same guard keeps FMI 2.0's co-simulation state machine (the standard, section 4.2.4, "State
-Machine of Calling Sequence from Master to Slave"): the instance is instantiated, in
+The same guard keeps FMI 2.0's co-simulation state machine (the standard's "State Machine of
+Calling Sequence from Master to Slave", section 4.2.4 as recalled: not checked against the
+standard's text here, unverified): the instance is instantiated, in
 initialization mode, initialized (stepComplete) or terminated (:data:`PHASES`), and a call that
 FMI 2.0 does not allow in that state (:data:`ALLOWED`: fmi2EnterInitializationMode a second
 time, fmi2ExitInitializationMode without it, fmi2SetupExperiment after it, fmi2DoStep before
