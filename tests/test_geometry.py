@@ -49,7 +49,9 @@ def _span_under(g, x: float) -> tuple[float, float]:
     return float(s[s <= x].max()), float(s[s > x].min())
 
 
-@pytest.mark.parametrize("name", ["thesis-tc1", "stitched", "stitched-ls"])
+@pytest.mark.parametrize(
+    "name", ["thesis-tc1", "stitched", pytest.param("stitched-ls", marks=pytest.mark.slow)]
+)
 def test_record_round_trip_and_dropper_law(name, tmp_path):
     model = _model(name)
     record = model.geometry()

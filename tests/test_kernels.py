@@ -147,7 +147,9 @@ def test_compiled_state_restore_refreshes_outputs():
     assert first == again
 
 
-@pytest.mark.parametrize("n", [200, 201, 402, 403])
+@pytest.mark.parametrize(
+    "n", [200, pytest.param(201, marks=pytest.mark.slow), 402, 403]
+)  # 201: the longest of the fast tier's (an odd count is also 403)
 def test_ss_solve_in_quarters_as_the_dense_solve(n):
     """kernels._ss_solve splits each wire's recurrences into its quarters, each chain started
     K nodes early from 0, the middle quarters' factors from registers: on two random
