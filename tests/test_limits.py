@@ -212,24 +212,27 @@ def test_allow_large_does_not_build_what_cannot_fit(tmp_path):
 def test_the_static_memory_projection_bounds_what_building_takes(tmp_path):
     """fmus.catenary.fixed.STATIC_BYTES_PER_NODE is an upper bound of the peak RSS that
     building a line's static solution adds (LS and the SS on the line: its static solution
-    of the whole line), and not a loose one: within a factor 4 of it, on 200 spans (what the
-    warm-up freed is used again, so the peak's growth can fall short of the need)."""
+    of the whole line), and not a loose one: within a factor 4 of it, on 200 spans. The peak
+    is the build's own: reset after the warm-up (a cold kernel cache's compile peaks higher)."""
     import subprocess
     import sys
 
     line = _long_line(tmp_path, 200)
     code = (
-        "import resource, sys\n"
+        "import sys\n"
         "from fmus.catenary.params import CatenaryParams\n"
         "from fmus.catenary.moving import make_catenary\n"
         "from fmus.catenary.fixed import static_line_bytes\n"
+        "def status(key):\n"
+        "    return next(int(r.split()[1]) * 1024 for r in open('/proc/self/status')\n"
+        "                if r.startswith(key))\n"
         "form = sys.argv[1]\n"
         "make_catenary(CatenaryParams(formulation=form, line_file='mixed-spans'))  # warm\n"
-        "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "open('/proc/self/clear_refs', 'w').write('5')  # the peak (VmHWM) from here on\n"
+        "rss0 = status('VmRSS:')\n"
         f"p = CatenaryParams(formulation=form, line_file={str(line)!r})\n"
         "make_catenary(p)\n"
-        "r1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "print((r1 - r0) * 1024, static_line_bytes(p))\n"
+        "print(status('VmHWM:') - rss0, static_line_bytes(p))\n"
     )
     for form in ("LS", "SS"):
         r = subprocess.run([sys.executable, "-c", code, form], capture_output=True, text=True,
