@@ -14,6 +14,7 @@ V, DX, DT = 250 / 3.6, 0.4, 7e-4
 UNDAMPED_CONTACT = WireParams(1.35, 20000.0, 150.0, 0.0, "contact_wire")
 
 
+@pytest.mark.slow  # two long wave runs (1.5 s)
 def test_damping_layer_absorbs_short_waves_better():
     """Behind absorbing layers of graded damping, packets of medium and high wavenumber come
     back far weaker than from the bare first-order ABC (which absorbs only long waves)."""

@@ -322,6 +322,7 @@ def test_ls_on_mixed_spans_numpy_and_compiled_agree(steps):
     assert ra[:, 2].max() - ra[:, 2].min() > 60.0  # crossed at least one mast
 
 
+@pytest.mark.slow  # a figure drawn: matplotlib imported and a PNG written (1.6 s)
 def test_lines_command_draws_a_line(tmp_path):
     png = tmp_path / "line.png"
     r = cli_in_process(["lines", "mixed-spans", "--plot", png], tmp_path)
