@@ -4,8 +4,8 @@ and the project's default SS of 2 spans) and LS (1, 2, 4, 8, 16 spans) on the th
 (a straight line?), whether the SS step cost grows with simulated time, and thesis Fig. 5.1
 on each speed's converged default grid: the default SS against LS lines of 1-16 spans on the
 same grid, per step and per simulated second, the crossover (the fewest spans from which the
-LS costs more than the SS), with the old default (2 spans on the thesis's grid) and the
-previous one (dt at the thesis's Courant numbers) in the same run.
+LS costs more than the SS), with the old default (2 spans on the thesis's grid) and, per speed,
+the previous one (dt at the thesis's Courant numbers) in the same run.
 
     python benchmarks/step_cost.py [--steps N] [--repeat R]
 
@@ -121,10 +121,12 @@ def main(argv=None):
     )
     print("|---" * (8 + len(spans_ls)) + "|")
     old = {**THESIS_GRID, "spans": 2}  # the default before the grid followed the speed
-    # the default before dt doubled (the thesis's Courant numbers on the converged dx)
-    previous = {"dt": auto_dt(CatenaryParams(speed_kmh=250.0), PREVIOUS_GRID_DT_PER_DX)}
-    rows = ((250.0, old, "old default"), (250.0, previous, "previous default"), (250.0, {}, ""),
-            (300.0, {}, ""), (350.0, {}, ""))  # fmt: skip
+    rows = [(250.0, old, "old default")]
+    for kmh in (250.0, 300.0, 350.0):
+        # the default before: dt at the thesis's Courant numbers on the converged dx (175 us at
+        # 250 km/h; 87.5 us at 300-350 km/h, where the bound is now approached to 100 us)
+        previous = {"dt": auto_dt(CatenaryParams(speed_kmh=kmh), PREVIOUS_GRID_DT_PER_DX)}
+        rows += [(kmh, previous, "previous default"), (kmh, {}, "")]
     for kmh, grid, name in rows:
         p = CatenaryParams(formulation="SS", speed_kmh=kmh, **grid)
         us = per_step(lambda p=p: make_catenary(p), args.steps, args.repeat)

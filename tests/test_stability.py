@@ -59,6 +59,25 @@ def test_bound_formula():
     assert stability_bound(CONTACT, 130.0, dx) == 0.0
 
 
+
+@pytest.mark.parametrize("formulation", ["SS", "LS"])
+@pytest.mark.parametrize("kmh", [120.0, 250.0, 270.0, 300.0, 350.0])
+def test_default_dt_is_the_courant_ratio_or_just_inside_the_bound(formulation, kmh):
+    """The default dt: dx times GRID_DT_PER_DX where that is within 0.9 of the bound, else 0.9
+    of the bound rounded down to two significant figures, so within 10 % of that margin (the
+    bending term's bound at dx = 0.05 m: 100 us, no longer half the Courant ratio's 175 us)."""
+    from fmus.catenary.bounds import dt_limits
+    from fmus.catenary.params import GRID_DT_MARGIN, GRID_DT_PER_DX
+
+    p = CatenaryParams(formulation=formulation, speed_kmh=kmh)
+    edge = GRID_DT_MARGIN * min(dt_limits(p).values())
+    assert p.dt <= edge
+    if p.dt != pytest.approx(GRID_DT_PER_DX * p.dx, rel=1e-12):
+        assert p.dt > 0.9 * edge
+        assert float(f"{p.dt:.2g}") == p.dt  # two significant figures
+    if kmh >= 300.0:
+        assert (p.dx, p.dt) == (0.05, 1e-4)
+
 def _spectral_radius(wire, v, dx, dt, nodes=151):
     """Spectral radius of one SS wire's whole step (interior, rows 1 / N-2, absorbing rows)."""
     o = beam_operators(wire, v, dx, dt, nodes, "abc")

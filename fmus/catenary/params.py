@@ -43,8 +43,9 @@ FORMULATIONS = ("SS", "LS")
 #: the wave speed c. The grid puts ``GRID_POINTS_PER_WAVELENGTH`` nodes on it at
 #: ``FORCE_BAND_HZ``: dx is the largest of 0.4 m / 2^k (nested with the thesis's grid) that
 #: divides the span and is at most (c - v) / (FORCE_BAND_HZ * GRID_POINTS_PER_WAVELENGTH);
-#: dt is GRID_DT_PER_DX times dx, halved until it is within ``GRID_DT_MARGIN`` of the stability
-#: bound. See :func:`auto_dx` and :func:`auto_dt`.
+#: dt is GRID_DT_PER_DX times dx, or, where that is above ``GRID_DT_MARGIN`` of the stability
+#: bound, that fraction of the bound rounded down to two significant figures. See
+#: :func:`auto_dx` and :func:`auto_dt`.
 FORCE_BAND_HZ = 20.0
 #: The most pantographs one catenary carries, and the least distance between two [m]
 MAX_PANTOGRAPHS = 4
@@ -62,7 +63,7 @@ GRID_DT_MARGIN = 0.9
 #: is: on the EN 50318 model at 250 km/h, dx = 0.1 m, halving dt from 0.35 ms moves no contact-
 #: force statistic of either formulation by more than 1 % or 1 N (docs/validation.md,
 #: "Discretisation error", the "dt alone" column). Where the bound is tighter (dx = 0.05 m from
-#: 266 km/h) the halving gives the same dt as the thesis's ratio did.
+#: 266 km/h, where the contact wire's bending sets it) dt is 0.9 of it, rounded down.
 GRID_DT_PER_DX = 2 * 7e-4 / 0.4
 #: The earlier default's dt / dx (the thesis's Courant numbers), for comparisons
 #: (benchmarks/step_cost.py): ``auto_dt(p, PREVIOUS_GRID_DT_PER_DX)``.
@@ -273,8 +274,9 @@ class CatenaryParams:
         "dt",
         "s",
         "time step of the catenary scheme (a communication step must be a whole multiple of it)",
-        auto=f"dx * {GRID_DT_PER_DX * 1e3:g} ms/m (twice the thesis's 0.7 ms / 0.4 m), halved "
-        f"until within {GRID_DT_MARGIN:g} of the stability bound",
+        auto=f"dx * {GRID_DT_PER_DX * 1e3:g} ms/m (twice the thesis's 0.7 ms / 0.4 m), or where "
+        f"that is above {GRID_DT_MARGIN:g} of the stability bound, {GRID_DT_MARGIN:g} of the bound "
+        "rounded down to two significant figures",
         start=0.0,
     )
     spans: int | None = parameter(
@@ -839,16 +841,24 @@ def auto_dx(p: CatenaryParams) -> float:
 
 def auto_dt(p: CatenaryParams, dt_per_dx: float = GRID_DT_PER_DX) -> float:
     """The time step [s] of ``p`` when none is given: dx times ``dt_per_dx``
-    (:data:`GRID_DT_PER_DX`), halved until it is at most GRID_DT_MARGIN times the scheme's
-    stability bound."""
+    (:data:`GRID_DT_PER_DX`) where that is at most GRID_DT_MARGIN times the scheme's stability
+    bound, else GRID_DT_MARGIN times the bound rounded down to two significant figures (100 us
+    for Table 4.1's wires at dx = 0.05 m, where the bound is 113 us)."""
     from .bounds import dt_limits
 
     assert p.dx is not None
     dt = dt_per_dx * p.dx
     bound = min(dt_limits(p).values())
-    while dt > GRID_DT_MARGIN * bound and bound > 0.0:
-        dt /= 2
+    if bound > 0.0 and dt > GRID_DT_MARGIN * bound:
+        dt = round_down(GRID_DT_MARGIN * bound)
     return dt
+
+
+def round_down(x: float, figures: int = 2) -> float:
+    """x > 0 rounded down to ``figures`` significant figures (101.9e-6 -> 1.0e-4), the result
+    as the nearest float to that decimal (so that 1e-4 is 1e-4, not 9.99...e-5)."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - figures + 1)
+    return float(f"{math.floor(x / scale * (1 + 1e-12)) * scale:.{figures}g}")
 
 
 #: The SS default matches the LS (fits of at least 0.95 on the head displacement and 0.9 on the
