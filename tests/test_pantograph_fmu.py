@@ -157,8 +157,9 @@ def test_adapter_init_is_cheap_and_declares_contract():
         by_name = {v.name: v for v in slave.vars.values()}
         assert set(by_name) == set(units)
         assert by_name["contact_force"].causality.name == "input"
-        for out in ("head_displacement", "head_velocity"):
-            assert (by_name[out].causality.name, by_name[out].initial.name) == ("output", "exact")
+        # head_displacement follows the parameter initial_head_displacement; head_velocity is 0
+        for out, initial in (("head_displacement", "calculated"), ("head_velocity", "exact")):
+            assert (by_name[out].causality.name, by_name[out].initial.name) == ("output", initial)
         params = [v for v in by_name.values() if v.causality.name == "parameter"]
         assert all(v.variability.name == "fixed" for v in params)
         assert all(v.description.endswith(f"[{units[v.name]}]") for v in params)

@@ -96,8 +96,9 @@ class SteppedSlave:
             if n < 1 or abs(n * core.dt - step_size) > 1e-9 * step_size:
                 self.log(
                     f"communication step {step_size!r} s is not a positive whole multiple "
-                    f"of the {self.model}'s dt = {core.dt!r} s (relative 1e-9); use a "
-                    "multiple of dt or change the parameter dt",
+                    f"of the {self.model}'s dt = {core.dt!r} s (relative 1e-9); the nearest "
+                    f"it accepts: {nearest_steps(step_size, core.dt)}; or change the "
+                    "parameter dt",
                     Fmi2Status.discard,
                 )
                 return 0
@@ -113,3 +114,11 @@ class SteppedSlave:
                 )
                 return 0
         return self._steps_per_call
+
+
+def nearest_steps(step_size: float, dt: float) -> str:
+    """The whole multiples of ``dt`` nearest to ``step_size``, below and above (the one above
+    alone where none is below), as text for a refusal: ``"0.0021 s (6 dt) or 0.00245 s (7 dt)"``."""
+    k = math.floor(step_size / dt) if math.isfinite(step_size) and step_size > 0 else 0
+    ks = [k, k + 1] if k >= 1 else [1]
+    return " or ".join(f"{float(f'{m * dt:.12g}')!r} s ({m} dt)" for m in ks)

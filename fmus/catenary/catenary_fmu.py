@@ -33,11 +33,18 @@ pantograph the FMU is what it was.
 the rear boundary; LS: line coordinate from the first mast), then ``stitch@X`` for each node of
 the line's stitch wires (X: line coordinate; none without stitch wires).
 
-A communication step must be a positive whole multiple of ``dt``; otherwise, or for a
-non-finite input, ``do_step`` logs the reason and returns False (fmi2Discard). A state that
-became non-finite or grew beyond a physical bound (a blow-up: a dynamic displacement or a
-contact-wire penetration beyond ``kernels.BLOWUP_DISPLACEMENT``) is refused with fmi2Error, the
-message naming the time, the step and the likely cause.
+The outputs are computed at initialisation (``initial="calculated"``, listed in
+``<InitialUnknowns>``): the wires at rest under gravity, the contact force from the head
+displacement set by then. ``<DefaultExperiment>``: 0 to DEFAULT_STOP_TIME s in steps of the
+default parameters' dt (0.35 ms: the automatic grid at 250 km/h), so that a host stepping with
+the model description's defaults gets a run.
+
+A communication step must be a positive whole multiple of ``dt``; otherwise (the message
+names the nearest accepted steps), or for a non-finite input, ``do_step`` logs the reason and
+returns False (fmi2Discard). A state that became non-finite or grew beyond a physical bound
+(a blow-up: a dynamic displacement or a contact-wire penetration beyond
+``kernels.BLOWUP_DISPLACEMENT``) is refused with fmi2Error, the message naming the time, the
+step and the likely cause.
 
 Speed: pythonfmu's ``get_real`` / ``set_real`` call one registered getter / setter per value;
 here the outputs and the input take a direct path (``get_real`` of any subset of the outputs
@@ -52,6 +59,7 @@ import os
 
 from pythonfmu import (
     Boolean,
+    DefaultExperiment,
     Fmi2Causality,
     Fmi2Initial,
     Fmi2Slave,
@@ -69,6 +77,8 @@ from fmus.catenary.moving import make_catenary
 from fmus.catenary.params import MAX_DROPPERS, MAX_PANTOGRAPHS, CatenaryParams, params_from_values
 from fmus.catenary.params import PARAMETERS as DECLARED
 
+#: <DefaultExperiment>: its stop time [s]; its step is the default parameters' dt
+DEFAULT_STOP_TIME = 10.0
 #: the core's state arrays that an FMU state holds (CatenaryModel.get_state)
 STATE_ARRAYS = ("U", "bodies", "stitches")
 #: The outputs in the order of the core's monitoring vector, the contact force first.
@@ -113,7 +123,12 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
     license = "MIT"
     description = (
         "Catenary (contact and carrier wire, droppers, masts): small-scale moving "
-        "(SS) or large-scale fixed (LS) finite-difference model"
+        "(SS) or large-scale fixed (LS) finite-difference model. A communication step must be "
+        "a positive whole multiple of the parameter dt (0: automatic, the speed's grid; "
+        f"{CatenaryParams().dt:g} s with the default parameters)"
+    )
+    default_experiment = DefaultExperiment(
+        start_time=0.0, stop_time=DEFAULT_STOP_TIME, step_size=CatenaryParams().dt
     )
 
     def __init__(self, **kwargs):
@@ -156,7 +171,7 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
                 "contact_force",
                 causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous,
-                initial=Fmi2Initial.exact,
+                initial=Fmi2Initial.calculated,
                 getter=self._contact_force,
                 description="contact force between head and contact wire, >= 0 [N]",
             )
@@ -205,13 +220,14 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
         self._status_init(self.resources)
 
     def _output(self, name: str, getter, description: str) -> None:
-        """Register a continuous Real output with its getter (pythonfmu's path)."""
+        """Register a continuous Real output with its getter (pythonfmu's path), computed at
+        initialisation (``calculated``: no start value, in <InitialUnknowns>)."""
         self.register_variable(
             Real(
                 name,
                 causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous,
-                initial=Fmi2Initial.exact,
+                initial=Fmi2Initial.calculated,
                 getter=getter,
                 description=description,
             )

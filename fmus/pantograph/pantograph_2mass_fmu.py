@@ -22,6 +22,9 @@ UNITS = units_for(TwoMassParams)
 class Pantograph2Mass(PantographSlave):
     """Two-mass pantograph (head, frame), EN 50318:2002 reference values by default."""
 
-    description = "Two-mass pantograph, eq. (3.20), exact zero-order-hold stepping"
+    description = (
+        "Two-mass pantograph, eq. (3.20), exact zero-order-hold stepping. A communication step "
+        "must be a positive whole multiple of the parameter dt (default 7e-4 s)"
+    )
     params_type = TwoMassParams
     core_type = TwoMassPantograph

@@ -21,6 +21,10 @@ UNITS = units_for(ThreeMassParams)
 class Pantograph3Mass(PantographSlave):
     """Three-mass pantograph, DSA380 values by default."""
 
-    description = "Three-mass pantograph (head, upper and lower frame), exact ZOH stepping"
+    description = (
+        "Three-mass pantograph (head, upper and lower frame), exact ZOH stepping. A "
+        "communication step must be a positive whole multiple of the parameter dt (default "
+        "7e-4 s)"
+    )
     params_type = ThreeMassParams
     core_type = ThreeMassPantograph

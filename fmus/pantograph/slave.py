@@ -8,7 +8,7 @@ name                       causality  unit   meaning
 contact_force              input      N      Real, continuous, start 0; positive when it
                                              pushes the head down (the wire up)
 head_displacement          output     m      upward positive, datum of the wires;
-                                             initial=exact, start = initial_head_displacement
+                                             initial=calculated (initial_head_displacement)
 head_velocity              output     m/s    upward positive; initial=exact, start 0
 <core parameters>          parameter  (SI)   fixed; structured names such as ``head.mass``,
                                              ``frame.damping``, ``static_uplift``, ``gravity``,
@@ -48,7 +48,14 @@ from __future__ import annotations
 from dataclasses import fields
 from types import SimpleNamespace
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import (
+    DefaultExperiment,
+    Fmi2Causality,
+    Fmi2Initial,
+    Fmi2Slave,
+    Fmi2Variability,
+    Real,
+)
 from pythonfmu.enums import Fmi2Status
 
 from fmus.adapter.base import SteppedSlave
@@ -85,6 +92,8 @@ class PantographSlave(FmiStatus, SteppedSlave, Fmi2Slave):
     core_type: type
     author = "pantocat contributors"
     license = "MIT"
+    #: 0 to 10 s in steps of the default dt, so that a host with the defaults gets a run
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=DEFAULT_DT)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -112,7 +121,7 @@ class PantographSlave(FmiStatus, SteppedSlave, Fmi2Slave):
                 "head_displacement",
                 causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous,
-                initial=Fmi2Initial.exact,
+                initial=Fmi2Initial.calculated,  # the parameter initial_head_displacement
                 description="pantograph head displacement, upward positive, datum of the wires [m]",
             )
         )
