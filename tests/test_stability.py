@@ -59,7 +59,6 @@ def test_bound_formula():
     assert stability_bound(CONTACT, 130.0, dx) == 0.0
 
 
-
 @pytest.mark.parametrize("formulation", ["SS", "LS"])
 @pytest.mark.parametrize("kmh", [120.0, 250.0, 270.0, 300.0, 350.0])
 def test_default_dt_is_the_courant_ratio_or_just_inside_the_bound(formulation, kmh):
@@ -77,6 +76,7 @@ def test_default_dt_is_the_courant_ratio_or_just_inside_the_bound(formulation, k
         assert float(f"{p.dt:.2g}") == p.dt  # two significant figures
     if kmh >= 300.0:
         assert (p.dx, p.dt) == (0.05, 1e-4)
+
 
 def _spectral_radius(wire, v, dx, dt, nodes=151):
     """Spectral radius of one SS wire's whole step (interior, rows 1 / N-2, absorbing rows)."""
