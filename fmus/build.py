@@ -15,28 +15,36 @@ A pythonfmu FMU contains Python sources only and runs in the host's interpreter,
                                      generic export library <Id>.pythonfmu.so beside it (also
                                      win64/<Id>.dll, pythonfmu's)
     resources/slavemodule.txt        name of the adapter module to import
-    resources/<adapter>_fmu.py       the adapter script (e.g. pantograph_2mass_fmu.py)
-    resources/fmus/<pkg>/...         the adapter's package (e.g. fmus/pantograph/core.py), so
-                                     that ``from fmus.pantograph.core import ...`` works inside
-                                     the FMU; ``fmus`` stays a namespace package (no
-                                     __init__.py), so FMUs of different packages loaded in one
-                                     process share it without clashing
-    resources/pythonfmu/...          pythonfmu's Python side
-    resources/fmus/catenary/__pycache__/kernels.*.nbi|nbc
+    resources/<adapter>_fmu_<tag>.py the adapter script (e.g. pantograph_2mass_fmu_<tag>.py),
+                                     its ``fmus`` imports renamed to the build's package
+    resources/pantocat_<tag>/<pkg>/...
+                                     the adapter's packages (e.g. fmus/pantograph/core.py as
+                                     pantocat_<tag>/pantograph/core.py), a regular package
+                                     named by the build (:func:`build_tag`): each build's code
+                                     has names of its own in a host's one ``sys.modules``, so
+                                     two builds loaded in one process (or one loaded where this
+                                     project is imported) each run their own code, and a
+                                     host's own ``fmus`` package changes nothing
+    resources/pythonfmu_<tag>/...    pythonfmu's Python side, renamed the same way
+    resources/pantocat_<tag>/catenary/__pycache__/kernels.*.nbi|nbc
                                      the catenary's compiled numba kernels for this machine
-                                     and Python (when numba is installed where it is built)
+                                     and Python (when numba is installed where it is built),
+                                     compiled under the build's package (numba's cache records
+                                     the module) or taken from :func:`kernel_store`
 
-Steps per FMU: stage the package folders in a temporary ``stage/fmus/<pkg>/`` (without
-``__pycache__`` and without the FMU scripts of the table), build with
-``pythonfmu.builder.FmuBuilder.build_FMU(script, dest=<out>/<name>, project_files=[stage/fmus],
-documentation_folder=<a folder holding LICENSE>)``, then rewrite ``modelDescription.xml``: its
+Steps per FMU: stage the package folders in a temporary ``stage/pantocat_<tag>/<pkg>/``
+(without ``__pycache__`` and without the FMU scripts of the table) and the adapter script as
+``stage/<adapter>_fmu_<tag>.py``, build with ``pythonfmu.builder.FmuBuilder.build_FMU(script,
+dest=<out>/<name>, project_files=[stage/pantocat_<tag>], documentation_folder=<a folder holding
+LICENSE>)``, then rewrite ``modelDescription.xml``: its
 ``version`` attribute is :func:`version`, every Real variable gets the ``unit``
 from the adapter module's ``UNITS`` dict (FMI name -> unit name in :data:`UNIT_DEFINITIONS`,
 ``""`` for none; a Real variable missing from it, an unknown name or an unknown unit is a
 build error), the used units are declared in ``<UnitDefinitions>`` in SI base units, and
 outputs that are not ``initial="exact"`` (and calculated parameters) are listed in
-``<InitialUnknowns>``. Finally ``fmpy.validation.validate_fmu`` must report no problems; an
-FMU that fails is deleted and the command exits with status 1, listing the problems.
+``<InitialUnknowns>``; rename pythonfmu's folder and imports. Finally
+``fmpy.validation.validate_fmu`` must report no problems; an FMU that fails is deleted and the
+command exits with status 1, listing the problems.
 
 Adding an FMU: one line in :data:`FMUS`, e.g. ``"catenary.fmu": FmuSpec(
 "fmus/catenary/catenary_fmu.py")``, and a module-level ``UNITS`` dict in that adapter.
@@ -46,7 +54,10 @@ from __future__ import annotations
 
 import argparse
 import ast
+import hashlib
 import importlib
+import os
+import re
 import shutil
 import sys
 import tempfile
@@ -139,8 +150,41 @@ class BuildError(RuntimeError):
         super().__init__(f"{name}: " + "; ".join(self.problems))
 
 
-def _stage(spec: FmuSpec, stage: Path) -> Path:
-    """Copy the spec's packages to ``stage/fmus/<pkg>`` and return ``stage/fmus``."""
+def build_tag(spec: FmuSpec) -> str:
+    """12 hex digits of a SHA-256 over the package's version, the adapter script and every
+    file of the spec's packages (their paths and bytes, ``__pycache__`` left out): the name of
+    this build's code inside the FMU (:func:`_stage`). Two builds from the same sources get the
+    same tag, two different builds different ones."""
+    digest = hashlib.sha256(version().encode())
+    files = [REPO_ROOT / spec.script]
+    for pkg in spec.packages:
+        files += sorted(
+            p for p in (REPO_ROOT / pkg).rglob("*") if p.is_file() and "__pycache__" not in p.parts
+        )
+    for path in files:
+        digest.update(path.relative_to(REPO_ROOT).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:12]
+
+
+#: the FMU's own copy of pythonfmu's Python side is renamed to this plus the build tag
+PYTHONFMU = "pythonfmu"
+#: an import of fmus or pythonfmu at the start of a line (the adapter script's absolute imports;
+#: the packages import each other relatively)
+_IMPORT = r"^(\s*(?:from|import)\s+){name}(?=[.\s])"
+
+
+def rename_imports(source: str, old: str, new: str) -> str:
+    """``source`` with every ``from old...`` / ``import old...`` statement importing ``new``."""
+    return re.sub(_IMPORT.format(name=re.escape(old)), rf"\g<1>{new}", source, flags=re.M)
+
+
+def _stage(spec: FmuSpec, stage: Path, package: str) -> tuple[Path, Path]:
+    """Copy the spec's packages to ``stage/<package>/<pkg>`` (``fmus/catenary`` becomes
+    ``<package>/catenary``, a regular package with its own ``__init__.py``) and the adapter
+    script to ``stage/<script stem>_<tag>.py`` with its ``fmus`` imports renamed; return (the
+    package folder, the script). So each build's code has names of its own in a host's one
+    ``sys.modules``, and a host's own ``fmus`` package is not merged with it (PEP 420)."""
     scripts = {(REPO_ROOT / s.script).resolve() for s in FMUS.values()} | {
         (REPO_ROOT / spec.script).resolve()
     }
@@ -153,32 +197,65 @@ def _stage(spec: FmuSpec, stage: Path) -> Path:
             if n == "__pycache__" or n.endswith((".pyc", ".pyo")) or (here / n).resolve() in scripts
         ]
 
-    for pkg in spec.packages:
-        if Path(pkg).parts[0] != "fmus":
-            raise BuildError(spec.script, [f"package {pkg!r} is not under fmus/"])
-        shutil.copytree(REPO_ROOT / pkg, stage / pkg, ignore=ignore)
-    if (stage / "fmus" / "__init__.py").exists():
+    if (REPO_ROOT / "fmus" / "__init__.py").exists():
         raise BuildError(spec.script, ["fmus/__init__.py must not exist (namespace package)"])
-    return stage / "fmus"
+    root = stage / package
+    for pkg in spec.packages:
+        parts = Path(pkg).parts
+        if parts[0] != "fmus":
+            raise BuildError(spec.script, [f"package {pkg!r} is not under fmus/"])
+        shutil.copytree(REPO_ROOT / pkg, root.joinpath(*parts[1:]), ignore=ignore)
+    (root / "__init__.py").write_text(
+        f'"""pantocat FMU code, build {package.rpartition("_")[2]} (fmus/ of pantocat '
+        f'{version()})."""\n'
+    )
+    source = (REPO_ROOT / spec.script).read_text(encoding="utf-8")
+    script = stage / f"{Path(spec.script).stem}_{package.rpartition('_')[2]}.py"
+    script.write_text(rename_imports(source, "fmus", package), encoding="utf-8")
+    return root, script
 
 
-def _kernel_cache(spec: FmuSpec) -> dict[str, bytes]:
-    """FMU member name -> content of the spec's compiled-kernel cache (compiled or loaded here
-    first). pythonfmu's builder leaves out everything under ``__pycache__``, so these are added
-    to the archive after the build."""
+def kernel_store() -> Path:
+    """Where built kernels are kept by build tag, so that a rebuild of the same sources does
+    not compile them again: ``$XDG_CACHE_HOME/pantocat/fmu-kernels`` (``~/.cache/...``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "pantocat" / "fmu-kernels"
+
+
+def _kernel_cache(spec: FmuSpec, root: Path) -> dict[str, bytes]:
+    """FMU member name -> content of the spec's compiled-kernel cache, compiled under the
+    build's own package (``root``, on sys.path by the caller: numba's cache records the
+    kernels' module, which must be the FMU's) or taken from :func:`kernel_store`. pythonfmu's
+    builder leaves out everything under ``__pycache__``, so these are added to the archive
+    after the build."""
     if not spec.kernels:
         return {}
-    module = importlib.import_module(spec.kernels)
+    package = root.name
+    local = spec.kernels.partition(".")[2]  # "catenary.warmup"
+    cache = root.joinpath(*local.split(".")[:-1], "__pycache__")
+    kept = kernel_store() / package
+    if kept.is_dir():
+        cache.mkdir(parents=True, exist_ok=True)
+        for path in kept.iterdir():
+            shutil.copy2(path, cache / path.name)
+    module = importlib.import_module(f"{package}.{local}")
     module.warm_up()
-    folder = "resources/" + spec.kernels.rpartition(".")[0].replace(".", "/") + "/__pycache__/"
-    return {folder + path.name: path.read_bytes() for path in module.cache_files()}
+    files = module.cache_files()
+    try:
+        kept.mkdir(parents=True, exist_ok=True)
+        for path in files:
+            shutil.copy2(path, kept / path.name)
+    except OSError:  # no writable cache folder: the next build compiles again
+        pass
+    folder = f"resources/{package}/" + "/".join(local.split(".")[:-1]) + "/__pycache__/"
+    return {folder + path.name: path.read_bytes() for path in files}
 
 
-def _units_of(spec: FmuSpec) -> Mapping[str, str]:
-    module = ".".join(Path(spec.script).with_suffix("").parts)
+def _units_of(spec: FmuSpec, module: str) -> Mapping[str, str]:
+    """The adapter's ``UNITS`` (the staged script ``module``, importable by the caller)."""
     units = getattr(importlib.import_module(module), "UNITS", None)
     if not isinstance(units, Mapping):
-        raise BuildError(spec.script, [f"module {module} has no UNITS dict (FMI name -> unit)"])
+        raise BuildError(spec.script, [f"{spec.script} has no UNITS dict (FMI name -> unit)"])
     return units
 
 
@@ -281,14 +358,28 @@ def _rewrite_model_description(xml: bytes, units: Mapping[str, str]) -> tuple[by
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), problems
 
 
-def _replace_in_zip(
-    path: Path, member: str, data: bytes, add: Mapping[str, bytes] | None = None
+def _rewrite_zip(
+    path: Path, replace: Mapping[str, bytes], add: Mapping[str, bytes], tag: str
 ) -> None:
+    """Rewrite the archive: members in ``replace`` get its bytes, ``add`` is added, and
+    pythonfmu's Python side (``resources/pythonfmu/``) becomes ``resources/pythonfmu_<tag>/``,
+    each Python file's ``pythonfmu`` imports renamed with it: the FMU runs the pythonfmu it
+    was built with whatever pythonfmu the host has imported."""
+    renamed = f"{PYTHONFMU}_{tag}"
+    old_dir = f"resources/{PYTHONFMU}/"
     tmp = path.with_suffix(".tmp")
     with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         for info in src.infolist():
-            dst.writestr(info, data if info.filename == member else src.read(info))
-        for name, content in (add or {}).items():
+            member, data = info.filename, src.read(info)
+            if member in replace:
+                data = replace[member]
+            elif member.startswith("resources/") and member.endswith(".py"):
+                text = rename_imports(data.decode("utf-8"), PYTHONFMU, renamed)
+                data = text.encode("utf-8")
+            if member.startswith(old_dir):
+                member = f"resources/{renamed}/" + member[len(old_dir) :]
+            dst.writestr(member, data)
+        for name, content in add.items():
             dst.writestr(name, content)
     tmp.replace(path)
 
@@ -316,36 +407,40 @@ def _build_checked(name: str, out: Path) -> Path:
 
     spec = FMUS[name]
     dest = out / name
-    script = REPO_ROOT / spec.script
-    if str(REPO_ROOT) not in sys.path:  # the adapter imports fmus.<pkg> at build time
-        sys.path.insert(0, str(REPO_ROOT))
-    saved_path, module = list(sys.path), script.stem
-    had_module = module in sys.modules
+    tag = build_tag(spec)
+    package = f"pantocat_{tag}"
+    saved_path, saved_modules = list(sys.path), set(sys.modules)
+    stem = f"{Path(spec.script).stem}_{tag}"
     try:
         with tempfile.TemporaryDirectory(prefix="fmus_stage_") as tmp:
-            project = _stage(spec, Path(tmp) / "stage")
+            root, script = _stage(spec, Path(tmp) / "stage", package)
+            sys.path.insert(0, str(root.parent))  # the builder imports the staged script
             docs = Path(tmp) / "documentation"
             docs.mkdir()
             (docs / "LICENSE").write_bytes(_license(name))
-            built = FmuBuilder.build_FMU(
-                script,
-                dest=dest,
-                project_files=[project],
-                documentation_folder=docs,
-                **dict(spec.options),
+            built = Path(
+                FmuBuilder.build_FMU(
+                    script,
+                    dest=dest,
+                    project_files=[root],
+                    documentation_folder=docs,
+                    **dict(spec.options),
+                )
             )
-    finally:  # the builder leaves the script's folder on sys.path and the module imported
+            if built != dest:
+                built.replace(dest)
+            with zipfile.ZipFile(dest) as zf:
+                xml = zf.read("modelDescription.xml")
+            xml, problems = _rewrite_model_description(xml, _units_of(spec, script.stem))
+            if not problems:
+                kernels = _kernel_cache(spec, root)
+    finally:  # the builder leaves the script's folder on sys.path and the modules imported
         sys.path[:] = saved_path
-        if not had_module:
-            sys.modules.pop(module, None)
-    built = Path(built)
-    if built != dest:
-        built.replace(dest)
-    with zipfile.ZipFile(dest) as zf:
-        xml = zf.read("modelDescription.xml")
-    xml, problems = _rewrite_model_description(xml, _units_of(spec))
+        for module in set(sys.modules) - saved_modules:
+            if module in (package, stem) or module.startswith(f"{package}."):
+                del sys.modules[module]
     if not problems:
-        _replace_in_zip(dest, "modelDescription.xml", xml, _kernel_cache(spec))
+        _rewrite_zip(dest, {"modelDescription.xml": xml}, kernels, tag)
         from fmus.native.loader import add_loader  # C/C++ hosts with no environment set
 
         if (note := add_loader(dest)) is not None:

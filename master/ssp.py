@@ -163,7 +163,7 @@ def export_ssp(eff: Case, path: Path) -> Path:
             pan_values["initial_head_displacement"] = float(core.contact_wire_at_pantograph(k - 1))
         pan_name = pan_path.name if pan_path.name != "catenary.fmu" else "pantograph.fmu"
         units.append((k, pan, pan_path, pan_name, pan_md, pan_values))
-    cat_values, line_members = _packaged_line(cat_values)
+    cat_values, line_members = _packaged_line(cat_values, cat_path)
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": eff.name})
     system = ET.SubElement(
@@ -229,11 +229,21 @@ def _unit_name(k: int) -> str:
     return "pantograph" if k == 1 else f"pantograph_{k}"
 
 
-#: where a catenary FMU finds its built-in lines (its copy of fmus/catenary/lines)
-FMU_LINES = "resources/fmus/catenary/lines"
+def fmu_lines(fmu: Path) -> str:
+    """Where the catenary FMU ``fmu`` finds its built-in lines: its copy of
+    fmus/catenary/lines, ``resources/<its package>/catenary/lines`` (fmus.build names the
+    package by build); CaseError where it has none."""
+    import re
+
+    with zipfile.ZipFile(fmu) as z:
+        for name in z.namelist():
+            found = re.match(r"(resources/[^/]+/catenary/lines)/[^/]+\.toml$", name)
+            if found:
+                return found.group(1)
+    raise CaseError(f"{fmu}: not a catenary FMU of this project (it has no folder of lines)")
 
 
-def _packaged_line(values: dict) -> tuple[dict, dict[str, bytes]]:
+def _packaged_line(values: dict, cat_fmu: Path) -> tuple[dict, dict[str, bytes]]:
     """(the catenary values, the files to add to its FMU): a line file that is not one of the
     built-in lines goes into the FMU's own folder of lines under a name of its own, and
     ``line_file`` names it, so that the package runs anywhere (any FMI host finds it)."""
@@ -245,13 +255,14 @@ def _packaged_line(values: dict) -> tuple[dict, dict[str, bytes]]:
     src = Path(line)
     read_line(src)  # a broken line is refused here, not in another tool
     name = f"packaged-{src.stem}"
-    members = {f"{FMU_LINES}/{name}.toml": src.read_bytes()}
+    lines = fmu_lines(cat_fmu)
+    members = {f"{lines}/{name}.toml": src.read_bytes()}
     import tomllib
 
     table = tomllib.loads(src.read_text())
     if "supports_csv" in table:  # the CSV beside it, under the name the TOML gives
         csv = src.parent / str(table["supports_csv"])
-        members[f"{FMU_LINES}/{Path(str(table['supports_csv'])).name}"] = csv.read_bytes()
+        members[f"{lines}/{Path(str(table['supports_csv'])).name}"] = csv.read_bytes()
         if Path(str(table["supports_csv"])).name != str(table["supports_csv"]):
             raise CaseError(
                 f"line file {src.name}: supports_csv = {table['supports_csv']!r} is not beside "
@@ -463,9 +474,10 @@ def _unpack_line(eff: Case, cat_fmu: Path, dest: Path) -> None:
         return
     folder = dest / "lines"
     try:
+        lines = fmu_lines(cat_fmu)
         with zipfile.ZipFile(cat_fmu) as z:
-            files = [n for n in z.namelist() if n.startswith(f"{FMU_LINES}/")]
-            if f"{FMU_LINES}/{name}.toml" not in files:
+            files = [n for n in z.namelist() if n.startswith(f"{lines}/")]
+            if f"{lines}/{name}.toml" not in files:
                 return  # not packaged: the catenary reports the unknown line itself
             folder.mkdir(exist_ok=True)
             for n in files:

@@ -354,9 +354,10 @@ PROBE = textwrap.dedent("""
     fmu.setReal([vr["head_displacement"]], [0.01])
     for k in range(10):
         fmu.doStep(k * 7e-4, 7e-4)
-    k = sys.modules["fmus.catenary.kernels"]
+    k = next(m for n, m in sys.modules.items() if n.endswith(".catenary.kernels"))
     stats = k.ss_step.stats if k.AVAILABLE else None
-    print(json.dumps({"file": k.__file__, "available": k.AVAILABLE,
+    print(json.dumps({"file": k.__file__, "available": k.AVAILABLE, "module": k.__name__,
+                      "fmus": [n for n in sys.modules if n.split(".")[0] == "fmus"],
                       "hits": sum(stats.cache_hits.values()) if stats else 0,
                       "misses": sum(stats.cache_misses.values()) if stats else 0,
                       "force": fmu.getReal([vr["contact_force"]])[0]}))
@@ -392,6 +393,8 @@ def test_fmu_ships_and_uses_its_kernel_cache(catenary_fmu, tmp_path):
         runs[flag] = json.loads(run.stdout.strip().splitlines()[-1])
     fast, plain = runs["1"], runs["0"]
     assert "resources" in fast["file"] and Path(fast["file"]).parent.name == "catenary"
+    # the FMU's own names: nothing of this project's fmus package is imported in the host
+    assert fast["module"].startswith("pantocat_") and fast["fmus"] == plain["fmus"] == []
     assert fast["available"] and fast["hits"] >= 1 and fast["misses"] == 0
     assert not plain["available"]
     assert fast["force"] == pytest.approx(plain["force"], rel=1e-12)

@@ -8,7 +8,9 @@ against fmpy's validator. Tests marked ``fmu`` use the FMUs the session builds o
 (tests/conftest.py).
 """
 
+import ast
 import json
+import re
 import subprocess
 import sys
 import zipfile
@@ -209,27 +211,35 @@ class LowLevel:
 @pytest.mark.fmu
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_built_fmu_is_valid_and_laid_out(fmu_dir, name):
-    """fmpy's validator finds no problem; the zip holds the adapter at the top of resources/,
-    the package under resources/fmus/pantograph/ (no fmus/__init__.py, no other adapter
-    script), slavemodule.txt and the linux64 binary named after the model identifier."""
+    """fmpy's validator finds no problem; the zip holds the adapter at the top of resources/
+    under the build's own name (``<script>_<tag>``, fmus.build.build_tag), the package as the
+    regular package ``pantocat_<tag>`` (no ``fmus`` folder: a host's own ``fmus`` changes
+    nothing), pythonfmu's Python side as ``pythonfmu_<tag>``, slavemodule.txt and the linux64
+    binary named after the model identifier."""
     from fmpy.validation import validate_fmu
+
+    from fmus.build import FMUS, build_tag
 
     path = fmu_dir / name
     assert validate_fmu(str(path)) == []
-    identifier, script = MODELS[name][2], name.replace(".fmu", "_fmu.py")
+    tag = build_tag(FMUS[name])
+    identifier, script = MODELS[name][2], name.replace(".fmu", f"_fmu_{tag}.py")
     with zipfile.ZipFile(path) as zf:
         files = set(zf.namelist())
         assert zf.read("resources/slavemodule.txt").decode() == script[:-3]
+    pkg = f"resources/pantocat_{tag}"
     assert {
         f"resources/{script}",
         "resources/slavemodule.txt",
-        "resources/fmus/pantograph/core.py",
-        "resources/fmus/pantograph/slave.py",
-        "resources/fmus/pantograph/__init__.py",
+        f"{pkg}/__init__.py",
+        f"{pkg}/pantograph/core.py",
+        f"{pkg}/pantograph/slave.py",
+        f"{pkg}/pantograph/__init__.py",
+        f"resources/pythonfmu_{tag}/__init__.py",
         f"binaries/linux64/{identifier}.so",
     } <= files
-    assert "resources/fmus/__init__.py" not in files
-    assert not [f for f in files if f.startswith("resources/fmus/") and f.endswith("_fmu.py")]
+    assert not [f for f in files if f.startswith(("resources/fmus/", "resources/pythonfmu/"))]
+    assert not [f for f in files if f.startswith(f"{pkg}/") and f.endswith("_fmu.py")]
     assert not [f for f in files if "__pycache__" in f]
 
 
@@ -311,8 +321,8 @@ def test_fmpy_step_not_multiple_of_dt_is_an_fmi_error(fmu_dir):
 @pytest.mark.fmu
 def test_fmus_self_contained_in_a_clean_process(fmu_dir, tmp_path):
     """In a fresh interpreter that cannot import the repository, both FMUs load in one
-    process (their modules named apart), import fmus.pantograph from their own resources/,
-    and step."""
+    process (their modules named apart), each imports its pantograph core from its own
+    resources/ under its build's package name (no ``fmus`` module at all), and steps."""
     code = f"""
 import sys
 from fmpy import extract, read_model_description
@@ -330,8 +340,8 @@ for name, path in (("a", {str(fmu_dir / "pantograph_2mass.fmu")!r}),
     fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.007)
     moved.append(fmu.getReal([vr["head_displacement"]])[0] != 0.0)
 print(moved)
-import fmus.pantograph.core as core
-print(core.__file__)
+print(sorted(m.__file__ for n, m in sys.modules.items() if n.endswith(".pantograph.core")))
+print(sorted(n for n in sys.modules if n.split(".")[0] == "fmus"))
 print([p for p in sys.path if p.startswith({str(REPO)!r}) and ".venv" not in p])
 """
     run = subprocess.run(
@@ -344,9 +354,11 @@ print([p for p in sys.path if p.startswith({str(REPO)!r}) and ".venv" not in p])
     assert run.returncode == 0, run.stderr
     lines = run.stdout.split("\n")
     assert lines[0] == "[True, True]"
-    assert lines[1].endswith("resources/fmus/pantograph/core.py")
-    assert not lines[1].startswith(str(REPO))
-    assert lines[2] == "[]"
+    cores = ast.literal_eval(lines[1])  # each FMU its own copy, under its build's name
+    assert len(cores) == 2 and len({Path(c).parent.parent.name for c in cores}) == 2
+    assert all(re.search(r"resources/pantocat_[0-9a-f]{12}/pantograph/core\.py$", c) for c in cores)
+    assert not any(c.startswith(str(REPO)) for c in cores)
+    assert lines[2] == "[]" and lines[3] == "[]"
 
 
 @pytest.mark.fmu

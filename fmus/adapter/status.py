@@ -60,7 +60,7 @@ from typing import Any, ClassVar
 
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
-from fmus.adapter.values import loader_library
+from .values import loader_library
 
 _SETTERS = {
     "set_real": "fmi2SetReal",

@@ -27,7 +27,7 @@ import math
 from dataclasses import MISSING, dataclass, fields, replace
 from typing import Any
 
-from fmus.parameters import Parameter, parameter
+from ..parameters import Parameter, parameter
 
 #: Table 4.2: dropper positions from the mast [m] and unstretched lengths [m].
 TABLE_4_2_POSITIONS = (5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0)

@@ -83,7 +83,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from scipy.linalg import expm
 
-from fmus.parameters import parameter as _param
+from ..parameters import parameter as _param
 
 #: The thesis's time step [s] (chapter 4).
 DEFAULT_DT = 7e-4

@@ -58,10 +58,10 @@ from pythonfmu import (
 )
 from pythonfmu.enums import Fmi2Status
 
-from fmus.adapter.base import SteppedSlave
-from fmus.adapter.status import FmiStatus
-from fmus.adapter.values import FastIO
-from fmus.pantograph.core import DEFAULT_DT
+from ..adapter.base import SteppedSlave
+from ..adapter.status import FmiStatus
+from ..adapter.values import FastIO
+from .core import DEFAULT_DT
 
 #: Units of the variables every pantograph FMU has besides its core parameters.
 INTERFACE_UNITS = {

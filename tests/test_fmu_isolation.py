@@ -1,0 +1,124 @@
+"""Each FMU build runs its own code, whatever else the host process holds (docs/fmi.md, "Each
+build's own code"): two catenary builds that differ only in the default contact stiffness
+(50 and 60 kN/m), loaded one after the other in one fmpy process, each give what they give
+alone, both ways round; so they do in a process that has this project's own core imported, and
+in one whose path holds unrelated packages named ``fmus``, ``pythonfmu`` and ``master``.
+
+Before, every build's modules were ``fmus.catenary...`` in the host's one ``sys.modules``: the
+second build loaded ran the first one's code (260.16 N for both), and an ordinary ``fmus``
+package on the host's path made every FMU fail to import."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.fmu
+
+REPO = Path(__file__).resolve().parents[1]
+
+HOST = textwrap.dedent("""
+    import json, sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    if sys.argv[1] == "core":  # the host has this project's core imported (as the master has)
+        import fmus.catenary.moving  # noqa: F401
+    peaks = []
+    for path in sys.argv[2:]:
+        md = read_model_description(path)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        dt, peak = 3.5e-4, 0.0
+        for k in range(round(0.05 / dt)):  # the head held 6 mm up for 0.05 s
+            fmu.setReal([vr["head_displacement"]], [0.006])
+            peak = max(peak, fmu.getReal([vr["contact_force"]])[0])
+            fmu.doStep(k * dt, dt)
+        fmu.terminate()
+        fmu.freeInstance()
+        peaks.append(peak)
+    print(json.dumps({"peaks": peaks, "modules": sorted({m.split(".")[0] for m in sys.modules})}))
+""")
+
+
+@pytest.fixture(scope="module")
+def two_builds(tmp_path_factory, all_fmus):
+    """The session's catenary.fmu (50 kN/m) and one built from a copy of the sources whose
+    only change is the contact stiffness's default, 60 kN/m."""
+    root = tmp_path_factory.mktemp("isolation")
+    src = root / "src"
+    shutil.copytree(REPO / "fmus", src / "fmus", ignore=shutil.ignore_patterns("__pycache__"))
+    (src / "master").mkdir()
+    shutil.copy(REPO / "master" / "__init__.py", src / "master" / "__init__.py")
+    shutil.copy(REPO / "LICENSE", src / "LICENSE")
+    params = src / "fmus" / "catenary" / "params.py"
+    text = params.read_text()
+    old = '50e3, "contact_stiffness", "N/m"'
+    assert text.count(old) == 1
+    params.write_text(text.replace(old, '60e3, "contact_stiffness", "N/m"'))
+    env = dict(os.environ, XDG_CACHE_HOME=str(root / "cache"), PANTOCAT_NUMBA="0")
+    env.pop("PYTHONPATH", None)
+    build = subprocess.run(
+        [sys.executable, "-m", "fmus.build", "--out", str(root / "out"), "catenary"],
+        cwd=src,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert build.returncode == 0, build.stderr
+    (root / "host.py").write_text(HOST)
+    return root, all_fmus / "catenary.fmu", root / "out" / "catenary.fmu"
+
+
+def _host(root: Path, mode: str, *fmus: Path, pythonpath: Path | None = None) -> dict:
+    """The host script on ``fmus`` in order (the numpy path: the copy was built without its
+    kernels, which would compile at its first step)."""
+    env = dict(os.environ, PANTOCAT_NUMBA="0")
+    env.pop("PYTHONPATH", None)
+    if pythonpath is not None:
+        env["PYTHONPATH"] = str(pythonpath)
+    run = subprocess.run(
+        [sys.executable, str(root / "host.py"), mode, *map(str, fmus)],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_two_builds_in_one_process_each_run_their_own_code(two_builds):
+    root, a, b = two_builds
+    alone_a = _host(root, "plain", a)["peaks"][0]
+    alone_b = _host(root, "plain", b)["peaks"][0]
+    # the issue's figures (head 6 mm up; 50 and 60 kN/m): 260.16 and 312.20 N
+    assert alone_a == pytest.approx(260.16, abs=0.01)
+    assert alone_b == pytest.approx(312.20, abs=0.01)
+    for mode in ("plain", "core"):
+        assert _host(root, mode, a, b)["peaks"] == [alone_a, alone_b], mode
+        assert _host(root, mode, b, a)["peaks"] == [alone_b, alone_a], mode
+
+
+def test_unrelated_packages_of_the_same_names_change_nothing(two_builds, tmp_path):
+    """An ordinary ``fmus`` package (PEP 420 lets it win over a namespace package), and
+    ``pythonfmu`` and ``master`` packages that fail when imported, on the host's path."""
+    root, a, _ = two_builds
+    for name, body in (("fmus", ""), ("pythonfmu", "raise ImportError('decoy')"),
+                       ("master", "raise ImportError('decoy')")):  # fmt: skip
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text(body)
+    alone = _host(root, "plain", a)
+    decoyed = _host(root, "plain", a, pythonpath=tmp_path)
+    assert decoyed["peaks"] == alone["peaks"]
+    assert not {"fmus", "pythonfmu", "master"} & set(decoyed["modules"])
