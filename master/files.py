@@ -34,6 +34,10 @@ from master.errors import CaseError
 FLOAT_FMT = "%.17g"
 #: rows per write of the raw stream (~25 KB at 16 columns)
 BLOCK_ROWS = 200
+#: rows per write of a paced run (``run --realtime``): a write of BLOCK_ROWS rows of the 33
+#: columns (53 kB) took longer than a 100 us step on this project's machine, and its step
+#: missed its deadline every 200 steps; 8 rows (2 kB) take a few microseconds
+PACED_BLOCK_ROWS = 8
 
 
 # ------------------------------------------------------------------ TOML in

@@ -14,7 +14,7 @@ from master import limits
 from master.case import Case, write_case
 from master.cosim import run_fmus
 from master.errors import CaseError, CoSimError
-from master.files import RawRecorder, write_json
+from master.files import BLOCK_ROWS, PACED_BLOCK_ROWS, RawRecorder, write_json
 from master.pictures import inputs, scene
 from master.registry import BUILTIN_PANTOGRAPHS
 from master.run import results
@@ -187,7 +187,8 @@ def _cosimulate(plan: Plan, quiet: bool, post) -> tuple[str, str | None, dict | 
             logged[0] = k
 
     raw_path = plan.out / "timeseries.raw"
-    recorder = RawRecorder(raw_path, len(plan.names))
+    paced = plan.setup.pacer is not None
+    recorder = RawRecorder(raw_path, len(plan.names), PACED_BLOCK_ROWS if paced else BLOCK_ROWS)
     # the writer worker writes timeseries.csv from the raw stream while the run goes
     post.start_stream(str(plan.out / "timeseries.csv"), plan.names, str(raw_path))
     try:
