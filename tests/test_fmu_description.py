@@ -101,3 +101,59 @@ def test_a_step_not_a_multiple_of_dt_names_the_nearest_it_takes(all_fmus):
         assert inst.call(inst.fmu.doStep, 0.0, 0.0021)[0] == 0
     finally:
         inst.close()
+
+
+NO_SCIPY_HOST = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import defaultCallbacks as dc
+
+path = sys.argv[1]
+md = read_model_description(path)
+lines = []
+def logger(env, instance, status, category, message):
+    lines.append((status, message.decode()))
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(logger)
+cb.allocateMemory, cb.freeMemory = dc.allocateMemory, dc.freeMemory
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="x",
+                modelIdentifier=md.coSimulation.modelIdentifier)
+try:
+    fmu.instantiate(callbacks=cb, loggingOn=False)  # a host that asks for no debug logging
+    print("instantiated")
+except Exception as err:
+    print("refused:", err)
+for status, text in lines:
+    print(status, text.replace(chr(10), " "))
+"""
+
+
+@pytest.mark.parametrize("name", ["catenary.fmu", "pantograph_2mass.fmu"])
+def test_a_host_without_scipy_is_told_why_at_error_level(all_fmus, tmp_path, name):
+    """A Python host whose scipy cannot be imported (a package ``scipy`` that fails, first on
+    its path) and that asked for no debug logging: fmi2Instantiate fails, and the host's
+    logger gets, at error level or above, the line naming what is missing and the fix (before,
+    pythonfmu said why only to a host with debug logging on, "Failed to instantiate model"
+    alone otherwise)."""
+    import os
+    import subprocess
+    import sys
+
+    decoy = tmp_path / "decoy" / "scipy"
+    decoy.mkdir(parents=True)
+    (decoy / "__init__.py").write_text("raise ImportError('No module named scipy')\n")
+    (tmp_path / "host.py").write_text(NO_SCIPY_HOST)
+    env = dict(os.environ, PYTHONPATH=str(decoy.parent))
+    run = subprocess.run(
+        [sys.executable, str(tmp_path / "host.py"), str(all_fmus / name)],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    out = run.stdout.splitlines()
+    assert out[0].startswith("refused:")
+    told = [line for line in out[1:] if int(line.split()[0]) >= 3]
+    assert any("lacks scipy" in line and "pip install numpy scipy" in line for line in told), out

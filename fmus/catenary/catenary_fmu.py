@@ -70,6 +70,7 @@ from pythonfmu import (
 )
 from pythonfmu.enums import Fmi2Status
 
+from fmus.adapter import requirements  # noqa: F401 - before numpy and scipy: says which is missing
 from fmus.adapter.base import SteppedSlave
 from fmus.adapter.status import FmiStatus
 from fmus.adapter.values import FastIO, array_ptr

@@ -442,6 +442,17 @@ __attribute__((visibility("default"))) void *fmi2Instantiate(const char *name, i
     pending = NULL;
     void *c = ((inst_t)pantocat_fwd[I_fmi2Instantiate])(name, type, guid, resources, callbacks,
                                                          visible, logging);
+    if (!c && !logging) {
+        /* pythonfmu tells why an instance could not be made (a Python exception: a package
+           missing in the host's Python, ...) only to a host that asked for debug logging:
+           ask once more with it on, so that the reason reaches the host's logger (the same
+           failure again: a failed import leaves nothing behind) */
+        c = ((inst_t)pantocat_fwd[I_fmi2Instantiate])(name, type, guid, resources, callbacks,
+                                                     visible, 1);
+        if (c)
+            ((int (*)(void *, int, size_t, const char *const *))
+                 pantocat_fwd[I_fmi2SetDebugLogging])(c, 0, 0, NULL);
+    }
     if (!thread_ready) python_thread();
     if (c && pending) {
         pthread_mutex_lock(&table_lock);

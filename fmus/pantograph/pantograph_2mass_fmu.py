@@ -12,6 +12,7 @@ Start values are the ``en50318`` set (head 7.2 kg / 4200 N/m / 10 N s/m, frame 1
 (``thesis-table``) the master writes all values (see :mod:`fmus.pantograph.slave`).
 """
 
+from fmus.adapter import requirements  # noqa: F401 - before numpy and scipy: says which is missing
 from fmus.pantograph.core import TwoMassPantograph, TwoMassParams
 from fmus.pantograph.slave import PantographSlave, units_for
 

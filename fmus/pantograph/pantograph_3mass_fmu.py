@@ -11,6 +11,7 @@ the parameters ``head.mass`` [kg], ``head.stiffness`` [N/m], ``head.damping`` [N
 ThreeMassParams` (static contact force 120 N).
 """
 
+from fmus.adapter import requirements  # noqa: F401 - before numpy and scipy: says which is missing
 from fmus.pantograph.core import ThreeMassPantograph, ThreeMassParams
 from fmus.pantograph.slave import PantographSlave, units_for
 
