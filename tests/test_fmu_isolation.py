@@ -1,8 +1,9 @@
 """Each FMU build runs its own code, whatever else the host process holds (docs/fmi.md, "Each
 build's own code"): two catenary builds that differ only in the default contact stiffness
 (50 and 60 kN/m), loaded one after the other in one fmpy process, each give what they give
-alone, both ways round; so they do in a process that has this project's own core imported, and
-in one whose path holds unrelated packages named ``fmus``, ``pythonfmu`` and ``master``.
+alone, both ways round; so they do in a process that has this project's own core imported, in
+one whose path holds unrelated packages named ``fmus``, ``pythonfmu`` and ``master``, and in a
+C host that has both instantiated at once.
 
 Before, every build's modules were ``fmus.catenary...`` in the host's one ``sys.modules``: the
 second build loaded ran the first one's code (260.16 N for both), and an ordinary ``fmus``
@@ -122,3 +123,45 @@ def test_unrelated_packages_of_the_same_names_change_nothing(two_builds, tmp_pat
     decoyed = _host(root, "plain", a, pythonpath=tmp_path)
     assert decoyed["peaks"] == alone["peaks"]
     assert not {"fmus", "pythonfmu", "master"} & set(decoyed["modules"])
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+def test_two_builds_at_once_in_a_c_host(two_builds, tmp_path):
+    """A C host (tests/c_host/fmi2_catenaries.c: dlopen, no Python of its own, a bare
+    environment) with both builds instantiated at once and stepped side by side: each peak is
+    the one it gives alone in fmpy, in either order."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    root, a, b = two_builds
+    host = tmp_path / "fmi2_catenaries"
+    cc = subprocess.run(
+        ["gcc", "-O1", "-Wall", "-o", str(host), str(REPO / "tests/c_host/fmi2_catenaries.c"),
+         "-ldl"], capture_output=True, text=True)  # fmt: skip
+    assert cc.returncode == 0, cc.stderr
+
+    def args(fmu: Path, where: Path) -> list[str]:
+        md = read_model_description(str(fmu))
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(where)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        so = where / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+        uri = (where / "resources").as_uri()
+        return [str(so), uri, md.guid, str(vr["head_displacement"]), str(vr["contact_force"])]
+
+    fmu_args = {"a": args(a, tmp_path / "a"), "b": args(b, tmp_path / "b")}
+    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root"),
+           "PANTOCAT_NUMBA": "0"}  # fmt: skip
+    alone = {k: _host(root, "plain", f)["peaks"][0] for k, f in (("a", a), ("b", b))}
+    for order in ("ab", "ba"):
+        run = subprocess.run(
+            [str(host), str(round(0.05 / 3.5e-4)), "3.5e-4",
+             *(x for k in order for x in fmu_args[k])],
+            capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stderr[-3000:]
+        peaks = [float(x) for x in run.stdout.split()]
+        # to the round-off by which the core's two paths differ (kernels.RUN_ROUND_OFF): the
+        # builds differ by 20 %
+        assert peaks == pytest.approx([alone[k] for k in order], rel=1e-9), order
