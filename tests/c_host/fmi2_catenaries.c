@@ -6,50 +6,7 @@
  *
  * usage: fmi2_catenaries N_STEPS STEP {SO RESOURCES_URI GUID vr_head vr_force}...
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-
-typedef void *fmi2Component;
-typedef unsigned int fmi2ValueReference;
-typedef double fmi2Real;
-typedef int fmi2Status;
-typedef void (*logger_t)(void *, const char *, fmi2Status, const char *, const char *, ...);
-typedef struct {
-    logger_t logger;
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
-typedef fmi2Component (*inst_t)(const char *, int, const char *, const char *,
-                                const fmi2CallbackFunctions *, int, int);
-typedef fmi2Status (*setup_t)(fmi2Component, int, fmi2Real, fmi2Real, int, fmi2Real);
-typedef fmi2Status (*mode_t_)(fmi2Component);
-typedef fmi2Status (*real_t)(fmi2Component, const fmi2ValueReference *, size_t, fmi2Real *);
-typedef fmi2Status (*step_t)(fmi2Component, fmi2Real, fmi2Real, int);
-
-static void logger(void *env, const char *name, fmi2Status st, const char *cat,
-                   const char *msg, ...) {
-    (void)env; (void)cat;
-    if (st > 1) {
-        va_list ap;
-        va_start(ap, msg);
-        fprintf(stderr, "[%s] status %d: ", name, st);
-        vfprintf(stderr, msg, ap);
-        fprintf(stderr, "\n");
-        va_end(ap);
-    }
-}
-
-static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-
-static void *sym(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) { fprintf(stderr, "missing %s: %s\n", name, dlerror()); exit(3); }
-    return f;
-}
+#include "fmi2_common.h"
 
 static void check(fmi2Status st, const char *what, int i) {
     if (st > 1) { fprintf(stderr, "FMU %d: %s returned %d\n", i, what, st); exit(4); }
