@@ -15,7 +15,8 @@ sees inside them; each row says how it is attributed:
   (the argument checks, the attribute look-ups, ``j += 1``). Direct.
 - ``numba call, unboxing``: that Python loop minus the kernel run from a compiled loop (numba
   unboxes the call's four arguments). Direct.
-- ``B u + C u + f``: the right-hand side of (2.15) alone, from a compiled loop, on the model's
+- ``B u + C u + f``: the right-hand side of (2.15) alone (the SS's without f, which its step
+  adds at the few nodes it touches), from a compiled loop, on the model's
   own arrays: the SS's ``kernels._ss_rhs`` (each wire's constants at its interior nodes, the
   stored diagonals at its boundary rows), the LS's ``kernels._banded_matvec_add`` ([B C] by
   diagonals). The SS's damping layers are coefficients of C's diagonal (beam.beam_operators),
@@ -36,10 +37,11 @@ sees inside them; each row says how it is attributed:
 - the line under the table: the masts' reach K (moving.mast_reach: a column of A_carrier^-1
   is held on 2K + 1 nodes) against the carrier's nodes.
 - ``remainder``: the kernel from a compiled loop minus the sum of its parts above: what no
-  row isolates (f zeroed, the contact force, the ABC rows, the LS's r /= a and Dirichlet rows,
-  the slot views) and what the parts cost more together than alone (a part timed alone finds
-  its arrays in cache; in the whole step they compete for it). Ablation rows carry the same
-  effect. Negative: the parts cost less together (noise, or cache warmth).
+  row isolates (the LS's f zeroed, the contact force, the ABC rows, the LS's r /= a and
+  Dirichlet rows, the slot views; the SS adds its forces into r after the stencil) and what
+  the parts cost more together than alone (a part timed alone finds its arrays in cache; in
+  the whole step they compete for it). Ablation rows carry the same effect. Negative: the
+  parts cost less together (noise, or cache warmth).
 
 Compare the columns within one run: the machine is shared.
 """
@@ -96,9 +98,9 @@ def _copy(b, rhs, n):
 
 
 @njit
-def _ss_rhss(offsets, diagonals, stencil, c_diag, U, f, r, nodes, n):
+def _ss_rhss(offsets, diagonals, stencil, c_diag, U, r, nodes, n):
     for _ in range(n):
-        _ss_rhs(offsets, diagonals, stencil, c_diag, U, f, r, nodes, 1.0, 1.0)
+        _ss_rhs(offsets, diagonals, stencil, c_diag, U, r, nodes, 1.0, 1.0)
 
 
 @njit
@@ -250,7 +252,7 @@ def profile(p: CatenaryParams, steps: int, repeat: int) -> dict:
         nodes = model.N
 
         def rhs(n):
-            _ss_rhss(offsets, diagonals, stencil, c_diag, U, f, r_scratch, nodes, n)
+            _ss_rhss(offsets, diagonals, stencil, c_diag, U, r_scratch, nodes, n)
     else:
 
         def rhs(n):

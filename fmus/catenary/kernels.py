@@ -258,26 +258,25 @@ def _banded_matvec_add(offsets, diagonals, x, f, r):
 
 
 @njit(inline="always")
-def _banded_row(offsets, diagonals, x, f, i, n):
-    """Row i of r = M x + f (M by diagonals, n rows), summed as :func:`_banded_matvec_add`
-    sums it."""
+def _banded_row(offsets, diagonals, x, i, n):
+    """Row i of M x (M by diagonals, n rows), summed as :func:`_banded_matvec_add` sums it."""
     acc = 0.0
     for d in range(offsets.size):
         k = i + offsets[d]
         if 0 <= k < x.size:
             acc += diagonals[d * n + i] * x[k]
-    return acc + f[i]
+    return acc
 
 
 @njit
-def _stencil_rows(st, cd, U, f, r, lo, hi, n2):
-    """Rows lo .. hi - 1 of r = [B C] U + f at interior nodes of one wire (2 <= i - the
+def _stencil_rows(st, cd, U, r, lo, hi, n2):
+    """Rows lo .. hi - 1 of r = [B C] U at interior nodes of one wire (2 <= i - the
     wire's first node <= N - 3): B's five entries and C's outer two are the wire's constants
     ``st`` = (b_-2 .. b_2, c_-1, c_1), C's diagonal ``cd[i]`` the node's (the damping layers);
     each row summed in the order of increasing column, as :func:`_banded_row` (and scipy's CSR
     product) sums the same entries. Slices first: indices from 0 let the loop vectorise."""
     m = hi - lo
-    rs, fs, cs = r[lo:hi], f[lo:hi], cd[lo:hi]
+    rs, cs = r[lo:hi], cd[lo:hi]
     u0, u1, u2, u3, u4 = (
         U[lo - 2 : hi - 2],
         U[lo - 1 : hi - 1],
@@ -297,20 +296,22 @@ def _stencil_rows(st, cd, U, f, r, lo, hi, n2):
         acc += s5 * v0[i]
         acc += cs[i] * v1[i]
         acc += s6 * v2[i]
-        rs[i] = acc + fs[i]
+        rs[i] = acc
 
 
 @njit
-def _ss_rhs(offsets, diagonals, stencil, c_diag, U, f, r, n, g0, g1):
-    """r = B u^j + C u^{j-1} + f for the SS's two wires (n nodes each): :func:`_stencil_rows`
+def _ss_rhs(offsets, diagonals, stencil, c_diag, U, r, n, g0, g1):
+    """r = B u^j + C u^{j-1} for the SS's two wires (n nodes each): :func:`_stencil_rows`
     at the interior nodes (the wire's constants: no diagonals streamed from memory), the stored
     diagonals at each wire's two boundary rows, and the TC3 springs' division of the carrier's
-    boundary rows by g0 and g1. Row for row the operations of :func:`_banded_matvec_add`."""
+    boundary rows by g0 and g1. Row for row the products and sums of
+    :func:`_banded_matvec_add`; the step adds the forces f into r after (:func:`ss_step`: they
+    touch a few nodes, so a zeroed force vector read at every node costs more)."""
     n2 = 2 * n
     for o in (0, n):
-        _stencil_rows(stencil[7:] if o else stencil[:7], c_diag, U, f, r, o + 2, o + n - 2, n2)
+        _stencil_rows(stencil[7:] if o else stencil[:7], c_diag, U, r, o + 2, o + n - 2, n2)
         for i in (o, o + 1, o + n - 2, o + n - 1):
-            r[i] = _banded_row(offsets, diagonals, U, f, i, n2)
+            r[i] = _banded_row(offsets, diagonals, U, i, n2)
     r[0] /= g0
     r[n - 1] /= g1
 
@@ -837,7 +838,7 @@ def ss_step(fa, ia, j, force):
     with the droppers (3.16)/(3.18), the absorbing boundaries (3.3)-(3.5), the TC3 springs (4.2)
     and the mast constraints), then the outputs at j+1. Returns OK, or NONFINITE / BLOWUP
     (:func:`_state_status`) with the state left at j and the new state in ``r``."""
-    U, f, r = _fslot(fa, ia, _U), _fslot(fa, ia, _F), _fslot(fa, ia, _R)
+    U, r = _fslot(fa, ia, _U), _fslot(fa, ia, _R)
     par, ipar = _fslot(fa, ia, _SS_PAR), _islot(ia, _SS_IPAR)
     dx, span, L, kd, bw, ap = par[0], par[4], par[5], par[6], par[7], par[9]
     N, n_p, springs = ipar[0], ipar[3], ipar[4]
@@ -845,11 +846,27 @@ def ss_step(fa, ia, j, force):
         s1 = _ss_offset(par, j + 1)
         if s1 < dx or (s1 + L) / dx + 3.0 > _fslot(fa, ia, _E).size // 2:
             return OUTSIDE
-    for i in range(f.size):
-        f[i] = 0.0
+    sig = _ss_sigma(par, j)
+    g0 = g1 = 1.0
+    if springs:  # test case 3: T w' = Z w_t + k w on the carrier boundaries, k implicit
+        k = _interp(sig, _fslot(fa, ia, _SPRING_X), _fslot(fa, ia, _SPRING_K))
+        g0, g1 = 1.0 + par[10] * k, 1.0 + par[11] * k
+    # r = B u^j + C u^{j-1}, the springs dividing the carrier's boundary rows; the forces f
+    # (droppers, contact, bodies, stitch wires) are added into r below, then w = A^-1 r
+    _ss_rhs(
+        _islot(ia, _SS_M_OFFSETS),
+        _fslot(fa, ia, _M_DIAGONALS),
+        _fslot(fa, ia, _STENCIL),
+        _fslot(fa, ia, _C_DIAG),
+        U,
+        r,
+        N,
+        g0,
+        g1,
+    )
+    rb0, rb1, rb2, rb3 = r[0], r[N - 1], r[N], r[2 * N - 1]
     # droppers (3.16): k_d blend (w_c - w_w) on the dynamic parts, carrier down, contact up,
     # on four nodes each (moving.dropper_weights)
-    sig = _ss_sigma(par, j)
     # stitch-wire nodes in the domain: st_lo to st_hi (moving.py _stitches_inside)
     st_x, st_z, st_f = _fslot(fa, ia, _SS_ST_X), _fslot(fa, ia, _SS_ST_Z), _fslot(fa, ia, _SS_ST_F)
     ms = st_x.size
@@ -886,18 +903,18 @@ def ss_step(fa, ia, j, force):
                 i = _dropper_node(n, k, N)
                 share = _dropper_weight(a, k) * fd
                 if top < 0:
-                    f[i] -= share
-                f[N + i] += share
+                    r[i] -= share
+                r[N + i] += share
     # contact force on the contact wire (3.22): force density F phi / dx (3.13)
     fc = force / dx
-    f[N + n_p] += (1.0 - ap) * fc
-    f[N + n_p + 1] += ap * fc
+    r[N + n_p] += (1.0 - ap) * fc
+    r[N + n_p + 1] += ap * fc
     pan_xp, pan_f = _fslot(fa, ia, _SS_PAN_XP), _fslot(fa, ia, _SS_PAN_F)
     for k in range(1, pan_xp.size):  # the pantographs after the first
         n, a = _node_weights(pan_xp[k], dx, N)
         fk = pan_f[k] / dx
-        f[N + n] += (1.0 - a) * fk
-        f[N + n + 1] += a * fk
+        r[N + n] += (1.0 - a) * fk
+        r[N + n + 1] += a * fk
     # bodies (moving.py _step_bodies): link forces now, their z at j+1 after the commit
     sa_m, sa_k, sa_z = _fslot(fa, ia, _SS_SA_M), _fslot(fa, ia, _SS_SA_K), _fslot(fa, ia, _SS_SA_Z)
     sa_x, sa_off = _fslot(fa, ia, _SS_SA_X), _islot(ia, _SS_SA_OFF)
@@ -917,7 +934,7 @@ def ss_step(fa, ia, j, force):
             us += U[o + _dropper_node(n, c, N)] * _dropper_weight(a, c)
         link = STEADY_ARM_LINK * (sa_z[k] - us)
         for c in range(4):
-            f[o + _dropper_node(n, c, N)] += _dropper_weight(a, c) * link / dx
+            r[o + _dropper_node(n, c, N)] += _dropper_weight(a, c) * link / dx
         acc = -(link + sa_k[k] * sa_z[k]) / sa_m[k]
         sa_z[2 * n_sup + k] = 2.0 * sa_z[k] - sa_z[n_sup + k] + dt * dt * acc
     # stitch wires (moving.py _step_stitches): a neighbour outside the domain is at rest
@@ -937,7 +954,7 @@ def ss_step(fa, ia, j, force):
                     n, a = _node_weights(x, dx, N)
                     t = k * (_wire_at(U, n, a, N, 0) - st_z[q])
                     for c in range(4):
-                        f[_dropper_node(n, c, N)] -= _dropper_weight(a, c) * t / dx
+                        r[_dropper_node(n, c, N)] -= _dropper_weight(a, c) * t / dx
                 else:
                     t = k * (0.0 - st_z[q])
                 st_f[q] += t
@@ -950,24 +967,8 @@ def ss_step(fa, ia, j, force):
                 st_f[q] += k * (0.0 - st_z[q])
     for q in range(st_lo, st_hi):
         st_z[2 * ms + q] = 2.0 * st_z[q] - st_z[ms + q] + dt * dt * (st_f[q] / st_m[q])
-    f[0] = f[N - 1] = f[N] = f[2 * N - 1] = 0.0  # boundary rows are the ABC (3.4)-(3.5)
-    g0 = g1 = 1.0
-    if springs:  # test case 3: T w' = Z w_t + k w on the carrier boundaries, k implicit
-        k = _interp(sig, _fslot(fa, ia, _SPRING_X), _fslot(fa, ia, _SPRING_K))
-        g0, g1 = 1.0 + par[10] * k, 1.0 + par[11] * k
-    # w = A^-1 (B u^j + C u^{j-1} + f), the springs dividing the carrier's boundary rows
-    _ss_rhs(
-        _islot(ia, _SS_M_OFFSETS),
-        _fslot(fa, ia, _M_DIAGONALS),
-        _fslot(fa, ia, _STENCIL),
-        _fslot(fa, ia, _C_DIAG),
-        U,
-        f,
-        r,
-        N,
-        g0,
-        g1,
-    )
+    # the boundary rows are the ABC (3.4)-(3.5): no force; the springs' rows as divided
+    r[0], r[N - 1], r[N], r[2 * N - 1] = rb0, rb1, rb2, rb3
     _ss_solve(
         _fslot(fa, ia, _TRI_L),
         _fslot(fa, ia, _TRI_INV_U),
