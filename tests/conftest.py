@@ -123,6 +123,27 @@ def _fmu_build(request, tmp_path_factory):
 
 
 @pytest.fixture(scope="session", autouse=True)
+def _kernels_compiled_once(request, tmp_path_factory):
+    """The catenary's compiled kernels made (or loaded from numba's on-disk cache) once for the
+    session, before its first test: the first pytest-xdist worker compiles them under a lock
+    shared by all workers, the others wait and then load them from the cache it wrote. Without
+    it every worker compiled the same kernels at its first compiled step, at once (in a fresh
+    clone, about 10 CPU s a worker of the fast tier's budget)."""
+    from fmus.catenary import kernels
+
+    if not kernels.AVAILABLE:
+        return
+    root = tmp_path_factory.getbasetemp()
+    if hasattr(request.config, "workerinput"):  # a pytest-xdist worker: the controller's
+        root = root.parent
+    with open(root / "kernels.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        from fmus.catenary.warmup import warm_up
+
+        warm_up()
+
+
+@pytest.fixture(scope="session", autouse=True)
 def _fmus_build_in_the_background(request, _fmu_build):
     """Where the session has FMU tests, the build starts at its first test, in a thread, so
     that the tests before the first FMU test run while it builds; the session ends after it."""
