@@ -222,6 +222,24 @@ def kernel_store() -> Path:
     return Path(base) / "pantocat" / "fmu-kernels"
 
 
+#: how many builds' kernels :func:`kernel_store` keeps (about 1 MB each), the most recently
+#: used: every edit of the shipped sources is a build of its own
+KEPT_BUILDS = 8
+
+
+def prune_kernel_store(store: Path, keep: int = KEPT_BUILDS) -> list[Path]:
+    """Remove all but the ``keep`` most recently used builds' folders of ``store``; return the
+    removed ones."""
+    folders = sorted(
+        (p for p in store.iterdir() if p.is_dir() and p.name.startswith("pantocat_")),
+        key=lambda p: p.stat().st_mtime,
+        reverse=True,
+    )
+    for old in folders[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+    return folders[keep:]
+
+
 def _kernel_cache(spec: FmuSpec, root: Path) -> dict[str, bytes]:
     """FMU member name -> content of the spec's compiled-kernel cache, compiled under the
     build's own package (``root``, on sys.path by the caller: numba's cache records the
@@ -245,6 +263,8 @@ def _kernel_cache(spec: FmuSpec, root: Path) -> dict[str, bytes]:
         kept.mkdir(parents=True, exist_ok=True)
         for path in files:
             shutil.copy2(path, kept / path.name)
+        os.utime(kept)  # used now: the newest
+        prune_kernel_store(kept.parent)
     except OSError:  # no writable cache folder: the next build compiles again
         pass
     folder = f"resources/{package}/" + "/".join(local.split(".")[:-1]) + "/__pycache__/"
