@@ -165,3 +165,40 @@ def test_two_builds_at_once_in_a_c_host(two_builds, tmp_path):
         # to the round-off by which the core's two paths differ (kernels.RUN_ROUND_OFF): the
         # builds differ by 20 %
         assert peaks == pytest.approx([alone[k] for k in order], rel=1e-9), order
+
+
+def test_a_run_says_when_its_catenary_is_another_build(two_builds, tmp_path):
+    """The master's checks, geometry record and pictures come from its own model: a package
+    (SSP) whose catenary FMU is another build runs that build's code, and the run says so in
+    a note; the master's own build gets no note."""
+    import zipfile
+
+    from fmus.build import FMUS, build_tag
+    from master.registry import build_of, foreign_build_note
+
+    root, a, b = two_builds
+    assert build_of(a) == build_tag(FMUS["catenary.fmu"])
+    assert foreign_build_note(a, "catenary.fmu") is None
+    assert build_of(b) not in (None, build_of(a))
+    assert "another build" in foreign_build_note(b, "catenary.fmu")
+    env = dict(os.environ, PANTOCAT_NUMBA="0")  # the copy was built without its kernels
+    ssp = tmp_path / "tc1.ssp"
+    export = subprocess.run(
+        [sys.executable, "-m", "master", "export-ssp", "thesis-tc1", "--out", str(ssp)],
+        cwd=tmp_path, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert export.returncode == 0, export.stderr
+    swapped = tmp_path / "swapped.ssp"
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(swapped, "w") as dst:
+        for item in src.infolist():
+            data = b.read_bytes() if item.filename == "resources/catenary.fmu" else src.read(item)
+            dst.writestr(item, data)
+    for package, noted in ((ssp, False), (swapped, True)):
+        run = subprocess.run(
+            [sys.executable, "-m", "master", "run", str(package), "--t-end", "0.05",
+             "--out", str(tmp_path / package.stem), "--set", "simulation.plots=false"],
+            cwd=tmp_path, env=env, capture_output=True, text=True,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        said = "catenary.fmu is another build than this master's" in run.stdout + run.stderr
+        assert said == noted, run.stdout + run.stderr

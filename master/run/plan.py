@@ -27,6 +27,7 @@ from master.registry import (
     drop_ss_keys,
     ensure_fmus,
     fmus_ready,
+    foreign_build_note,
     pantograph_values,
 )
 from master.run.fmu_checks import (
@@ -148,9 +149,10 @@ def prepare(
         fmus = check_against_fmus(eff, wanted, catenary_fmu)
     cat_path, pan_path, pan_md = fmus
     cat_params, step, n_steps = checked.cat_params, checked.step, checked.n_steps
+    foreign = None if catenary_fmu is None else foreign_build_note(cat_path, "catenary.fmu")
     check_values("pantograph", pan_md, checked.pan_values)  # what a parameter set adds
     check_own_step("pantograph.dt", pan_path, pan_md, checked.pan_values, step)
-    notes = list(checked.notes)
+    notes = list(checked.notes) + ([f"catenary: {foreign}"] if foreign else [])
     sim = eff.simulation
     if "head.mass" not in checked.pan_values:  # a foreign FMU's (a built-in's: checked)
         note = limits.check_coupling(cat_params.contact_stiffness, head_mass(pan_md), step)
