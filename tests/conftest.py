@@ -122,13 +122,20 @@ def _fmu_build(request, tmp_path_factory):
     return _FmuBuild(root)
 
 
+#: this process's CPU seconds in :func:`_kernels_compiled_once` (the kernels compiled, or
+#: loaded from the cache): reported apart from the fast tier's budget (``FastTierBudget``)
+_KERNELS_CPU_S = [0.0]
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _kernels_compiled_once(request, tmp_path_factory):
     """The catenary's compiled kernels made (or loaded from numba's on-disk cache) once for the
     session, before its first test: the first pytest-xdist worker compiles them under a lock
     shared by all workers, the others wait and then load them from the cache it wrote. Without
     it every worker compiled the same kernels at its first compiled step, at once (in a fresh
-    clone, about 10 CPU s a worker of the fast tier's budget)."""
+    clone, about 10 CPU s a worker of the fast tier's budget). The CPU seconds this takes are
+    reported beside the fast tier's budget, not in it: a fresh clone compiles once, the
+    edit-test loop that the budget is for loads them from the cache (about 1 s)."""
     from fmus.catenary import kernels
 
     if not kernels.AVAILABLE:
@@ -136,11 +143,13 @@ def _kernels_compiled_once(request, tmp_path_factory):
     root = tmp_path_factory.getbasetemp()
     if hasattr(request.config, "workerinput"):  # a pytest-xdist worker: the controller's
         root = root.parent
+    before = _cpu_s(children=False)
     with open(root / "kernels.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
         from fmus.catenary.warmup import warm_up
 
         warm_up()
+    _KERNELS_CPU_S[0] = _cpu_s(children=False) - before
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -251,22 +260,27 @@ class FastTierBudget:
         self.start = time.monotonic()
         self.workers = 0
         self.workers_cpu_s = 0.0
+        self.kernels_cpu_s = 0.0
         self.verdict = ""
 
     @pytest.hookimpl(optionalhook=True)
     def pytest_testnodedown(self, node, error):
         # a worker that crashed reports nothing (its session fails anyway)
         self.workers += 1
-        self.workers_cpu_s += getattr(node, "workeroutput", {}).get("cpu_s", 0.0)
+        output = getattr(node, "workeroutput", {})
+        self.workers_cpu_s += output.get("cpu_s", 0.0)
+        self.kernels_cpu_s += output.get("kernels_cpu_s", 0.0)
 
     def pytest_sessionfinish(self, session):
         wall = time.monotonic() - self.start
         # a controller's children are its workers, counted by what they report
-        cpu = _cpu_s(children=not self.workers) + self.workers_cpu_s
+        kernels = self.kernels_cpu_s if self.workers else _KERNELS_CPU_S[0]
+        cpu = _cpu_s(children=not self.workers) + self.workers_cpu_s - kernels
         cpu_budget, wall_budget = self.budget_s * self.cores, self.budget_s * self.margin
         self.verdict = (
             f"fast tier: {wall:.0f} s wall (at most {wall_budget:.0f}), {cpu:.0f} CPU s (at most "
-            f"{cpu_budget:.0f}): the budget is {self.budget_s:g} s on {self.cores} cores, "
+            f"{cpu_budget:.0f}; besides, {kernels:.0f} CPU s making the kernels, compiled once "
+            f"in a fresh clone): the budget is {self.budget_s:g} s on {self.cores} cores, "
             "[tool.pytest.ini_options] fast_tier_budget_s"
         )
         if cpu > cpu_budget or wall > wall_budget:
@@ -294,3 +308,4 @@ def pytest_sessionfinish(session):
     workeroutput = getattr(session.config, "workeroutput", None)
     if workeroutput is not None:
         workeroutput["cpu_s"] = _cpu_s()
+        workeroutput["kernels_cpu_s"] = _KERNELS_CPU_S[0]
