@@ -6,8 +6,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parent.parent
 FAST = ["-m", "not fmu and not slow"]
+#: each test runs pytest sessions of its own (2-4 s each, the kernels loaded in every one):
+#: in the README's command, not in the tier they check
+pytestmark = pytest.mark.slow
 
 
 def _pytest(*args: str) -> subprocess.CompletedProcess:

@@ -90,8 +90,10 @@ def _spectral_radius(wire, v, dx, dt, nodes=151):
 
 
 @pytest.mark.parametrize("kmh", [0.0, 250.0, 350.0])
-# the finest grid's dense eigenvalue problems leave the fast tier (README's command and CI)
-@pytest.mark.parametrize("dx", [0.4, 0.1, pytest.param(0.05, marks=pytest.mark.slow)])
+# the finer grids' dense eigenvalue problems leave the fast tier (README's command and CI)
+@pytest.mark.parametrize(
+    "dx", [0.4, *(pytest.param(dx, marks=pytest.mark.slow) for dx in (0.1, 0.05))]
+)
 def test_boundary_rows_add_no_growth(kmh, dx):
     """The contact wire's step with its boundary rows has spectral radius 1 (the constant
     mode) on fine grids too, at the default Courant number and at 0.95 of the bound (the

@@ -85,6 +85,15 @@ def _wait(condition, what: str, timeout: float = 120.0, proc=None):
         time.sleep(0.05)
 
 
+def _address(scheduler_file: Path) -> str | None:
+    """The scheduler's address once its file is whole (it is created before it is written:
+    an empty or partial file is no address yet), else None."""
+    try:
+        return json.loads(scheduler_file.read_text())["address"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 @pytest.fixture(scope="module")
 def crashing_fmu(tmp_path_factory):
     folder = tmp_path_factory.mktemp("crashing")
@@ -167,8 +176,8 @@ def test_scheduler_and_workers_as_separate_commands(all_fmus, tmp_path):
     try:
         start("scheduler", "--scheduler-file", str(sched_file), "--port", "0",
               "--no-dashboard")  # fmt: skip
-        _wait(sched_file.exists, "the scheduler's address file", proc=procs[0])
-        address = json.loads(sched_file.read_text())["address"]
+        _wait(lambda: _address(sched_file), "the scheduler's address file", proc=procs[0])
+        address = _address(sched_file)
         workers = [
             start(
                 "worker",
