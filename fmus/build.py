@@ -215,6 +215,19 @@ def _stage(spec: FmuSpec, stage: Path, package: str) -> tuple[Path, Path]:
     return root, script
 
 
+def build_of(fmu: Path | str) -> str | None:
+    """The build tag of an FMU made by :func:`_stage`'s naming (its adapter module, in
+    ``resources/slavemodule.txt``, is ``<adapter>_fmu_<tag>``), or None for an FMU built
+    otherwise (an earlier build of this project's, another tool's) or not readable."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            module = z.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    found = re.fullmatch(r"\w+_fmu_([0-9a-f]{12})", module)
+    return found.group(1) if found else None
+
+
 def kernel_store() -> Path:
     """Where built kernels are kept by build tag, so that a rebuild of the same sources does
     not compile them again: ``$XDG_CACHE_HOME/pantocat/fmu-kernels`` (``~/.cache/...``)."""
@@ -250,7 +263,8 @@ def _kernel_cache(spec: FmuSpec, root: Path) -> dict[str, bytes]:
         return {}
     package = root.name
     local = spec.kernels.partition(".")[2]  # "catenary.warmup"
-    cache = root.joinpath(*local.split(".")[:-1], "__pycache__")
+    folder = "/".join(local.split(".")[:-1])  # "catenary": where the kernels' module is
+    cache = root / folder / "__pycache__"
     kept = kernel_store() / package
     if kept.is_dir():
         cache.mkdir(parents=True, exist_ok=True)
@@ -267,8 +281,8 @@ def _kernel_cache(spec: FmuSpec, root: Path) -> dict[str, bytes]:
         prune_kernel_store(kept.parent)
     except OSError:  # no writable cache folder: the next build compiles again
         pass
-    folder = f"resources/{package}/" + "/".join(local.split(".")[:-1]) + "/__pycache__/"
-    return {folder + path.name: path.read_bytes() for path in files}
+    member = f"resources/{package}/{folder}/__pycache__/"
+    return {member + path.name: path.read_bytes() for path in files}
 
 
 def _units_of(spec: FmuSpec, module: str) -> Mapping[str, str]:

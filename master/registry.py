@@ -57,28 +57,12 @@ def _stale(names: list[str]) -> tuple[Path, list[str]]:
     ]
 
 
-def build_of(fmu: Path) -> str | None:
-    """The build tag of an FMU made by this project's build (``fmus.build.build_tag``: its
-    adapter module is named ``<adapter>_fmu_<tag>``), or None for an FMU built otherwise (an
-    older build of this project's, another tool's)."""
-    import re
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(fmu) as z:
-            module = z.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
-    except (OSError, KeyError, zipfile.BadZipFile):
-        return None
-    found = re.fullmatch(r"\w+_fmu_([0-9a-f]{12})", module)
-    return found.group(1) if found else None
-
-
 def foreign_build_note(fmu: Path, name: str) -> str | None:
     """A note where ``fmu`` (given as the run's ``name``, e.g. a package's catenary.fmu) is not
     the build this master makes of its own sources: it computes with its own code, while the
     run's checks, its geometry record and pictures come from this master's model. None where
     it is the same build (the same sources, the same tag)."""
-    from fmus.build import FMUS, build_tag
+    from fmus.build import FMUS, build_of, build_tag
 
     theirs, ours = build_of(fmu), build_tag(FMUS[name])
     if theirs == ours:

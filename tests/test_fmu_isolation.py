@@ -173,8 +173,8 @@ def test_a_run_says_when_its_catenary_is_another_build(two_builds, tmp_path):
     a note; the master's own build gets no note."""
     import zipfile
 
-    from fmus.build import FMUS, build_tag
-    from master.registry import build_of, foreign_build_note
+    from fmus.build import FMUS, build_of, build_tag
+    from master.registry import foreign_build_note
 
     root, a, b = two_builds
     assert build_of(a) == build_tag(FMUS["catenary.fmu"])

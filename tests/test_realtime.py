@@ -95,6 +95,16 @@ def _columns(path: Path) -> dict:
     return {name: data[name] for name in data.dtype.names}
 
 
+def _both_end(rig, server) -> tuple[str, str, str]:
+    """Wait for the rig, then the server, to end (each exit 0): (the rig's stdout, the server's
+    stdout and stderr)."""
+    rig_out, rig_err = rig.communicate(timeout=300)
+    assert rig.returncode == 0, rig_err
+    out, err = server.communicate(timeout=300)
+    assert server.returncode == 0, err
+    return rig_out, out, err
+
+
 def _serving(server) -> tuple[str, int]:
     """The address the server printed on its first line (it reads once it has bound)."""
     line = server.stdout.readline()
@@ -144,10 +154,7 @@ def test_serve_and_rig_reproduce_the_delayed_coupling(all_fmus, tmp_path):
         at = f"{address[0]}:{address[1]}"
         rig = _cli(["rig", "thesis-tc1", "--server", at, "--t-end", "0.35", "--wait-us", "5e6",
                     "--out", str(tmp_path / "rig")], tmp_path)  # fmt: skip
-        rig_out, rig_err = rig.communicate(timeout=300)
-        assert rig.returncode == 0, rig_err
-        out, err = server.communicate(timeout=300)
-        assert server.returncode == 0, err
+        rig_out, out, err = _both_end(rig, server)
     finally:
         server.kill()
     assert "round trip p50" in rig_out
@@ -392,10 +399,7 @@ def test_rig_joins_a_running_server(all_fmus, tmp_path):
             while reached < 10:
                 reached = _from_server(first)[3]
         rig = _rig(tmp_path, address)
-        rig_out, rig_err = rig.communicate(timeout=300)
-        assert rig.returncode == 0, rig_err
-        out, err = server.communicate(timeout=300)
-        assert server.returncode == 0, err
+        rig_out, out, err = _both_end(rig, server)
     finally:
         server.kill()
     starts = [int(s) for s in re.findall(r"starts at step (\d+)", out)]
@@ -428,10 +432,7 @@ def test_a_second_rig_is_refused(all_fmus, tmp_path):
                 second.sendto(HELLO_DATAGRAM if k in (0, 6) else _to_server(3, k, 0.5), address)
             busy = _from_server(second)
         assert busy[:3] == (b"PCAT", 1, 6)
-        rig_out, rig_err = rig.communicate(timeout=300)
-        assert rig.returncode == 0, rig_err
-        out, err = server.communicate(timeout=300)
-        assert server.returncode == 0, err
+        rig_out, out, err = _both_end(rig, server)
     finally:
         server.kill()
     assert out.count("starts at step") == 0  # the one line was read above

@@ -78,8 +78,9 @@ from fmus.catenary.moving import make_catenary
 from fmus.catenary.params import MAX_DROPPERS, MAX_PANTOGRAPHS, CatenaryParams, params_from_values
 from fmus.catenary.params import PARAMETERS as DECLARED
 
-#: <DefaultExperiment>: its stop time [s]; its step is the default parameters' dt
+#: <DefaultExperiment>: its stop time [s] and its step, the default parameters' dt [s]
 DEFAULT_STOP_TIME = 10.0
+DEFAULT_DT = CatenaryParams().dt
 #: the core's state arrays that an FMU state holds (CatenaryModel.get_state)
 STATE_ARRAYS = ("U", "bodies", "stitches")
 #: The outputs in the order of the core's monitoring vector, the contact force first.
@@ -126,10 +127,10 @@ class Catenary(FmiStatus, SteppedSlave, Fmi2Slave):
         "Catenary (contact and carrier wire, droppers, masts): small-scale moving "
         "(SS) or large-scale fixed (LS) finite-difference model. A communication step must be "
         "a positive whole multiple of the parameter dt (0: automatic, the speed's grid; "
-        f"{CatenaryParams().dt:g} s with the default parameters)"
+        f"{DEFAULT_DT:g} s with the default parameters)"
     )
     default_experiment = DefaultExperiment(
-        start_time=0.0, stop_time=DEFAULT_STOP_TIME, step_size=CatenaryParams().dt
+        start_time=0.0, stop_time=DEFAULT_STOP_TIME, step_size=DEFAULT_DT
     )
 
     def __init__(self, **kwargs):
