@@ -38,3 +38,8 @@ def positive(what: str, most: float | None = None, note: str = ""):
     else:
         must, ok = f"{what} > 0 and at most {most:.15g}", lambda x: 0 < x <= most
     return option(float, ok, f"{must} {note}".rstrip())
+
+
+def whole(what: str, least: int, most: int):
+    """A whole number from ``least`` to ``most``: ``what`` says of what ("a number of spans")."""
+    return option(int, lambda n: least <= n <= most, f"{what}, a whole number {least}-{most}")

@@ -338,7 +338,7 @@ def test_a_grid_coarser_than_the_default_is_noted():
     assert any("(dx = 0.1 m, the default)" in n for n in notes)
     case = load_case("en50318-300", ['catenary.formulation="SS"', "catenary.spans=2"])
     notes = check_values_and_times(case).notes
-    assert any("spans = 2: an SS domain of fewer than 4 spans" in n for n in notes), notes
+    assert any("spans = 2: an SS domain of fewer than 8 spans" in n for n in notes), notes
     assert not any("coarser" in n for n in notes), notes
 
 

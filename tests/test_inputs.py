@@ -605,7 +605,7 @@ def test_one_meaning_per_position_key():
     ls = params_from_values({"formulation": "LS", "start_position": 30.0})
     assert ls.pantograph_position == ls.start_position == 30.0
     ss = params_from_values({"formulation": "SS", "start_position": 30.0})
-    assert ss.pantograph_position == pytest.approx(120.05)  # the SS default place (4 spans, dx 0.1)
+    assert ss.pantograph_position == pytest.approx(240.05)  # the SS default place (8 spans, dx 0.1)
     assert ss.start_position == pytest.approx(30.0)  # at the start line's 30 m
     placed = params_from_values({"pantograph_position": 40.0, "start_position": 100.0})
     assert (placed.pantograph_position, placed.start_offset) == (40.0, 60.0)

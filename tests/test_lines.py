@@ -255,17 +255,17 @@ def test_a_line_given_relative_on_the_command_line_is_stored_absolute(tmp_path, 
 
 def _ss_against_ls(line: str, t_end: float = 4.0) -> tuple[float, float]:
     """(head, filtered-force) fits of the SS default on ``line`` against the LS of the same
-    line: the EN pantograph from the middle of span 3 at 250 km/h, dx 0.2 m, in-process."""
+    line: the EN pantograph from the SS's start at 250 km/h, dx 0.2 m, in-process."""
     from master import post
     from master.case import Case, Pantograph, Simulation
-    from master.studies.accuracy import _core_run
     from master.studies.compare import ls_case
+    from master.studies.cores import core_run
 
     pan = Pantograph(model="2mass", parameter_set="en50318", values={"static_uplift": 337.782})
     cat = {"formulation": "SS", "line": line, "speed_kmh": 250.0, "dx": 0.2, "dt": 3.5e-4}
     sim = Simulation(t_end, analysis_window=[2.0, t_end])
-    rs, params = _core_run(Case("ss", simulation=sim, catenary=cat, pantograph=pan))
-    rl, _ = _core_run(ls_case(Case("ss", simulation=sim, catenary=cat, pantograph=pan)))
+    rs, params = core_run(Case("ss", simulation=sim, catenary=cat, pantograph=pan))
+    rl, _ = core_run(ls_case(Case("ss", simulation=sim, catenary=cat, pantograph=pan)))
     n = min(len(rs), len(rl))
     force = [post.lowpass(r[:n, 1], params.dt) for r in (rs, rl)]
     return post.fit(rs[:n, 2], rl[:n, 2]), post.fit(*force)
@@ -411,27 +411,30 @@ def test_ss_on_a_described_line_numpy_and_compiled_agree(compiled):
     if compiled:
         rb = _run(make_catenary(p, compiled=True), 2500)
         assert np.abs(ra - rb).max() <= kernels.RUN_ROUND_OFF * np.abs(ra).max()
-    assert ra[0, 2] < 180.0 < ra[-1, 2]  # the pantograph passed the mast at 180 m
+    ahead = [s.position for s in p.described_line.supports if s.position > ra[0, 2]]
+    assert ra[-1, 2] > ahead[0]  # the pantograph passed a mast
 
 
 @pytest.mark.slow
 def test_ss_on_mixed_spans_follows_the_ls():
     """The moving small domain on a non-periodic line against the LS of the same line, the
-    EN pantograph from the same place (the middle of span 3), 4 s at 250 km/h on a grid of
-    dx 0.2 m: fits of at least 0.95 (head) and 0.9 (filtered force), no spurious loss."""
+    EN pantograph from the same place (the SS's start, compare's LS reference), 4 s at
+    250 km/h on a grid of dx 0.2 m: fits of at least 0.95 (head) and 0.9 (filtered force), no
+    spurious loss."""
     from master import post
-    from master.studies.accuracy import _core_run, _statistics
+    from master.studies.compare import ls_case
+    from master.studies.cores import core_run, window_statistics
 
     over = ["simulation.t_end=4.0", "simulation.analysis_window=[2.0, 4.0]", "catenary.dx=0.2"]
     over.append("catenary.dt=3.5e-4")
-    ls = load_case("mixed-spans-ls", over)
-    ss = load_case("mixed-spans-ls", [*over, 'catenary.formulation="SS"'])
-    rs, params = _core_run(ss)
-    rl, _ = _core_run(ls)
+    ss = load_case("mixed-spans", over)
+    ls = ls_case(ss)
+    rs, params = core_run(ss)
+    rl, _ = core_run(ls)
     dt = params.dt
     assert post.fit(rs[:, 2], rl[:, 2]) >= 0.95
     assert post.fit(post.lowpass(rs[:, 1], dt), post.lowpass(rl[:, 1], dt)) >= 0.9
-    a, b = _statistics(rs, dt, (2.0, 4.0)), _statistics(rl, dt, (2.0, 4.0))
+    a, b = window_statistics(rs, dt, (2.0, 4.0)), window_statistics(rl, dt, (2.0, 4.0))
     assert a["loss_percent"] <= b["loss_percent"] + 1e-9
     assert abs(a["std"] - b["std"]) <= 0.05 * b["std"]
 
@@ -730,11 +733,23 @@ def test_clamps_and_dropper_masses(tmp_path):
 
 
 def test_a_body_too_light_for_the_time_step_is_refused(tmp_path):
-    text = "[masses]\ncarrier_clamp = 0.01\n[defaults]\nlength = 60.0\n" + TABLE + "[[span]]\n" * 4
+    text = "[masses]\ncarrier_clamp = 0.01\n[defaults]\nlength = 60.0\n" + TABLE + "[[span]]\n" * 10
     path = str(_write(tmp_path, text))
     for form in ("LS", "SS"):
         with pytest.raises(ValueError, match=r"0.01 kg on its 1e\+06 N/m link needs dt <= 0.00018"):
             make_catenary(CatenaryParams(formulation=form, line_file=path, dx=0.4, dt=7e-4))
+
+
+def test_an_ss_domain_that_does_not_fit_on_the_line_is_refused_up_front(tmp_path):
+    """The SS's domain must stay on a described line from the start: its front end too (a
+    domain of 8 spans on a line of 6 was accepted and failed at the first step). Clamps make
+    the line one described support by support (a plain periodic line has no ends for the SS)."""
+    path = str(_write(tmp_path, CLAMPS + _periodic_text(6)))
+    with pytest.raises(ValueError, match=r"SS domain \(480 m\) does not fit on the line 'line' "
+                       r"\(360 m\).*use fewer spans or a longer line"):  # fmt: skip
+        CatenaryParams(formulation="SS", line_file=path)
+    p = CatenaryParams(formulation="SS", line_file=path, spans=4)
+    assert p.start_offset + p.length <= 360.0 and p.start_offset >= 0.0
 
 
 STITCH = "stitch_length = 18.0\nstitch_tension = 2800.0\nstitch_mass_per_length = 0.31\n"
@@ -895,7 +910,7 @@ def test_masses_moving_through_the_ss_grid_leave_it_at_rest(tmp_path, line):
 def test_a_saved_state_holds_the_stitch_wires_and_bodies(tmp_path, formulation):
     """get_state / set_state (the FMU's fmi2GetFMUstate / SetFMUstate): a run restored to a
     saved state repeats itself exactly, stitch wires' nodes and steady arms included."""
-    text = _periodic_text(6).replace(LENGTHS, "presag = 0.0\n")
+    text = _periodic_text(10).replace(LENGTHS, "presag = 0.0\n")
     text = text.replace("[[span]]", STITCH + "steady_arm_mass = 1.0\n[[span]]", 1)
     p = CatenaryParams(formulation=formulation, line_file=str(_write(tmp_path, text)), **GRID02)
     model = make_catenary(p)

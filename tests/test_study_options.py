@@ -13,13 +13,15 @@ def no_study_runs(monkeypatch):
     """The studies' runs (the in-process couplings, the cost per step, the reflection
     table) raise: a test here never runs one."""
     import fmus.catenary.waves
-    from master.studies import accuracy
+    from master.studies import accuracy, cores, domain
 
     def ran(*args, **kwargs):
         raise AssertionError("a study run started before the input was checked")
 
-    for name in ("run_coupled", "step_cost", "_core_run"):
+    for name in ("run_coupled", "step_cost", "core_run"):
         monkeypatch.setattr(accuracy, name, ran)
+    monkeypatch.setattr(cores, "core_run", ran)
+    monkeypatch.setattr(domain, "ProcessPoolExecutor", ran)
     monkeypatch.setattr(fmus.catenary.waves, "reflection_table", ran)
 
 
@@ -38,6 +40,8 @@ def _refused_before_anything(tmp_path, args, words):
         (["accuracy", "--t-end", "inf"], ["--t-end", "60"]),
         (["accuracy", "--t-end", "1e9"], ["--t-end", "60"]),
         (["accuracy", "--speeds", "250", "--t-end", "1e9"], ["--t-end", "60"]),
+        (["accuracy", "--speeds", "250", "--domains", "0"], ["--domains", "'0'", "1-16"]),
+        (["accuracy", "--speeds", "250", "--domains", "4.5"], ["--domains", "'4.5'", "whole"]),
         (["accuracy", "--speeds", "0"], ["--speeds", "'0'", "finite and > 0"]),
         (["accuracy", "--speeds", "250", "-100"], ["--speeds", "'-100'", "> 0"]),
     ],
@@ -61,6 +65,10 @@ def test_a_numeric_option_out_of_its_range_is_refused_while_parsing(tmp_path, ar
         (["accuracy", "--speeds", "250", "--cases", "TC1", "mixed-spans", "--t-end", "13",
           "--grid", "thesis"],
          ["mixed-spans at 250 km/h", "beyond the line"]),
+        (["accuracy", "--domains", "4"], ["--domains needs --speeds"]),
+        (["accuracy", "--speeds", "250", "900", "--domains", "4"], ["speed_kmh = 900", "wave"]),
+        (["accuracy", "--speeds", "250", "--domains", "4", "--t-end", "0.5"],
+         ["analysis_window", "[1.0, 0.5]"]),
     ],
 )  # fmt: skip
 def test_a_study_whose_runs_could_not_be_analysed_is_refused_before_the_first(

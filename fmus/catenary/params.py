@@ -50,12 +50,17 @@ FORCE_BAND_HZ = 20.0
 #: The most pantographs one catenary carries, and the least distance between two [m]
 MAX_PANTOGRAPHS = 4
 MIN_PANTOGRAPH_SPACING = 10.0
-#: The SS's default domain [spans]: on the converged grid the SS's filtered contact force
-#: matches the LS's (EN 50318 model) better the longer the domain, and this many spans meet the
-#: accuracy targets across the speed envelope (docs/validation.md, "The speed envelope",
-#: tabulates the fit and the standard deviation by domain length and speed). Fewer spans run,
-#: with a warning.
-SS_DEFAULT_SPANS = 4
+#: The SS's default domain [spans]. The SS holds only the catenary within its domain: the waves
+#: the pantograph sends out and the droppers and masts beyond the domain send back are missing
+#: from it once they would have come back, after 2 c D / (c^2 - v^2) for a distance D (2.7 s at
+#: 300 km/h for the 90 m between the pantograph and the damping layer of a domain of 4 spans).
+#: On the EN 50318 model, against an LS whose ends stay out of the run (``python -m master
+#: accuracy --speeds 150 200 250 300 350 --domains 3 4 5 6 8 10``, docs/validation.md "The
+#: domain's memory"), 8 spans keep the standard deviation of every window of two spans' travel
+#: within 1.0 % of the LS's over 14 s at 150-350 km/h, and 10 spans move it by at most 0.1
+#: points; 4 spans were 1.5-2.4 % off at 150, 200, 300 and 350 km/h (the actual minimum up to
+#: 7.9 %), 6 spans 1.5 % at 200 km/h. Fewer spans run, with a warning.
+SS_DEFAULT_SPANS = 8
 GRID_POINTS_PER_WAVELENGTH = 24
 GRID_DT_MARGIN = 0.9
 #: The default grid's dt / dx [s/m]: twice the thesis's Courant numbers (0.7 ms / 0.4 m). With
@@ -202,7 +207,7 @@ class CatenaryParams:
 
     Defaults. LS: 16 spans, slackening droppers, the pantograph starting at the middle of the
     third span. SS: the set-up of ``python -m master accuracy`` that meets the accuracy targets
-    against the LS (docs/validation.md): a domain of SS_DEFAULT_SPANS (4) spans with absorbing
+    against the LS (docs/validation.md): a domain of SS_DEFAULT_SPANS (8) spans with absorbing
     layers of graded damping (``boundary = "damping-layer"``), slackening droppers, on the
     speed's default grid (:func:`auto_dx`, :func:`auto_dt`), the pantograph half a node off the
     middle of the domain (between two nodes: on a node the stiff contact spring excites
@@ -517,13 +522,17 @@ class CatenaryParams:
         self._check_train_fits(pos, length)
         if self.start_offset is None and line is not None and self.formulation == "SS":
             # the pantograph at the middle of the first span from the third on whose middle
-            # leaves the domain's rear end on the line (the domain must stay on the line)
+            # leaves the domain on the line, its rear end and its front (the domain must stay
+            # on the line)
             mids = [
                 s.position + sp.length / 2
                 for s, sp in zip(line.supports[:-1], line.spans, strict=True)
             ]
+            first = min(2, len(mids) - 1)
             ok = [
-                m for k, m in enumerate(mids) if k >= min(2, len(mids) - 1) and m - pos >= self.dx
+                m
+                for k, m in enumerate(mids)
+                if k >= first and self.dx <= m - pos <= line.length - length - self.dx
             ]
             if not ok:
                 raise ValueError(
@@ -879,9 +888,10 @@ def envelope_warning(p: CatenaryParams) -> str | None:
     assert p.spans is not None
     if p.formulation == "SS" and p.spans < SS_DEFAULT_SPANS:
         lines.append(
-            f"spans = {p.spans}: an SS domain of fewer than {SS_DEFAULT_SPANS} spans gives "
-            "contact-force statistics several % off the LS's (docs/validation.md, 'The speed "
-            "envelope', by domain length); leave spans out for the default"
+            f"spans = {p.spans}: an SS domain of fewer than {SS_DEFAULT_SPANS} spans loses the "
+            "waves that come back from beyond it, and its contact-force statistics drift from "
+            "an unbounded line's by several % once they would have (docs/validation.md, 'The "
+            "domain's memory'); leave spans out for the default"
         )
     if p.formulation == "SS" and v > ENVELOPE_V_OVER_C * c:
         lines.append(_envelope_line(p, v, c))

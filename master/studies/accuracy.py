@@ -28,6 +28,7 @@ import numpy as np
 from master import post
 from master.files import check_creatable, make_folder, write_json
 from master.post import plots
+from master.studies.cores import core_run, window_statistics
 
 CASES = {"TC1": 260.0, "TC2": 340.0}
 THESIS_FITS = {"TC1": 0.86, "TC2": 0.6}
@@ -297,7 +298,8 @@ def envelope_en_ls(speed: float):
 
 def line_case(line: str, speed: float, t_end: float):
     """The SS default on the built-in line ``line`` at ``speed`` for ``t_end`` s with the EN
-    pantograph reading (120 N static contact force), from the middle of span 3, the
+    pantograph reading (120 N static contact force), from the SS's default start (the middle
+    of the first span from the third whose middle leaves the domain on the line), the
     statistics from 2 s on (the cases mixed-spans and irregular at other speeds)."""
     from master.case import Case, Pantograph, Simulation
 
@@ -362,33 +364,6 @@ def _checked_pair(name: str, speed: float, t_end: float, grid: str):
     return ss, ls, window
 
 
-def _core_run(eff):
-    """The case through the in-process cores (the master's Jacobi loop, one step = dt):
-    run_in_process's rows, and the catenary's parameters."""
-    from dataclasses import replace
-
-    from fmus.catenary import make_catenary
-    from fmus.pantograph.core import TwoMassPantograph
-    from master.cosim import run_in_process
-    from master.registry import catenary_values, pantograph_values
-
-    cat_params = catenary_values(eff)[1]
-    pan_params = pantograph_values(eff, cat_params.dt)[1]
-    cat = make_catenary(cat_params)
-    pan_params = replace(pan_params, initial_head_displacement=cat.contact_wire_at_pantograph())
-    rows = run_in_process(cat, TwoMassPantograph(pan_params, cat_params.dt), eff.simulation.t_end,
-                          cat_params.dt)  # fmt: skip
-    return rows, cat_params
-
-
-def _statistics(rows, dt: float, window) -> dict:
-    t = rows[:, 0]
-    stats = post.contact_statistics(rows[:, 1], t, dt, window)["contact_force"]
-    sel = post.window_mask(t, dt, window)
-    stats["uplift_mm"] = float(rows[sel, 5].max() * 1e3)
-    return stats
-
-
 def envelope_study(
     out: Path, speeds, t_end: float = 7.0, cases=ENVELOPE_CASES, grid: str = "converged"
 ) -> dict:
@@ -406,12 +381,12 @@ def envelope_study(
     runs = [_checked_pair(name, speed, t_end, grid) for name, speed in pairs]  # before any run
     rows_out = []
     for (name, speed), (ss_case, ls_case_, window) in zip(pairs, runs, strict=True):
-        ss, params = _core_run(ss_case)
-        ls, _ = _core_run(ls_case_)
+        ss, params = core_run(ss_case)
+        ls, _ = core_run(ls_case_)
         n = min(len(ss), len(ls))
         ss, ls = ss[:n], ls[:n]
         dt = params.dt
-        s_ss, s_ls = _statistics(ss, dt, window), _statistics(ls, dt, window)
+        s_ss, s_ls = window_statistics(ss, dt, window), window_statistics(ls, dt, window)
         c = min(params.carrier_wire.wave_speed, params.contact_wire.wave_speed)
         row = {
             "case": name,
@@ -478,7 +453,7 @@ MAX_T_END_S = 60.0
 
 
 def accuracy_arguments(parser) -> None:
-    from master.options import positive
+    from master.options import positive, whole
 
     parser.add_argument("--out", help="output folder (default runs/accuracy)")
     parser.add_argument(
@@ -510,12 +485,33 @@ def accuracy_arguments(parser) -> None:
         "thesis's dx 0.4 m, dt 0.7 ms with the SS on 2 spans, the defaults before the grid "
         "followed the speed (default converged)",
     )
+    parser.add_argument(
+        "--domains",
+        type=whole("a number of spans", 1, 16),
+        nargs="+",
+        metavar="SPANS",
+        help="--speeds: the SS on these domains against an LS long enough that its ends stay "
+        "out of the run, EN 50318 model, statistics per window of two spans' travel "
+        "(14 s runs unless --t-end; docs/validation.md, 'The domain's memory')",
+    )
 
 
 def accuracy_main(args) -> int:
     """``accuracy``, or with ``--speeds`` the speed envelope; exit code 1 where the accuracy
     study has no rows."""
     out = Path(args.out) if args.out else Path("runs") / "accuracy"
+    if args.domains and not args.speeds:
+        from master.errors import CaseError
+
+        raise CaseError("--domains needs --speeds: the speeds at which to compare the domains")
+    if args.domains:
+        from master.studies.domain import DOMAIN_T_END_S, domain_study, domain_table
+
+        t_end = DOMAIN_T_END_S if args.t_end is None else args.t_end
+        res = domain_study(out, args.speeds, args.domains, t_end)
+        print(domain_table(res["rows"]))
+        print(f"results in {out}/ (domains.json, domains.md)")
+        return 0
     if args.speeds:
         from fmus.catenary.line import builtin_lines
         from master.errors import CaseError
