@@ -36,7 +36,7 @@ from fmus.catenary.params import THESIS_GRID
 from master.realtime.pace import PERCENTILES, Pacer, no_gc, pinned
 
 CORES = {
-    "SS default (4 spans, dx 0.1 m)": lambda: CatenaryParams(formulation="SS"),
+    "SS default (8 spans, dx 0.1 m)": lambda: CatenaryParams(formulation="SS"),
     "SS thesis set-up (1 span)": lambda: CatenaryParams(
         formulation="SS",
         spans=1,
@@ -51,7 +51,7 @@ CORES = {
 }
 COUPLED = {
     "thesis-tc1 (SS 1 span)": ("thesis-tc1", []),
-    "en50318 as SS default (4 spans)": (
+    "en50318 as SS default (8 spans)": (
         "en50318",
         ['catenary.formulation="SS"', "catenary.spans=4"],
     ),

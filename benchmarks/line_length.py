@@ -6,7 +6,7 @@ the bodies on it.
 Per length, a line of spans drawn uniformly from 50 to 70 m (whole metres, seeded), nine
 droppers per span (the first and last 5 m from the supports, the others evenly between)
 designed for a presag of 1/1000 of the span, written as a CSV
-table of supports; in its own subprocess: the SS default (4 spans, the speed's default grid)
+table of supports; in its own subprocess: the SS default (8 spans, the speed's default grid)
 built with the domain's travel in the middle of the line, the build's wall time (the static solution
 of the whole line) and peak RSS above the process's RSS before it (beside the projection the
 run's check refuses a line by, ``fmus.catenary.fixed.static_line_bytes``), then the step cost
@@ -74,7 +74,7 @@ print(json.dumps({"length_m": length, "nodes": p.nodes, "dx": p.dx, "build_s": b
 """
 
 
-#: the 1 km line with bodies (docs/lines.md): steady arms at every inner support, then also
+#: the 2 km line with bodies (docs/lines.md): steady arms at every inner support, then also
 #: clamps and dropper masses at every dropper
 BODIES = {
     "+ arms": "steady_arm_mass = 1.0\nsteady_arm_stiffness = 200.0\n",
@@ -104,7 +104,7 @@ def write_line(folder: Path, km: float, seed: int = 1, extra: str = "", masses: 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--km", type=float, nargs="+", default=[1.0, 5.0, 20.0])
+    ap.add_argument("--km", type=float, nargs="+", default=[2.0, 5.0, 20.0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--speed", type=float, default=250.0)
     ap.add_argument("--blocks", type=int, default=7, help="blocks of N steps (the best counts)")

@@ -1,11 +1,11 @@
 """Core step cost of the catenary: microseconds per step for SS (1 span, the thesis's set-up;
-and the project's default SS of 2 spans) and LS (1, 2, 4, 8, 16 spans) on the thesis's grid
+and the project's default SS) and LS (1, 2, 4, 8, 16 spans) on the thesis's grid
 (dx 0.4 m, dt 0.7 ms), compiled kernel (numba) and numpy reference, the LS cost against spans
 (a straight line?), whether the SS step cost grows with simulated time, and thesis Fig. 5.1
 on each speed's converged default grid: the default SS against LS lines of 1-16 spans on the
 same grid, per step and per simulated second, the crossover (the fewest spans from which the
 LS costs more than the SS), with the old default (2 spans on the thesis's grid) and, per speed,
-the previous one (dt at the thesis's Courant numbers) in the same run.
+the previous ones (4 spans; 4 spans with dt at the thesis's Courant numbers) in the same run.
 
     python benchmarks/step_cost.py [--steps N] [--repeat R]
 
@@ -72,7 +72,8 @@ def main(argv=None):
             for c in paths
         ]
         rows.append((name, 2 * p.nodes, us))
-    # the project's default SS (2 spans, damping layers, slack droppers), for reference
+    # the project's default SS (its default domain, damping layers, slack droppers), for
+    # reference, on the thesis's grid
     p = CatenaryParams(formulation="SS", **THESIS_GRID)
     rows.append(
         (
@@ -123,10 +124,13 @@ def main(argv=None):
     old = {**THESIS_GRID, "spans": 2}  # the default before the grid followed the speed
     rows = [(250.0, old, "old default")]
     for kmh in (250.0, 300.0, 350.0):
-        # the default before: dt at the thesis's Courant numbers on the converged dx (175 us at
-        # 250 km/h; 87.5 us at 300-350 km/h, where the bound is now approached to 100 us)
-        previous = {"dt": auto_dt(CatenaryParams(speed_kmh=kmh), PREVIOUS_GRID_DT_PER_DX)}
-        rows += [(kmh, previous, "previous default"), (kmh, {}, "")]
+        # the defaults before: the domain of 4 spans (it lost the waves that come back from
+        # beyond it, docs/validation.md "The domain's memory"), and before that also dt at the
+        # thesis's Courant numbers on the converged dx (175 us at 250 km/h; 87.5 us at
+        # 300-350 km/h, where the bound is now approached to 100 us)
+        dt = auto_dt(CatenaryParams(speed_kmh=kmh), PREVIOUS_GRID_DT_PER_DX)
+        rows += [(kmh, {"spans": 4, "dt": dt}, "4 spans, thesis's Courant ratio"),
+                 (kmh, {"spans": 4}, "previous default: 4 spans"), (kmh, {}, "")]  # fmt: skip
     for kmh, grid, name in rows:
         p = CatenaryParams(formulation="SS", speed_kmh=kmh, **grid)
         us = per_step(lambda p=p: make_catenary(p), args.steps, args.repeat)

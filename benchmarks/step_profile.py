@@ -1,7 +1,7 @@
 """Where the microseconds of one catenary step go: the compiled SS and LS steps split into
 their parts, for the SS default and the LS default on their converged grids (the LS default
 is the LS of 16 spans on the SS's grid, the comparison of issue 28) and an LS of the SS's size
-(4 spans), at 250 and 300 km/h.
+(8 spans), at 250 and 300 km/h.
 
     python benchmarks/step_profile.py [--steps N] [--repeat R]
 
@@ -322,11 +322,12 @@ def main(argv=None) -> int:
     )
     columns = []
     for kmh in (250.0, 300.0):
+        ss_spans = CatenaryParams(formulation="SS", speed_kmh=kmh).spans
         for name, p in (
             ("SS default", CatenaryParams(formulation="SS", speed_kmh=kmh)),
             ("LS default", CatenaryParams(formulation="LS", speed_kmh=kmh)),
-            ("LS 4 spans", CatenaryParams(formulation="LS", speed_kmh=kmh, spans=4,
-                                          pantograph_position=100.0)),
+            (f"LS {ss_spans} spans", CatenaryParams(formulation="LS", speed_kmh=kmh,
+                                                    spans=ss_spans, pantograph_position=100.0)),
         ):  # fmt: skip
             prof = profile(p, args.steps, args.repeat)
             label = f"{name} {p.spans} spans" if name.endswith("default") else name
@@ -349,12 +350,12 @@ def main(argv=None) -> int:
     row("ns per unknown", [f"{1e3 * c[2]['whole'] / c[2]['unknowns']:.2f}" for c in columns])
     print()
     for k in range(0, len(columns), 3):
-        ss, ls16, ls4 = (c[2] for c in columns[k : k + 3])
+        ss, ls16, ls_own = (c[2] for c in columns[k : k + 3])
         kmh = columns[k][1].speed_kmh
         print(
             f"{kmh:.0f} km/h: SS / LS default per step {ss['whole'] / ls16['whole']:.2f}, per "
             f"unknown {ss['whole'] / ss['unknowns'] / (ls16['whole'] / ls16['unknowns']):.2f} "
-            f"(against the LS of the SS's size: {ss['whole'] / ls4['whole']:.2f}); "
+            f"(against the LS of the SS's size: {ss['whole'] / ls_own['whole']:.2f}); "
             f"{100 * ss['layer_share']:.0f} % of the SS's nodes are in its damping layers; the "
             f"masts' reach K = {ss['reach']} nodes (a column of A_carrier^-1 held on 2K + 1), "
             f"of the carrier's {ss['unknowns'] // 2}"

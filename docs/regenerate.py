@@ -165,8 +165,12 @@ SOAK = ["python", "benchmarks/soak.py"]
 ENVELOPE = ["python", "-m", "master", "accuracy", "--speeds", "150", "200", "250", "300", "350",
             "--out", "<tmp>"]  # fmt: skip
 ENVELOPE_THESIS = [*ENVELOPE[:-2], "--grid", "thesis", "--out", "<tmp>"]
+#: the SS's domains against an LS whose ends stay out of the run (docs/validation.md)
+DOMAINS = [*ENVELOPE[:-2], "--domains", "3", "4", "5", "6", "8", "10", "--out", "<tmp>"]
+#: 5.5 s: what the 18 spans of mixed-spans and irregular hold at 300 km/h for the SS's domain
 LINES_ENVELOPE = ["python", "-m", "master", "accuracy", "--speeds", "250", "300", "--cases",
-                  "mixed-spans", "irregular", "stitched", "--out", "<tmp>"]  # fmt: skip
+                  "mixed-spans", "irregular", "stitched", "--t-end", "5.5",
+                  "--out", "<tmp>"]  # fmt: skip
 #: the stitched line's LS run and the same line without its stitch wires
 STITCHED = ["python", "-m", "master", "run", "stitched-ls", "--out", "<tmp>"]
 UNSTITCHED = [*STITCHED[:-2], "--set", 'catenary.line_file="unstitched"', "--out", "<tmp>"]
@@ -175,8 +179,12 @@ SS_DEFAULT_KEYS = ("dx=0", "dt=0", "spans=0", 'boundary=""', "slack_droppers=tru
                    "pantograph_position=-1")  # fmt: skip
 #: the cases whose discretisation error docs/validation.md shows (case, its other arguments):
 #: the EN 50318 cases on their converged default grid, in the middle of the levels
-#: (--coarser 1), the SS as validate runs it (its default domain, not the case's 10 spans);
+#: (--coarser 1), the SS as validate runs it (its default domain, not the case's 10 spans),
+#: at 300 km/h also on four levels, the SS and the LS with the envelope's lead-in
+#: (EN_LEAD_IN_SPANS);
 #: the thesis's cases on the thesis's grid, and thesis-tc1-ls also on the converged one
+FOUR_LEVELS = ("--levels", "4", "--coarser", "1")
+TO_4_S = ("--set", "simulation.t_end=4.0")
 CONVERGENCE_CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("en50318", ("--coarser", "1")),
     (
@@ -187,6 +195,23 @@ CONVERGENCE_CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
     (
         "en50318-300",
         ("--coarser", "1", "--set", 'catenary.formulation="SS"', "--set", "catenary.spans=0"),
+    ),
+    # the actual minimum at 300 km/h on four levels, to 4 s (the window ends at 3.96 s): the SS,
+    # and the LS on the line the SS models (four more spans behind the start: no end in reach)
+    (
+        "en50318-300",
+        (*FOUR_LEVELS, "--set", 'catenary.formulation="SS"', "--set", "catenary.spans=0", *TO_4_S),
+    ),
+    (
+        "en50318-300",
+        (
+            *FOUR_LEVELS,
+            "--set",
+            "catenary.spans=14",
+            "--set",
+            "catenary.start_position=270",
+            *TO_4_S,
+        ),
     ),
     ("en50318-350", ("--coarser", "1")),
     (
@@ -395,8 +420,9 @@ def gen_step_cost(r: Runner) -> str:
         + "  \n".join(extra)
         + "\n\nThesis Fig. 5.1 on each speed's converged default grid (compiled): the default SS "
         + "against LS lines of 1-16 spans on the same grid, with the old default (2 spans on the "
-        + "thesis's grid) and the previous one (dt at the thesis's Courant numbers) in the same "
-        + "run; the crossover is the fewest spans from which the LS costs more than the SS:\n\n"
+        + "thesis's grid) and the previous ones (the domain of 4 spans; 4 spans with dt at the "
+        + "thesis's Courant numbers) in the same run; the crossover is the fewest spans from "
+        + "which the LS costs more than the SS:\n\n"
         + "\n".join(fig)
         + "\n\n"
         + note(res)
@@ -678,6 +704,7 @@ GENERATORS: dict[str, tuple[list[str], Callable[[Runner], str]]] = {
     "soak": (SOAK, gen_soak),
     "envelope": (ENVELOPE, gen_envelope),
     "envelope-thesis-grid": (ENVELOPE_THESIS, lambda r: gen_envelope(r, ENVELOPE_THESIS)),
+    "domains": (DOMAINS, lambda r: gen_envelope(r, DOMAINS)),
     "convergence": (["python", "-m", "master", "convergence", "CASE"], gen_convergence),
     "ss-memory": (SS_MEMORY, gen_ss_memory),
     "line-length": (LINE_LENGTH, gen_line_length),
