@@ -230,9 +230,12 @@ def build_of(fmu: Path | str) -> str | None:
 
 def kernel_store() -> Path:
     """Where built kernels are kept by build tag, so that a rebuild of the same sources does
-    not compile them again: ``$XDG_CACHE_HOME/pantocat/fmu-kernels`` (``~/.cache/...``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "pantocat" / "fmu-kernels"
+    not compile them again: ``fmu-kernels`` in the per-user cache folder of platformdirs, as
+    the master's FMUs (``~/.cache/pantocat/fmu-kernels`` on Linux, ``$XDG_CACHE_HOME`` where
+    set); not per version, the tag names the sources."""
+    from platformdirs import user_cache_path
+
+    return user_cache_path("pantocat", appauthor=False) / "fmu-kernels"
 
 
 #: how many builds' kernels :func:`kernel_store` keeps (about 1 MB each), the most recently

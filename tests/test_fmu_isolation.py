@@ -19,27 +19,20 @@ from pathlib import Path
 
 import pytest
 
+from tests.fmpy_host import OPEN_FMU2
+
 pytestmark = pytest.mark.fmu
 
 REPO = Path(__file__).resolve().parents[1]
 
-HOST = textwrap.dedent("""
+HOST = OPEN_FMU2 + textwrap.dedent("""
     import json, sys
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
 
     if sys.argv[1] == "core":  # the host has this project's core imported (as the master has)
         import fmus.catenary.moving  # noqa: F401
     peaks = []
     for path in sys.argv[2:]:
-        md = read_model_description(path)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
+        fmu, vr = initialised(path)
         dt, peak = 3.5e-4, 0.0
         for k in range(round(0.05 / dt)):  # the head held 6 mm up for 0.05 s
             fmu.setReal([vr["head_displacement"]], [0.006])

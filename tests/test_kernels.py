@@ -14,6 +14,7 @@ from scipy.linalg import lapack
 
 from fmus.catenary import CatenaryParams, kernels, make_catenary, moving
 from fmus.catenary.params import THESIS_GRID
+from tests.fmpy_host import OPEN_FMU2
 
 REPO = Path(__file__).resolve().parent.parent
 needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not importable")
@@ -338,19 +339,10 @@ def test_numpy_path_without_numba():
     assert f[-1] > 50.0
 
 
-PROBE = textwrap.dedent("""
+PROBE = OPEN_FMU2 + textwrap.dedent("""
     import json, os, sys
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
     path = sys.argv[1]
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = initialised(path)
     fmu.setReal([vr["head_displacement"]], [0.01])
     for k in range(10):
         fmu.doStep(k * 7e-4, 7e-4)

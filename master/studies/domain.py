@@ -42,13 +42,6 @@ FIRST_WINDOW_S = 1.0
 STATISTICS = ("std", "max", "min")
 
 
-def _wave_speeds(speed_kmh: float):
-    from fmus.catenary import CatenaryParams
-
-    p = CatenaryParams(formulation="LS", speed_kmh=speed_kmh)
-    return [w.wave_speed for w in (p.carrier_wire, p.contact_wire)], speed_kmh / 3.6
-
-
 def unbounded_ls(speed_kmh: float, t_end: float):
     """The EN 50318 model as an LS on which the line's held ends stay out of the run: a wave
     sent backwards from the pantograph at the start comes back from the end behind, D behind
@@ -56,10 +49,11 @@ def unbounded_ls(speed_kmh: float, t_end: float):
     the start, when it meets the pantograph, after 2 A / (c + v). With c the larger wave speed
     of the two wires and a span to spare both are after ``t_end``. The pantograph starts at
     the middle of a span, as the SS's does."""
+    from fmus.catenary import CatenaryParams
     from master.studies.validate import reference_case
 
-    cs, v = _wave_speeds(speed_kmh)
-    c = max(cs)
+    p = CatenaryParams(formulation="LS", speed_kmh=speed_kmh)  # the model's wires
+    c, v = max(p.carrier_wire.wave_speed, p.contact_wire.wave_speed), p.speed
     ls = reference_case(speed_kmh, "LS")
     span = float(ls.catenary.get("span", 60.0))
     behind = math.ceil(t_end * (c - v) / 2 / span) + 1  # whole spans behind the start's span
@@ -84,43 +78,36 @@ def ss_on(speed_kmh: float, spans: int, t_end: float):
     return ss
 
 
-def waves_back_s(p) -> float:
-    """When the first waves that turn beyond the clean part of the SS domain of ``p`` would be
-    back at the pantograph [s]: 2 c D / (c^2 - v^2) (module docstring), D the shorter distance
-    from the pantograph to a damping layer (to a domain end without layers), c the wire whose
-    waves come back first."""
+def clean_half_m(p) -> float:
+    """The shorter distance from the pantograph to a damping layer of the SS domain of ``p``
+    (to a domain end, without layers) [m]."""
     layer = p.layer_length if p.boundary == "damping-layer" else 0.0
-    clean = min(p.pantograph_position, p.length - p.pantograph_position) - layer
-    v = p.speed_kmh / 3.6
-    return min(2 * c * clean / (c * c - v * v)
+    return min(p.pantograph_position, p.length - p.pantograph_position) - layer
+
+
+def waves_back_s(p) -> float:
+    """When the first waves that turn beyond the clean part of the SS domain of ``p``
+    (:func:`clean_half_m`) would be back at the pantograph [s]: 2 c D / (c^2 - v^2) (module
+    docstring), c the wire whose waves come back first."""
+    d, v = clean_half_m(p), p.speed
+    return min(2 * c * d / (c * c - v * v)
                for c in (p.carrier_wire.wave_speed, p.contact_wire.wave_speed))  # fmt: skip
 
 
 def _windowed(case) -> dict:
-    """Run ``case`` through the cores; the statistics per window, dx, dt and the SS's layer."""
+    """Run ``case`` through the cores: the statistics per window of WINDOW_SPANS spans'
+    travel from FIRST_WINDOW_S on, dx, dt and (SS) the clean half and when its waves are back."""
     from master.studies.cores import core_run, window_statistics
 
     rows, p = core_run(case)
-    span = float(case.catenary.get("span", 60.0))
-    width = WINDOW_SPANS * span / (p.speed_kmh / 3.6)
-    starts = []
-    t0 = FIRST_WINDOW_S
-    while t0 + width <= case.simulation.t_end + 1e-9:
-        starts.append(t0)
-        t0 += width
-    windows = [(t, t + width) for t in starts]
-    return {
-        "windows": windows,
-        "stats": [window_statistics(rows, p.dt, w) for w in windows],
-        "dx": p.dx,
-        "dt": p.dt,
-        **(_clean(p) if p.formulation == "SS" else {}),
-    }
-
-
-def _clean(p) -> dict:
-    half = min(p.pantograph_position, p.length - p.pantograph_position)
-    return {"clean_half_m": half - p.layer_length, "waves_back_s": waves_back_s(p)}
+    width = WINDOW_SPANS * p.span / p.speed
+    count = math.floor((case.simulation.t_end - FIRST_WINDOW_S) / width + 1e-9)
+    windows = [(FIRST_WINDOW_S + k * width, FIRST_WINDOW_S + (k + 1) * width) for k in range(count)]
+    out = {"windows": windows, "stats": [window_statistics(rows, p.dt, w) for w in windows],
+           "dx": p.dx, "dt": p.dt}  # fmt: skip
+    if p.formulation == "SS":
+        out.update(clean_half_m=clean_half_m(p), waves_back_s=waves_back_s(p))
+    return out
 
 
 def domain_study(out: Path, speeds, domains, t_end: float = DOMAIN_T_END_S) -> dict:

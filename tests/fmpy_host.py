@@ -1,0 +1,23 @@
+"""What the tests' fmpy host scripts share: each script runs in a process of its own, without
+this project on its path (a host as an FMU's user has it), so it is text, prepended to the
+script's own."""
+
+import textwrap
+
+#: defines ``initialised(path, name)``: the FMI 2.0 co-simulation FMU at ``path`` instantiated
+#: and initialised at t = 0, and its variables' value references by name
+OPEN_FMU2 = textwrap.dedent("""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+
+    def initialised(path, name="c"):
+        md = read_model_description(path)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        return fmu, {v.name: v.valueReference for v in md.modelVariables}
+""")
